@@ -1,0 +1,141 @@
+//! The vector-friendly versions: the same arithmetic as [`super::scalar`], reorganised into
+//! whole-row passes over u16 lanes that LLVM vectorizes (NEON `vld2`/`vmla.i16`/`vmlal.u16`
+//! on the device). No `unsafe`: bounds checks are hoisted by slicing rows to their exact
+//! length before each loop.
+
+use super::{pyr_down_size, Taps, H_SHIFT, PYR_BIAS, PYR_SHIFT, V_SHIFT};
+
+/// One pyramid level down; bit-identical to [`super::scalar::pyr_down`].
+///
+/// Each source row is padded by one replicated pixel on the left (and one or two on the
+/// right), split into even and odd pixels, and filtered as
+/// `e[x] + 3 o[x] + 3 e[x+1] + o[x+1]` into u16; the vertical pass adds four such rows with
+/// the same weights, all in u16 lanes (bit budget in `kernels`).
+///
+/// # Panics
+/// When a buffer's length does not match its size.
+#[inline(never)]
+pub fn pyr_down<const C: usize>(src: &[u8], width: usize, height: usize, dst: &mut [u8]) {
+    let (ow, oh) = pyr_down_size(width, height);
+    assert_eq!(src.len(), width * height * C, "source length");
+    assert_eq!(dst.len(), ow * oh * C, "destination length");
+    if ow == 0 || oh == 0 {
+        return;
+    }
+    let n = ow * C;
+    // Horizontal pass of every source row (each feeds two output rows).
+    let mut hrows = vec![0u16; height * n];
+    let mut padded = vec![0u8; (2 * ow + 2) * C];
+    let mut even = vec![0u16; (ow + 1) * C];
+    let mut odd = vec![0u16; (ow + 1) * C];
+    for (row, out) in src.chunks_exact(width * C).zip(hrows.chunks_exact_mut(n)) {
+        padded[..C].copy_from_slice(&row[..C]);
+        padded[C..C + row.len()].copy_from_slice(row);
+        let last = &row[row.len() - C..];
+        for px in padded[C + row.len()..].chunks_exact_mut(C) {
+            px.copy_from_slice(last);
+        }
+        split_even_odd::<C>(&padded, &mut even, &mut odd);
+        h_binomial(&even[..n], &odd[..n], &even[C..C + n], &odd[C..C + n], out);
+    }
+    // Vertical pass: output row y reads source rows 2y - 1 ..= 2y + 2, clamped.
+    let row = |r: usize| &hrows[r.min(height - 1) * n..][..n];
+    for (y, out) in dst.chunks_exact_mut(n).enumerate() {
+        let top = row((2 * y).saturating_sub(1));
+        v_binomial(top, row(2 * y), row(2 * y + 1), row(2 * y + 2), out);
+    }
+}
+
+/// Pixel pairs of `padded` to widened `even` and `odd` pixels (NEON: `vld2`/`vld3` + `vmovl`).
+#[inline(always)]
+fn split_even_odd<const C: usize>(padded: &[u8], even: &mut [u16], odd: &mut [u16]) {
+    let pairs = padded.chunks_exact(2 * C);
+    for ((pair, e), o) in pairs.zip(even.chunks_exact_mut(C)).zip(odd.chunks_exact_mut(C)) {
+        for c in 0..C {
+            e[c] = pair[c] as u16;
+            o[c] = pair[C + c] as u16;
+        }
+    }
+}
+
+#[inline(always)]
+fn h_binomial(e0: &[u16], o0: &[u16], e1: &[u16], o1: &[u16], out: &mut [u16]) {
+    let n = out.len();
+    let (e0, o0, e1, o1) = (&e0[..n], &o0[..n], &e1[..n], &o1[..n]);
+    for i in 0..n {
+        out[i] = e0[i] + 3 * (o0[i] + e1[i]) + o1[i];
+    }
+}
+
+#[inline(always)]
+fn v_binomial(r0: &[u16], r1: &[u16], r2: &[u16], r3: &[u16], out: &mut [u8]) {
+    let n = out.len();
+    let (r0, r1, r2, r3) = (&r0[..n], &r1[..n], &r2[..n], &r3[..n]);
+    for i in 0..n {
+        let s = r0[i] + 3 * (r1[i] + r2[i]) + r3[i] + PYR_BIAS as u16;
+        out[i] = (s >> PYR_SHIFT) as u8;
+    }
+}
+
+/// Separable resampling by tap tables; bit-identical to [`super::scalar::resample`].
+///
+/// The horizontal pass (a gather: each output reads its own window) fills one u16 Q8 row per
+/// source row the vertical taps touch; the vertical pass is a row-wide multiply-accumulate
+/// into u32 (NEON `vmlal.u16`), one source row per tap.
+///
+/// # Panics
+/// When a buffer's length does not match the tables.
+#[inline(never)]
+pub fn resample<const C: usize>(src: &[u8], xt: &Taps, yt: &Taps, dst: &mut [u8]) {
+    let (sw, sh, ow) = (xt.src_len(), yt.src_len(), xt.len());
+    assert_eq!(src.len(), sw * sh * C, "source length");
+    assert_eq!(dst.len(), ow * yt.len() * C, "destination length");
+    let n = ow * C;
+    if n == 0 || yt.is_empty() {
+        return;
+    }
+    // Only the source rows some output reads, in one block [lo, hi).
+    let lo = (0..yt.len()).map(|y| yt.get(y).0).min().unwrap_or(0);
+    let hi = (0..yt.len()).map(|y| yt.get(y).0 + yt.taps()).max().unwrap_or(0);
+    let mut hrows = vec![0u16; (hi - lo) * n];
+    for (row, out) in src.chunks_exact(sw * C).skip(lo).zip(hrows.chunks_exact_mut(n)) {
+        h_taps::<C>(row, xt, out);
+    }
+    let mut acc = vec![0u32; n];
+    for (y, out) in dst.chunks_exact_mut(n).enumerate() {
+        let (sy, ws) = yt.get(y);
+        acc.fill(1 << (V_SHIFT - 1));
+        for (j, &w) in ws.iter().enumerate() {
+            let r = sy + j - lo;
+            v_mac(&mut acc, &hrows[r * n..][..n], w);
+        }
+        for (o, &a) in out.iter_mut().zip(&acc) {
+            *o = (a >> V_SHIFT) as u8;
+        }
+    }
+}
+
+#[inline(always)]
+fn h_taps<const C: usize>(row: &[u8], xt: &Taps, out: &mut [u16]) {
+    for (x, px) in out.chunks_exact_mut(C).enumerate() {
+        let (sx, ws) = xt.get(x);
+        let window = &row[sx * C..(sx + ws.len()) * C];
+        let mut acc = [1u32 << (H_SHIFT - 1); C];
+        for (s, &w) in window.chunks_exact(C).zip(ws) {
+            for c in 0..C {
+                acc[c] += w as u32 * s[c] as u32;
+            }
+        }
+        for c in 0..C {
+            px[c] = (acc[c] >> H_SHIFT) as u16;
+        }
+    }
+}
+
+#[inline(always)]
+fn v_mac(acc: &mut [u32], row: &[u16], w: u16) {
+    let row = &row[..acc.len()];
+    for (a, &h) in acc.iter_mut().zip(row) {
+        *a += w as u32 * h as u32;
+    }
+}

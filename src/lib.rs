@@ -1,0 +1,17 @@
+//! painted-aperture: a shallow depth of field for small fixed-aperture cameras, by synthetic
+//! aperture. One sharp detail still, many frames taken while the camera moves, every frame
+//! aligned on the chosen plane and averaged, the result composed at full resolution.
+//!
+//! The core ([`raster`], [`kernels`], [`aperture`], [`synthetic`]) is pure and deterministic;
+//! [`session`], [`capture`] and [`fsio`] face the file system and the devices. See
+//! DESIGN.md (flow and formats) and ARCHITECTURE.md (how the code is laid out).
+#![deny(missing_docs)]
+
+pub mod aperture;
+pub mod capture;
+pub mod demo;
+pub mod fsio;
+pub mod kernels;
+pub mod raster;
+pub mod session;
+pub mod synthetic;

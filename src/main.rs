@@ -1,0 +1,80 @@
+//! `aperture`, the command line: parses, calls the library, prints. Exit status 0 on
+//! success, 2 on a usage error (clap), 1 on any other error, with one line `error: ...`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use painted_aperture::{capture, demo, session};
+
+#[derive(Parser)]
+#[command(name = "aperture", version, about = "Synthetic-aperture shallow depth of field for camera phones")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render the bundled sample session (chess light field) and print the output path.
+    Demo {
+        /// Output image (.png or .jpg).
+        #[arg(long, default_value = "aperture-demo.png")]
+        out: PathBuf,
+        /// Session to render instead of the bundled one.
+        #[arg(long)]
+        session: Option<PathBuf>,
+    },
+    /// Make a session from a folder of images, in name order.
+    Import {
+        /// Folder of .png / .jpg images.
+        dir: PathBuf,
+        /// Session folder to create.
+        #[arg(long)]
+        out: PathBuf,
+        /// The detail image (a path, or a file name in DIR). Default: the first image.
+        #[arg(long)]
+        detail: Option<PathBuf>,
+        /// Scale frames wider than this down to it (never enlarged).
+        #[arg(long, default_value_t = 640, value_parser = clap::value_parser!(u32).range(1..))]
+        frame_width: u32,
+    },
+    /// List the cameras libcamera sees.
+    Cameras,
+}
+
+fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
+    match cli.command {
+        Command::Demo { out, session } => {
+            let session = session.unwrap_or_else(demo::bundled_session);
+            let path = demo::render(&session, &out)?;
+            println!("{}", path.display());
+        }
+        Command::Import { dir, out, detail, frame_width } => {
+            let opts = session::ImportOptions { detail, frame_width: frame_width as usize };
+            let s = session::import(&dir, &out, &opts, |_, _| {})?;
+            let (w, h) = s.frame_size();
+            let (dw, dh) = s.detail_size();
+            println!("{}: detail {dw}x{dh}, {} frames of {w}x{h}", out.display(), s.len());
+        }
+        Command::Cameras => {
+            let cams = capture::list_cameras()?;
+            println!("{} camera(s)", cams.len());
+            for (i, c) in cams.iter().enumerate() {
+                println!("{i}: {}", c.id);
+            }
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // One line: error messages carry their context; newlines would split it.
+            eprintln!("error: {}", e.to_string().replace('\n', " "));
+            ExitCode::FAILURE
+        }
+    }
+}

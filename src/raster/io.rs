@@ -1,0 +1,116 @@
+//! PNG and JPEG files through the `image` crate. Files are written atomically
+//! ([`crate::fsio::write_atomic`]): a crash never leaves half an image under the final name.
+
+use std::io::Cursor;
+use std::path::Path;
+
+use image::{DynamicImage, ImageFormat, ImageReader};
+
+use super::{Gray, Raster, RasterError, Rgb};
+
+/// JPEG quality for saved images: high, since outputs are final photographs.
+pub const JPEG_QUALITY: u8 = 95;
+
+fn decode(path: &Path) -> Result<DynamicImage, RasterError> {
+    let err = |source| RasterError::Decode { path: path.to_owned(), source };
+    ImageReader::open(path)
+        .map_err(|e| err(image::ImageError::IoError(e)))?
+        .with_guessed_format()
+        .map_err(|e| err(image::ImageError::IoError(e)))?
+        .decode()
+        .map_err(err)
+}
+
+/// Reads an image file as RGB (grey and alpha are converted; 16-bit is reduced to 8).
+pub fn load_rgb(path: &Path) -> Result<Rgb, RasterError> {
+    let img = decode(path)?.into_rgb8();
+    let (w, h) = img.dimensions();
+    Raster::from_vec(w as usize, h as usize, img.into_raw())
+}
+
+/// Reads an image file as grey (colour by the `image` crate's Rec. 709 luma).
+pub fn load_gray(path: &Path) -> Result<Gray, RasterError> {
+    let img = decode(path)?.into_luma8();
+    let (w, h) = img.dimensions();
+    Raster::from_vec(w as usize, h as usize, img.into_raw())
+}
+
+/// Width and height from the file header, without decoding the pixels.
+pub fn dimensions(path: &Path) -> Result<(usize, usize), RasterError> {
+    let err = |source| RasterError::Decode { path: path.to_owned(), source };
+    let (w, h) = ImageReader::open(path)
+        .map_err(|e| err(image::ImageError::IoError(e)))?
+        .with_guessed_format()
+        .map_err(|e| err(image::ImageError::IoError(e)))?
+        .into_dimensions()
+        .map_err(err)?;
+    Ok((w as usize, h as usize))
+}
+
+/// The format a file name asks for: `.png`, `.jpg` or `.jpeg` (any case).
+pub fn format_of(path: &Path) -> Result<ImageFormat, RasterError> {
+    match ImageFormat::from_path(path) {
+        Ok(f @ (ImageFormat::Png | ImageFormat::Jpeg)) => Ok(f),
+        _ => Err(RasterError::UnknownExtension { path: path.to_owned() }),
+    }
+}
+
+/// Encodes to PNG or JPEG bytes; `path` only names the image in errors.
+pub fn encode<const C: usize>(img: &Raster<C>, format: ImageFormat, path: &Path) -> Result<Vec<u8>, RasterError> {
+    let err = |source| RasterError::Encode { path: path.to_owned(), source };
+    let color = if C == 1 { image::ExtendedColorType::L8 } else { image::ExtendedColorType::Rgb8 };
+    let (w, h) = (img.width() as u32, img.height() as u32);
+    let mut bytes = Vec::new();
+    match format {
+        ImageFormat::Jpeg => {
+            let enc = image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, JPEG_QUALITY);
+            image::ImageEncoder::write_image(enc, img.as_slice(), w, h, color).map_err(err)?;
+        }
+        _ => {
+            let enc = image::codecs::png::PngEncoder::new(Cursor::new(&mut bytes));
+            image::ImageEncoder::write_image(enc, img.as_slice(), w, h, color).map_err(err)?;
+        }
+    }
+    Ok(bytes)
+}
+
+/// Saves as PNG or JPEG, chosen by the file's extension, atomically.
+pub fn save<const C: usize>(img: &Raster<C>, path: &Path) -> Result<(), RasterError> {
+    let bytes = encode(img, format_of(path)?, path)?;
+    crate::fsio::write_atomic(path, &bytes).map_err(|source| RasterError::Io { path: path.to_owned(), source })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn png_round_trip_and_jpeg_close() {
+        let dir = tempfile::tempdir().unwrap();
+        let img = Rgb::from_fn(32, 16, |x, y| [(x * 8) as u8, (y * 16) as u8, 128]);
+        let png = dir.path().join("a.png");
+        save(&img, &png).unwrap();
+        assert_eq!(load_rgb(&png).unwrap(), img);
+        assert_eq!(dimensions(&png).unwrap(), (32, 16));
+        let jpg = dir.path().join("a.JPG");
+        save(&img, &jpg).unwrap();
+        let back = load_rgb(&jpg).unwrap();
+        let worst = img.as_slice().iter().zip(back.as_slice()).map(|(a, b)| a.abs_diff(*b)).max();
+        assert!(worst.unwrap() < 16, "JPEG q95 error {worst:?}");
+        let gray = img.to_gray();
+        save(&gray, &png).unwrap();
+        assert_eq!(load_gray(&png).unwrap(), gray);
+    }
+
+    #[test]
+    fn errors_name_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let bad = dir.path().join("bad.png");
+        std::fs::write(&bad, b"not a png").unwrap();
+        let e = load_rgb(&bad).unwrap_err().to_string();
+        assert!(e.contains("bad.png"), "{e}");
+        assert!(load_rgb(&dir.path().join("missing.png")).is_err());
+        let e = save(&Rgb::new(1, 1), &dir.path().join("x.tiff")).unwrap_err();
+        assert!(matches!(e, RasterError::UnknownExtension { .. }));
+    }
+}

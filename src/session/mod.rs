@@ -1,0 +1,290 @@
+//! The on-disk session (DESIGN.md "Session on disk"): `session.json` beside `detail.png` and
+//! `frames/NNNN.png`.
+//!
+//! [`Session::load`] checks everything before any pixel is read: the JSON, the format name and
+//! version, that there are frames, that every path stays inside the session folder, that each
+//! file exists, and that the image headers have the sizes the session needs. Errors say which
+//! entry and file. [`SessionWriter`] is crash-safe: every file goes through
+//! [`crate::fsio::write_atomic`] and `session.json` is rewritten after each frame, so a
+//! killed capture leaves a loadable session holding every finished frame, marked incomplete.
+
+mod format;
+mod import;
+mod writer;
+
+pub use format::{DetailEntry, FrameEntry, Mode, SessionFile, FORMAT_NAME, VERSION};
+pub use import::{import, ImportOptions};
+pub use writer::SessionWriter;
+
+use std::path::{Component, Path, PathBuf};
+
+use crate::raster::{io as rio, RasterError, Rgb};
+
+/// Name of the session's index file.
+pub const INDEX: &str = "session.json";
+
+/// Errors of the session subsystem; each names the file and the entry it is about.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SessionError {
+    /// A file or folder could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// `session.json` is not valid JSON or does not have the session's shape.
+    #[error("{path}: invalid session file: {source}")]
+    Json {
+        /// The index file.
+        path: PathBuf,
+        /// Where and what (serde_json gives line and column).
+        #[source]
+        source: serde_json::Error,
+    },
+    /// The JSON is not a painted-aperture session.
+    #[error("{path}: not a painted-aperture session (\"format\" is {found}, expected \"{FORMAT_NAME}\")")]
+    NotASession {
+        /// The index file.
+        path: PathBuf,
+        /// What the format field held.
+        found: String,
+    },
+    /// A session version this build cannot read.
+    #[error("{path}: unsupported session version {found} (this build reads version {VERSION})")]
+    Version {
+        /// The index file.
+        path: PathBuf,
+        /// The version field.
+        found: String,
+    },
+    /// The session lists no frames.
+    #[error("{path}: the session has no frames{}", if *.complete { "" } else { " (capture stopped before the first frame)" })]
+    NoFrames {
+        /// The index file.
+        path: PathBuf,
+        /// Whether the session was marked complete.
+        complete: bool,
+    },
+    /// A path in the index is absolute or leaves the session folder.
+    #[error("{path}: {entry}: path {file:?} leaves the session folder")]
+    PathEscapes {
+        /// The index file.
+        path: PathBuf,
+        /// Which entry (`detail`, `frame 3`).
+        entry: String,
+        /// The path as written.
+        file: String,
+    },
+    /// A file the index names does not exist.
+    #[error("{path}: {entry}: file {file:?} is missing")]
+    Missing {
+        /// The index file.
+        path: PathBuf,
+        /// Which entry.
+        entry: String,
+        /// The path as written.
+        file: String,
+    },
+    /// An image has a size other than the one the session needs.
+    #[error("{path}: {entry}: {file:?} is {found_w}x{found_h}, expected {want_w}x{want_h} ({why})")]
+    Size {
+        /// The index file.
+        path: PathBuf,
+        /// Which entry.
+        entry: String,
+        /// The path as written.
+        file: String,
+        /// Width found.
+        found_w: usize,
+        /// Height found.
+        found_h: usize,
+        /// Width expected.
+        want_w: usize,
+        /// Height expected.
+        want_h: usize,
+        /// Where the expectation comes from.
+        why: &'static str,
+    },
+    /// An image file could not be read or written.
+    #[error(transparent)]
+    Image(#[from] RasterError),
+    /// The output folder already holds a session.
+    #[error("{path}: a session already exists there (remove it or choose another --out)")]
+    Exists {
+        /// The folder.
+        path: PathBuf,
+    },
+    /// An import folder has too few images.
+    #[error("{path}: {reason}")]
+    Import {
+        /// The folder or file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// A session on disk, checked.
+#[derive(Debug, Clone)]
+pub struct Session {
+    dir: PathBuf,
+    meta: SessionFile,
+    frame_size: (usize, usize),
+}
+
+impl Session {
+    /// Opens and checks the session in folder `dir` (or at `dir` = its `session.json`).
+    pub fn load(dir: &Path) -> Result<Session, SessionError> {
+        let dir = if dir.file_name().is_some_and(|n| n == INDEX) && dir.is_file() {
+            dir.parent().unwrap_or(Path::new(".")).to_owned()
+        } else {
+            dir.to_owned()
+        };
+        let index = dir.join(INDEX);
+        let text = std::fs::read_to_string(&index).map_err(|source| SessionError::Io { path: index.clone(), source })?;
+        let meta = format::parse(&text, &index)?;
+        if meta.frames.is_empty() {
+            return Err(SessionError::NoFrames { path: index, complete: meta.complete });
+        }
+        let check = Checker { dir: &dir, index: index.clone() };
+        let detail = &meta.detail;
+        let found = check.image("detail", &detail.file)?;
+        check.size("detail", &detail.file, found, (detail.width, detail.height), "the size session.json gives")?;
+        let mut frame_size = None;
+        for (i, f) in meta.frames.iter().enumerate() {
+            let entry = format!("frame {}", i + 1);
+            let found = check.image(&entry, &f.file)?;
+            match frame_size {
+                None => frame_size = Some(found),
+                Some(want) => check.size(&entry, &f.file, found, want, "the size of frame 1")?,
+            }
+        }
+        let frame_size = frame_size.expect("at least one frame");
+        Ok(Session { dir, meta, frame_size })
+    }
+
+    /// The session folder.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Everything `session.json` says.
+    pub fn meta(&self) -> &SessionFile {
+        &self.meta
+    }
+
+    /// The frame entries, in capture order.
+    pub fn frames(&self) -> &[FrameEntry] {
+        &self.meta.frames
+    }
+
+    /// Number of frames.
+    pub fn len(&self) -> usize {
+        self.meta.frames.len()
+    }
+
+    /// Always false: a loaded session has frames.
+    pub fn is_empty(&self) -> bool {
+        self.meta.frames.is_empty()
+    }
+
+    /// False when the capture that wrote it did not finish (a crash or a kill).
+    pub fn is_complete(&self) -> bool {
+        self.meta.complete
+    }
+
+    /// Detail image width and height.
+    pub fn detail_size(&self) -> (usize, usize) {
+        (self.meta.detail.width, self.meta.detail.height)
+    }
+
+    /// Width and height shared by all frames.
+    pub fn frame_size(&self) -> (usize, usize) {
+        self.frame_size
+    }
+
+    /// Path of the detail image.
+    pub fn detail_path(&self) -> PathBuf {
+        self.dir.join(&self.meta.detail.file)
+    }
+
+    /// Path of frame `i` (0-based).
+    ///
+    /// # Panics
+    /// When `i >= len()`.
+    pub fn frame_path(&self, i: usize) -> PathBuf {
+        self.dir.join(&self.meta.frames[i].file)
+    }
+
+    /// Decodes the detail image.
+    pub fn load_detail(&self) -> Result<Rgb, SessionError> {
+        let img = rio::load_rgb(&self.detail_path())?;
+        self.checker().size("detail", &self.meta.detail.file, (img.width(), img.height()), self.detail_size(), "the size session.json gives")?;
+        Ok(img)
+    }
+
+    /// Decodes frame `i` (0-based), checking it still has the session's frame size.
+    ///
+    /// # Panics
+    /// When `i >= len()`.
+    pub fn load_frame(&self, i: usize) -> Result<Rgb, SessionError> {
+        let img = rio::load_rgb(&self.frame_path(i))?;
+        let entry = format!("frame {}", i + 1);
+        self.checker().size(&entry, &self.meta.frames[i].file, (img.width(), img.height()), self.frame_size, "the size of frame 1")?;
+        Ok(img)
+    }
+
+    fn checker(&self) -> Checker<'_> {
+        Checker { dir: &self.dir, index: self.dir.join(INDEX) }
+    }
+}
+
+/// Checks of entries against the folder, with the index file named in every error.
+struct Checker<'a> {
+    dir: &'a Path,
+    index: PathBuf,
+}
+
+impl Checker<'_> {
+    /// Resolves an entry's path inside the folder and reads its image header.
+    fn image(&self, entry: &str, file: &str) -> Result<(usize, usize), SessionError> {
+        let escapes = || SessionError::PathEscapes { path: self.index.clone(), entry: entry.to_owned(), file: file.to_owned() };
+        let rel = Path::new(file);
+        if file.is_empty() || !rel.components().all(|c| matches!(c, Component::Normal(_))) {
+            return Err(escapes());
+        }
+        let full = self.dir.join(rel);
+        if !full.is_file() {
+            return Err(SessionError::Missing { path: self.index.clone(), entry: entry.to_owned(), file: file.to_owned() });
+        }
+        // A symbolic link may still point outside: compare the resolved paths.
+        let real = |p: &Path| p.canonicalize().map_err(|source| SessionError::Io { path: p.to_owned(), source });
+        if !real(&full)?.starts_with(real(self.dir)?) {
+            return Err(escapes());
+        }
+        Ok(rio::dimensions(&full)?)
+    }
+
+    fn size(&self, entry: &str, file: &str, found: (usize, usize), want: (usize, usize), why: &'static str) -> Result<(), SessionError> {
+        if found == want {
+            return Ok(());
+        }
+        Err(SessionError::Size {
+            path: self.index.clone(),
+            entry: entry.to_owned(),
+            file: file.to_owned(),
+            found_w: found.0,
+            found_h: found.1,
+            want_w: want.0,
+            want_h: want.1,
+            why,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests;

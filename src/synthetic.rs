@@ -1,0 +1,214 @@
+//! A synthetic capture with exact ground truth: textured fronto-parallel planes at a few
+//! depths, a detail camera at the origin and frame cameras translated on rings (as SPOTS
+//! takes them), all pinhole, looking down +Z.
+//!
+//! A frame camera at offset `t` sees a point of plane depth `Z` shifted by `f t / Z` pixels,
+//! so the map from frame pixels to detail pixels for plane `k` is exactly
+//! `x_d = s x_f + (s - 1) / 2 + f_d t_x / Z_k` (and the same in y), `s` the detail/frame
+//! size ratio: the pixel-centre convention of DESIGN.md. [`Scene::frame_to_detail`] gives
+//! that matrix and [`Scene::aperture_position`] its translation part.
+//!
+//! Textures are sums of sinusoids below the frames' Nyquist limit, and each pixel averages
+//! 3x3 samples over its area (plane edges are the only sharp features), so images at both
+//! resolutions are faithful samplings of one continuous scene. Values come from `sin`, so
+//! they may differ by one grey level between platforms' libm; the maps are exact.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::raster::Rgb;
+
+/// A plane of the scene.
+#[derive(Debug, Clone)]
+pub struct ScenePlane {
+    /// Distance from the camera plane (world units).
+    pub depth: f64,
+    /// Extent at that depth, `[x0, y0, x1, y1]` in world units; `None` fills the view.
+    pub rect: Option<[f64; 4]>,
+    /// Mean colour.
+    base: [f64; 3],
+    /// Colour the pattern modulates.
+    tint: [f64; 3],
+    /// Pattern waves: frequency x, y (cycles per world unit), phase, amplitude.
+    waves: Vec<[f64; 4]>,
+}
+
+impl ScenePlane {
+    fn colour(&self, x: f64, y: f64) -> [f64; 3] {
+        let p: f64 = self.waves.iter().map(|w| w[3] * (std::f64::consts::TAU * (w[0] * x + w[1] * y) + w[2]).sin()).sum();
+        [0, 1, 2].map(|c| self.base[c] + self.tint[c] * p)
+    }
+
+    fn contains(&self, x: f64, y: f64) -> bool {
+        self.rect.is_none_or(|[x0, y0, x1, y1]| x >= x0 && x < x1 && y >= y0 && y < y1)
+    }
+}
+
+/// The scene, its cameras and the truth.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    /// Planes, front (smallest depth) first.
+    pub planes: Vec<ScenePlane>,
+    /// Detail image size.
+    pub detail_size: (usize, usize),
+    /// Detail focal length in pixels.
+    pub focal: f64,
+    /// Detail size / frame size (an integer, so both sizes are whole).
+    pub scale: usize,
+    /// Camera offset of each frame (world units), ring by ring.
+    pub offsets: Vec<[f64; 2]>,
+}
+
+impl Scene {
+    /// The standard scene: 800x600 detail, 400x300 frames on three rings (8, 12 and 16
+    /// frames), a textured background at depth 10, a textured box at 5 and a nearly flat
+    /// plaster-like panel at 2.5 (few corners: the low-texture case).
+    pub fn standard(seed: u64) -> Scene {
+        Scene::new(seed, (800, 600), 2, &[(0.02, 8), (0.04, 12), (0.06, 16)])
+    }
+
+    /// A scene with the standard planes, the given detail size and scale, and rings of
+    /// `(radius, frame count)`.
+    pub fn new(seed: u64, detail_size: (usize, usize), scale: usize, rings: &[(f64, usize)]) -> Scene {
+        assert!(scale >= 1 && detail_size.0 % scale == 0 && detail_size.1 % scale == 0, "detail size must be a multiple of scale");
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let focal = detail_size.0 as f64;
+        let frame_focal = focal / scale as f64;
+        // Highest pattern frequency: 0.3 cycles per frame pixel at the plane's depth.
+        let mut plane = |depth: f64, rect, base, tint, n: usize, amp: f64| {
+            let kmax = 0.3 * frame_focal / depth;
+            let waves = (0..n)
+                .map(|_| {
+                    let k = kmax * (0.15 + 0.85 * rng.random::<f64>());
+                    let a = std::f64::consts::TAU * rng.random::<f64>();
+                    [k * a.cos(), k * a.sin(), std::f64::consts::TAU * rng.random::<f64>(), amp / n as f64]
+                })
+                .collect();
+            ScenePlane { depth, rect, base, tint, waves }
+        };
+        let planes = vec![
+            plane(2.5, Some([-0.9, -0.2, -0.3, 0.55]), [205.0, 195.0, 180.0], [0.6, 0.6, 0.6], 3, 9.0),
+            plane(5.0, Some([0.1, -1.2, 1.6, 0.9]), [90.0, 140.0, 110.0], [1.0, 0.9, 0.7], 8, 140.0),
+            plane(10.0, None, [120.0, 110.0, 140.0], [0.8, 0.9, 1.0], 10, 180.0),
+        ];
+        let offsets = rings
+            .iter()
+            .flat_map(|&(r, n)| (0..n).map(move |k| {
+                let a = std::f64::consts::TAU * k as f64 / n as f64;
+                [r * a.cos(), r * a.sin()]
+            }))
+            .collect();
+        Scene { planes, detail_size, focal, scale, offsets }
+    }
+
+    /// Frame size.
+    pub fn frame_size(&self) -> (usize, usize) {
+        (self.detail_size.0 / self.scale, self.detail_size.1 / self.scale)
+    }
+
+    /// Renders the detail image (camera at the origin).
+    pub fn detail(&self) -> Rgb {
+        self.render([0.0, 0.0], self.detail_size, self.focal)
+    }
+
+    /// Renders frame `i`.
+    pub fn frame(&self, i: usize) -> Rgb {
+        self.render(self.offsets[i], self.frame_size(), self.focal / self.scale as f64)
+    }
+
+    /// The exact map (3x3, row-major) from frame `i`'s pixels to detail pixels on plane `k`.
+    pub fn frame_to_detail(&self, i: usize, k: usize) -> [f64; 9] {
+        let s = self.scale as f64;
+        let [dx, dy] = self.aperture_position(i, k);
+        let c = (s - 1.0) / 2.0;
+        [s, 0.0, c + dx, 0.0, s, c + dy, 0.0, 0.0, 1.0]
+    }
+
+    /// Frame `i`'s aperture position for plane `k`: the parallax `f t / Z` in detail pixels.
+    pub fn aperture_position(&self, i: usize, k: usize) -> [f64; 2] {
+        let z = self.planes[k].depth;
+        self.offsets[i].map(|t| self.focal * t / z)
+    }
+
+    /// Which plane each detail pixel's centre sees (row-major, one byte per pixel).
+    pub fn detail_labels(&self) -> Vec<u8> {
+        self.labels([0.0, 0.0], self.detail_size, self.focal)
+    }
+
+    /// Which plane each pixel centre of frame `i` sees.
+    pub fn frame_labels(&self, i: usize) -> Vec<u8> {
+        self.labels(self.offsets[i], self.frame_size(), self.focal / self.scale as f64)
+    }
+
+    fn labels(&self, t: [f64; 2], (w, h): (usize, usize), focal: f64) -> Vec<u8> {
+        let (cx, cy) = ((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0);
+        (0..w * h).map(|i| self.hit(t, ((i % w) as f64 - cx) / focal, ((i / w) as f64 - cy) / focal) as u8).collect()
+    }
+
+    /// Index of the front-most plane the ray from `t` along (dx, dy, 1) meets.
+    fn hit(&self, t: [f64; 2], dx: f64, dy: f64) -> usize {
+        let last = self.planes.len() - 1;
+        (0..last).find(|&k| self.planes[k].contains(t[0] + self.planes[k].depth * dx, t[1] + self.planes[k].depth * dy)).unwrap_or(last)
+    }
+
+    fn render(&self, t: [f64; 2], (w, h): (usize, usize), focal: f64) -> Rgb {
+        const N: usize = 3; // samples per axis within a pixel
+        let (cx, cy) = ((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0);
+        Rgb::from_fn(w, h, |x, y| {
+            let mut acc = [0.0; 3];
+            for j in 0..N {
+                for i in 0..N {
+                    let dx = (x as f64 + (i as f64 + 0.5) / N as f64 - 0.5 - cx) / focal;
+                    let dy = (y as f64 + (j as f64 + 0.5) / N as f64 - 0.5 - cy) / focal;
+                    let p = &self.planes[self.hit(t, dx, dy)];
+                    let c = p.colour(t[0] + p.depth * dx, t[1] + p.depth * dy);
+                    acc.iter_mut().zip(c).for_each(|(a, v)| *a += v);
+                }
+            }
+            acc.map(|v| (v / (N * N) as f64).round().clamp(0.0, 255.0) as u8)
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Mean |frame - detail| on background pixels, the detail area-downsampled to frame
+    /// size and shifted by `shift` frame pixels in x.
+    fn background_error(scene: &Scene, i: usize, shift: usize) -> f64 {
+        let (detail, labels, frame) = (scene.detail(), scene.detail_labels(), scene.frame(i));
+        let frame_labels = scene.frame_labels(i);
+        let (fw, fh) = scene.frame_size();
+        let small = crate::raster::resize(&detail, fw, fh, crate::raster::Filter::Area);
+        let (w, h) = scene.detail_size;
+        let background = |u: usize, v: usize| {
+            (v.saturating_sub(4)..(v + 5).min(h)).all(|b| (u.saturating_sub(4)..(u + 5).min(w)).all(|a| labels[b * w + a] == 2))
+        };
+        let (mut sum, mut n) = (0.0, 0);
+        for y in 0..fh {
+            for x in 0..fw - shift {
+                if frame_labels[y * fw + x] == 2 && background(2 * (x + shift), 2 * y) {
+                    let d = frame.pixel(x, y).into_iter().zip(small.pixel(x + shift, y)).map(|(a, b)| a.abs_diff(b) as f64);
+                    sum += d.sum::<f64>() / 3.0;
+                    n += 1;
+                }
+            }
+        }
+        assert!(n > 300, "{n} background samples");
+        sum / n as f64
+    }
+
+    #[test]
+    fn frames_are_the_detail_moved_by_the_plane_map() {
+        // Frame 0 sits at t = (0.25, 0): the background (depth 10) moves by f t / Z = 4 detail
+        // pixels, 2 frame pixels. With that shift frame and detail agree up to sampling; one
+        // pixel off, they do not.
+        let scene = Scene::new(7, (160, 120), 2, &[(0.25, 4)]);
+        let m = scene.frame_to_detail(0, 2);
+        assert_eq!(m, [2.0, 0.0, 4.5, 0.0, 2.0, 0.5, 0.0, 0.0, 1.0]);
+        let right = background_error(&scene, 0, 2);
+        let wrong = background_error(&scene, 0, 1);
+        assert!(right < 2.0 && wrong > 3.0 * right, "true shift {right}, one pixel off {wrong}");
+    }
+}
