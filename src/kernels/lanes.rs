@@ -13,9 +13,19 @@ use super::{pyr_down_size, Taps, H_SHIFT, PYR_BIAS, PYR_SHIFT, V_SHIFT};
 /// the same weights, all in u16 lanes (bit budget in `kernels`).
 ///
 /// # Panics
-/// When a buffer's length does not match its size.
+/// When a buffer's length does not match its size, or `channels` is not 1 or 3.
+pub fn pyr_down(src: &[u8], width: usize, height: usize, channels: usize, dst: &mut [u8]) {
+    match channels {
+        1 => pyr_down_n::<1>(src, width, height, dst),
+        3 => pyr_down_n::<3>(src, width, height, dst),
+        _ => panic!("pyr_down: {channels} channels (1 or 3 supported)"),
+    }
+}
+
+// One instance per channel count, never inlined, so each stays a symbol of its own in the
+// library: `qemu/neon-check` finds them in the disassembly by name.
 #[inline(never)]
-pub fn pyr_down<const C: usize>(src: &[u8], width: usize, height: usize, dst: &mut [u8]) {
+fn pyr_down_n<const C: usize>(src: &[u8], width: usize, height: usize, dst: &mut [u8]) {
     let (ow, oh) = pyr_down_size(width, height);
     assert_eq!(src.len(), width * height * C, "source length");
     assert_eq!(dst.len(), ow * oh * C, "destination length");
@@ -84,9 +94,17 @@ fn v_binomial(r0: &[u16], r1: &[u16], r2: &[u16], r3: &[u16], out: &mut [u8]) {
 /// into u32 (NEON `vmlal.u16`), one source row per tap.
 ///
 /// # Panics
-/// When a buffer's length does not match the tables.
+/// When a buffer's length does not match the tables, or `channels` is not 1 or 3.
+pub fn resample(src: &[u8], xt: &Taps, yt: &Taps, channels: usize, dst: &mut [u8]) {
+    match channels {
+        1 => resample_n::<1>(src, xt, yt, dst),
+        3 => resample_n::<3>(src, xt, yt, dst),
+        _ => panic!("resample: {channels} channels (1 or 3 supported)"),
+    }
+}
+
 #[inline(never)]
-pub fn resample<const C: usize>(src: &[u8], xt: &Taps, yt: &Taps, dst: &mut [u8]) {
+fn resample_n<const C: usize>(src: &[u8], xt: &Taps, yt: &Taps, dst: &mut [u8]) {
     let (sw, sh, ow) = (xt.src_len(), yt.src_len(), xt.len());
     assert_eq!(src.len(), sw * sh * C, "source length");
     assert_eq!(dst.len(), ow * yt.len() * C, "destination length");

@@ -4,30 +4,30 @@
 use super::{pyr_down_size, Taps, H_SHIFT, PYR_BIAS, PYR_SHIFT, PYR_TAPS, V_SHIFT};
 
 /// One pyramid level down: the [`PYR_TAPS`] filter in x and y centred at `2x + 0.5`,
-/// borders replicated, rounded half up. `src` is `width * height * C` bytes, `dst` the
+/// borders replicated, rounded half up. `src` is `width * height * channels` bytes, `dst` the
 /// [`pyr_down_size`] image.
 ///
 /// # Panics
 /// When a buffer's length does not match its size.
-pub fn pyr_down<const C: usize>(src: &[u8], width: usize, height: usize, dst: &mut [u8]) {
+pub fn pyr_down(src: &[u8], width: usize, height: usize, channels: usize, dst: &mut [u8]) {
     let (ow, oh) = pyr_down_size(width, height);
-    assert_eq!(src.len(), width * height * C, "source length");
-    assert_eq!(dst.len(), ow * oh * C, "destination length");
+    assert_eq!(src.len(), width * height * channels, "source length");
+    assert_eq!(dst.len(), ow * oh * channels, "destination length");
     let clamp = |v: usize, len: usize| v.saturating_sub(1).min(len - 1); // index v - 1, clamped
     for y in 0..oh {
         for x in 0..ow {
-            for c in 0..C {
+            for c in 0..channels {
                 let mut acc = 0u32;
                 for (j, &wy) in PYR_TAPS.iter().enumerate() {
                     let sy = clamp(2 * y + j, height);
                     let mut row = 0u32;
                     for (i, &wx) in PYR_TAPS.iter().enumerate() {
                         let sx = clamp(2 * x + i, width);
-                        row += wx as u32 * src[(sy * width + sx) * C + c] as u32;
+                        row += wx as u32 * src[(sy * width + sx) * channels + c] as u32;
                     }
                     acc += wy as u32 * row;
                 }
-                dst[(y * ow + x) * C + c] = ((acc + PYR_BIAS) >> PYR_SHIFT) as u8;
+                dst[(y * ow + x) * channels + c] = ((acc + PYR_BIAS) >> PYR_SHIFT) as u8;
             }
         }
     }
@@ -39,24 +39,24 @@ pub fn pyr_down<const C: usize>(src: &[u8], width: usize, height: usize, dst: &m
 ///
 /// # Panics
 /// When a buffer's length does not match the tables.
-pub fn resample<const C: usize>(src: &[u8], xt: &Taps, yt: &Taps, dst: &mut [u8]) {
+pub fn resample(src: &[u8], xt: &Taps, yt: &Taps, channels: usize, dst: &mut [u8]) {
     let (sw, ow) = (xt.src_len(), xt.len());
-    assert_eq!(src.len(), sw * yt.src_len() * C, "source length");
-    assert_eq!(dst.len(), ow * yt.len() * C, "destination length");
+    assert_eq!(src.len(), sw * yt.src_len() * channels, "source length");
+    assert_eq!(dst.len(), ow * yt.len() * channels, "destination length");
     for y in 0..yt.len() {
         let (sy, wys) = yt.get(y);
         for x in 0..ow {
             let (sx, wxs) = xt.get(x);
-            for c in 0..C {
+            for c in 0..channels {
                 let mut acc = 1u32 << (V_SHIFT - 1);
                 for (j, &wy) in wys.iter().enumerate() {
                     let mut row = 1u32 << (H_SHIFT - 1);
                     for (i, &wx) in wxs.iter().enumerate() {
-                        row += wx as u32 * src[((sy + j) * sw + sx + i) * C + c] as u32;
+                        row += wx as u32 * src[((sy + j) * sw + sx + i) * channels + c] as u32;
                     }
                     acc += wy as u32 * (row >> H_SHIFT);
                 }
-                dst[(y * ow + x) * C + c] = (acc >> V_SHIFT) as u8;
+                dst[(y * ow + x) * channels + c] = (acc >> V_SHIFT) as u8;
             }
         }
     }

@@ -11,16 +11,16 @@ fn pyr_both<const C: usize>(src: &[u8], w: usize, h: usize) {
     let (ow, oh) = pyr_down_size(w, h);
     let mut a = vec![0; ow * oh * C];
     let mut b = vec![1; ow * oh * C];
-    scalar::pyr_down::<C>(src, w, h, &mut a);
-    lanes::pyr_down::<C>(src, w, h, &mut b);
+    scalar::pyr_down(src, w, h, C, &mut a);
+    lanes::pyr_down(src, w, h, C, &mut b);
     assert_eq!(a, b, "pyr_down {w}x{h}x{C}");
 }
 
 fn resample_both<const C: usize>(src: &[u8], xt: &Taps, yt: &Taps) {
     let n = xt.len() * yt.len() * C;
     let (mut a, mut b) = (vec![0; n], vec![1; n]);
-    scalar::resample::<C>(src, xt, yt, &mut a);
-    lanes::resample::<C>(src, xt, yt, &mut b);
+    scalar::resample(src, xt, yt, C, &mut a);
+    lanes::resample(src, xt, yt, C, &mut b);
     assert_eq!(a, b, "resample {}x{} -> {}x{} x{C}", xt.src_len(), yt.src_len(), xt.len(), yt.len());
 }
 
@@ -47,7 +47,7 @@ fn extremes_agree() {
     let white = vec![255u8; 9 * 4];
     let (xt, yt) = (taps(Filter::Area, 9, 4), taps(Filter::Area, 4, 3));
     let mut out = vec![0; 12];
-    super::resample::<1>(&white, &xt, &yt, &mut out);
+    super::resample(&white, &xt, &yt, 1, &mut out);
     assert!(out.iter().all(|&v| v == 255), "white stays white: {out:?}");
 }
 

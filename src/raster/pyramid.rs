@@ -59,7 +59,7 @@ impl<const C: usize> Pyramid<C> {
 pub fn pyr_down<const C: usize>(img: &Raster<C>) -> Raster<C> {
     let (w, h) = kernels::pyr_down_size(img.width(), img.height());
     let mut out = Raster::new(w, h);
-    kernels::pyr_down::<C>(img.as_slice(), img.width(), img.height(), out.as_mut_slice());
+    kernels::pyr_down(img.as_slice(), img.width(), img.height(), C, out.as_mut_slice());
     out
 }
 

@@ -31,7 +31,7 @@ pub fn resize<const C: usize>(img: &Raster<C>, width: usize, height: usize, filt
     let xt = taps(filter, img.width(), width);
     let yt = taps(filter, img.height(), height);
     let mut out = Raster::new(width, height);
-    kernels::resample::<C>(img.as_slice(), &xt, &yt, out.as_mut_slice());
+    kernels::resample(img.as_slice(), &xt, &yt, C, out.as_mut_slice());
     out
 }
 

@@ -109,6 +109,17 @@ pub enum SessionError {
         /// Where the expectation comes from.
         why: &'static str,
     },
+    /// An image the index names could not be read.
+    #[error("{path}: {entry}: {source}")]
+    BadImage {
+        /// The index file.
+        path: PathBuf,
+        /// Which entry.
+        entry: String,
+        /// What the decoder said (it names the image file).
+        #[source]
+        source: RasterError,
+    },
     /// An image file could not be read or written.
     #[error(transparent)]
     Image(#[from] RasterError),
@@ -222,8 +233,9 @@ impl Session {
 
     /// Decodes the detail image.
     pub fn load_detail(&self) -> Result<Rgb, SessionError> {
-        let img = rio::load_rgb(&self.detail_path())?;
-        self.checker().size("detail", &self.meta.detail.file, (img.width(), img.height()), self.detail_size(), "the size session.json gives")?;
+        let check = self.checker();
+        let img = rio::load_rgb(&self.detail_path()).map_err(|e| check.bad_image("detail", e))?;
+        check.size("detail", &self.meta.detail.file, (img.width(), img.height()), self.detail_size(), "the size session.json gives")?;
         Ok(img)
     }
 
@@ -232,9 +244,10 @@ impl Session {
     /// # Panics
     /// When `i >= len()`.
     pub fn load_frame(&self, i: usize) -> Result<Rgb, SessionError> {
-        let img = rio::load_rgb(&self.frame_path(i))?;
         let entry = format!("frame {}", i + 1);
-        self.checker().size(&entry, &self.meta.frames[i].file, (img.width(), img.height()), self.frame_size, "the size of frame 1")?;
+        let check = self.checker();
+        let img = rio::load_rgb(&self.frame_path(i)).map_err(|e| check.bad_image(&entry, e))?;
+        check.size(&entry, &self.meta.frames[i].file, (img.width(), img.height()), self.frame_size, "the size of frame 1")?;
         Ok(img)
     }
 
@@ -266,7 +279,11 @@ impl Checker<'_> {
         if !real(&full)?.starts_with(real(self.dir)?) {
             return Err(escapes());
         }
-        Ok(rio::dimensions(&full)?)
+        rio::dimensions(&full).map_err(|source| self.bad_image(entry, source))
+    }
+
+    fn bad_image(&self, entry: &str, source: RasterError) -> SessionError {
+        SessionError::BadImage { path: self.index.clone(), entry: entry.to_owned(), source }
     }
 
     fn size(&self, entry: &str, file: &str, found: (usize, usize), want: (usize, usize), why: &'static str) -> Result<(), SessionError> {

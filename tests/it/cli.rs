@@ -1,0 +1,157 @@
+//! The `aperture` binary as a user runs it: help, demo, import, bad sessions, a kill.
+
+use std::fs;
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use painted_aperture::raster::{io as rio, Rgb};
+use painted_aperture::session::Session;
+
+use super::util::data;
+
+fn aperture(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_aperture")).args(args).output().expect("run aperture")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Exit status 1 and exactly one line, `error: ...`, that contains every `needle`.
+fn assert_error(o: &Output, needles: &[&str]) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(1), "exit status; stderr: {err}");
+    assert_eq!(err.lines().count(), 1, "one line: {err}");
+    assert!(err.starts_with("error: ") && !err.contains("panicked"), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "{n:?} not in {err}");
+    }
+}
+
+#[test]
+fn every_subcommand_has_help() {
+    for sub in [&["--help"][..], &["demo", "--help"], &["import", "--help"], &["cameras", "--help"]] {
+        let o = aperture(sub);
+        assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("Usage"), "{sub:?}");
+    }
+    let o = aperture(&["import"]);
+    assert_eq!(o.status.code(), Some(2), "usage error: {}", stderr(&o));
+    assert_eq!(aperture(&["import", "x", "--out", "y", "--frame-width", "0"]).status.code(), Some(2));
+}
+
+#[test]
+fn demo_prints_the_png_it_wrote() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("chess.png");
+    let o = aperture(&["demo", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(String::from_utf8_lossy(&o.stdout).trim(), out.to_str().unwrap());
+    let img = rio::load_rgb(&out).unwrap();
+    assert_eq!((img.width(), img.height()), (1400, 800));
+    // The average of real frames is neither flat nor the detail itself.
+    let detail = rio::load_rgb(&data("chess/detail.png")).unwrap();
+    let diff: u64 = img.as_slice().iter().zip(detail.as_slice()).map(|(a, b)| a.abs_diff(*b) as u64).sum();
+    let mean_diff = diff as f64 / img.as_slice().len() as f64;
+    assert!((1.0..40.0).contains(&mean_diff), "mean difference to the detail {mean_diff}");
+    assert_error(&aperture(&["demo", "--out", dir.path().join("x.gif").to_str().unwrap()]), &["x.gif"]);
+}
+
+#[test]
+fn import_from_the_command_line() {
+    let src = tempfile::tempdir().unwrap();
+    for (i, name) in ["f2.png", "f1.png", "d.png"].iter().enumerate() {
+        rio::save(&Rgb::from_fn(64, 48, |x, _| [x as u8, i as u8, 0]), &src.path().join(name)).unwrap();
+    }
+    let out = tempfile::tempdir().unwrap();
+    let s = out.path().join("s");
+    let o = aperture(&["import", src.path().to_str().unwrap(), "--out", s.to_str().unwrap(), "--detail", "d.png", "--frame-width", "32"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("2 frames of 32x24"));
+    let loaded = Session::load(&s).unwrap();
+    assert_eq!(loaded.frames()[0].source.as_deref(), Some("f1.png"));
+    assert_error(&aperture(&["import", "/nonexistent-dir", "--out", s.to_str().unwrap()]), &["/nonexistent-dir"]);
+}
+
+/// Copies the bundled chess session, applies `edit`, and runs `demo` on it.
+fn demo_on_broken(edit: impl FnOnce(&Path)) -> Output {
+    let dir = tempfile::tempdir().unwrap();
+    let s = dir.path().join("s");
+    fs::create_dir_all(s.join("frames")).unwrap();
+    let chess = data("chess");
+    fs::copy(chess.join("session.json"), s.join("session.json")).unwrap();
+    fs::copy(chess.join("detail.png"), s.join("detail.png")).unwrap();
+    for e in fs::read_dir(chess.join("frames")).unwrap() {
+        let p = e.unwrap().path();
+        fs::copy(&p, s.join("frames").join(p.file_name().unwrap())).unwrap();
+    }
+    edit(&s);
+    aperture(&["demo", "--session", s.to_str().unwrap(), "--out", dir.path().join("o.png").to_str().unwrap()])
+}
+
+fn edit_json(s: &Path, f: impl FnOnce(&mut serde_json::Value)) {
+    let p = s.join("session.json");
+    let mut v: serde_json::Value = serde_json::from_str(&fs::read_to_string(&p).unwrap()).unwrap();
+    f(&mut v);
+    fs::write(p, v.to_string()).unwrap();
+}
+
+#[test]
+fn bad_sessions_exit_1_with_one_line() {
+    assert_error(&demo_on_broken(|s| fs::remove_file(s.join("frames/0007.png")).unwrap()), &["frame 7", "0007.png", "missing"]);
+    assert_error(&demo_on_broken(|s| rio::save(&Rgb::new(10, 10), &s.join("frames/0002.png")).unwrap()), &["frame 2", "10x10", "350x200"]);
+    assert_error(&demo_on_broken(|s| fs::write(s.join("session.json"), "{\"format\": ").unwrap()), &["session.json", "line 1"]);
+    assert_error(&demo_on_broken(|s| edit_json(s, |v| v["version"] = 2.into())), &["version 2"]);
+    assert_error(&demo_on_broken(|s| edit_json(s, |v| v["frames"] = serde_json::json!([]))), &["no frames"]);
+    assert_error(&demo_on_broken(|s| edit_json(s, |v| v["frames"][3]["file"] = "../../etc/passwd".into())), &["frame 4", "leaves the session folder"]);
+    assert_error(&demo_on_broken(|s| fs::write(s.join("frames/0001.png"), b"\x89PNG truncated").unwrap()), &["frame 1", "0001.png"]);
+    let o = aperture(&["demo", "--session", "/nonexistent-session"]);
+    assert_error(&o, &["/nonexistent-session/session.json"]);
+    // Nothing was written for a bad session.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o.png");
+    let o = aperture(&["demo", "--session", "/nonexistent-session", "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success() && !out.exists());
+}
+
+/// Frames in the index file right now (0 while it does not exist yet).
+fn listed_frames(s: &Path) -> usize {
+    let Ok(text) = fs::read_to_string(s.join("session.json")) else { return 0 };
+    serde_json::from_str::<serde_json::Value>(&text).map_or(0, |v| v["frames"].as_array().map_or(0, Vec::len))
+}
+
+#[test]
+fn import_killed_after_k_frames_leaves_k_incomplete() {
+    // The (k + 1)-th frame file is a FIFO nobody writes: import blocks opening it, right after
+    // finishing frame k, and is killed there with SIGKILL.
+    for k in [1usize, 3] {
+        let src = tempfile::tempdir().unwrap();
+        let img = Rgb::from_fn(40, 30, |x, y| [x as u8, y as u8, 7]);
+        for i in 0..=k {
+            rio::save(&img, &src.path().join(format!("{i:02}.png"))).unwrap();
+        }
+        let fifo = src.path().join(format!("{:02}.png", k + 1));
+        let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+        // SAFETY: `c` is a valid NUL-terminated path that outlives the call.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0, "mkfifo");
+        let out = tempfile::tempdir().unwrap();
+        let s = out.path().join("s");
+        let mut child = Command::new(env!("CARGO_BIN_EXE_aperture"))
+            .args(["import", src.path().to_str().unwrap(), "--out", s.to_str().unwrap()])
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let start = Instant::now();
+        while listed_frames(&s) < k {
+            assert!(start.elapsed() < Duration::from_secs(60), "import wrote {} of {k} frames", listed_frames(&s));
+            assert!(child.try_wait().unwrap().is_none(), "import ended early");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        child.kill().unwrap(); // SIGKILL on Unix
+        child.wait().unwrap();
+        let loaded = Session::load(&s).unwrap();
+        assert_eq!((loaded.len(), loaded.is_complete()), (k, false), "k = {k}");
+        assert_eq!(loaded.load_frame(k - 1).unwrap(), img);
+        assert_eq!(fs::read_dir(s.join("frames")).unwrap().count(), k, "only finished frames on disk");
+    }
+}
