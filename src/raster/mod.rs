@@ -140,6 +140,12 @@ impl<const C: usize> Raster<C> {
     }
 
     /// Builds an image from a function of (x, y).
+    ///
+    /// ```
+    /// use painted_aperture::raster::Gray;
+    /// let ramp = Gray::from_fn(4, 1, |x, _| [x as u8 * 10]);
+    /// assert_eq!(ramp.as_slice(), &[0, 10, 20, 30]);
+    /// ```
     pub fn from_fn(width: usize, height: usize, mut f: impl FnMut(usize, usize) -> [u8; C]) -> Self {
         let mut img = Self::new(width, height);
         for y in 0..height {

@@ -25,6 +25,13 @@ pub enum Filter {
 
 /// Resizes `img` to `width x height`.
 ///
+/// ```
+/// use painted_aperture::raster::{resize, Filter, Gray};
+/// // Halving samples the source at 2x + 0.5: between pixels 0 and 1, 2 and 3.
+/// let ramp = Gray::from_fn(4, 1, |x, _| [x as u8 * 10]);
+/// assert_eq!(resize(&ramp, 2, 1, Filter::Bilinear).as_slice(), &[5, 25]);
+/// ```
+///
 /// # Panics
 /// When `img` is empty but the target is not (there is nothing to sample).
 pub fn resize<const C: usize>(img: &Raster<C>, width: usize, height: usize, filter: Filter) -> Raster<C> {
