@@ -6,6 +6,9 @@
 //! [`session`], [`capture`] and [`fsio`] face the file system and the devices. See
 //! DESIGN.md (flow and formats) and ARCHITECTURE.md (how the code is laid out).
 #![deny(missing_docs)]
+// Errors carry paths and entries for one-line messages; they are cold, so their size does
+// not matter more than their clarity.
+#![allow(clippy::result_large_err)]
 
 pub mod aperture;
 pub mod capture;
