@@ -25,11 +25,11 @@ pub fn plain_average(session: &Session) -> Result<Rgb, SessionError> {
     Ok(resize(&mean, dw, dh, Filter::Bilinear))
 }
 
-/// Renders `session` to `out` and returns the path written.
+/// Renders `session` to `out` and returns the absolute path written.
 pub fn render(session: &Path, out: &Path) -> Result<PathBuf, SessionError> {
     let session = Session::load(session)?;
     rio::format_of(out)?;
     let img = plain_average(&session)?;
     rio::save(&img, out)?;
-    Ok(out.to_owned())
+    out.canonicalize().map_err(|source| SessionError::Io { path: out.to_owned(), source })
 }
