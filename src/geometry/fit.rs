@@ -56,7 +56,7 @@ fn keeps_orientation(m: &DMat3, src: &[DVec2]) -> bool {
 fn condition(pts: &[DVec2]) -> Option<(DMat3, Vec<DVec2>)> {
     let c = pts.iter().sum::<DVec2>() / pts.len() as f64;
     let mean = pts.iter().map(|p| p.distance(c)).sum::<f64>() / pts.len() as f64;
-    if !(mean > 1e-9 * c.length().max(1.0)) {
+    if mean.is_nan() || mean <= 1e-9 * c.length().max(1.0) {
         return None;
     }
     let s = std::f64::consts::SQRT_2 / mean;
@@ -109,7 +109,7 @@ fn homography(s: &[DVec2], d: &[DVec2]) -> Option<DMat3> {
         }
     }
     let (vals, vecs) = symmetric_eigen(ata);
-    if !(vals[1] > DLT_RANK_GAP * vals[8]) {
+    if vals[1].is_nan() || vals[1] <= DLT_RANK_GAP * vals[8] {
         return None;
     }
     let h = vecs[0];

@@ -10,13 +10,12 @@ use crate::geometry::{ModelClass, Transform};
 fn random_transform(class: ModelClass, rng: &mut ChaCha8Rng) -> DMat3 {
     let mut u = |a: f64| rng.random_range(-a..a);
     let t = DVec2::new(u(50.0), u(50.0));
-    let m = match class {
+    match class {
         ModelClass::Translation => DMat3::from_translation(t),
         ModelClass::Similarity => DMat3::from_scale_angle_translation(DVec2::splat(1.0 + u(0.1)), u(0.2), t),
         ModelClass::Affine => DMat3::from_cols_array(&[1.0 + u(0.1), u(0.1), 0.0, u(0.1), 1.0 + u(0.1), 0.0, t.x, t.y, 1.0]),
         ModelClass::Homography => DMat3::from_cols_array(&[1.0 + u(0.1), u(0.1), u(2e-5), u(0.1), 1.0 + u(0.1), u(2e-5), t.x, t.y, 1.0]),
-    };
-    m
+    }
 }
 
 fn points(n: usize, size: f64, rng: &mut ChaCha8Rng) -> Vec<DVec2> {
