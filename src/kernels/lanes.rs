@@ -157,3 +157,97 @@ fn v_mac(acc: &mut [u32], row: &[u16], w: u16) {
         *a += w as u32 * h as u32;
     }
 }
+
+/// Harris response; bit-identical to [`super::scalar::harris`].
+///
+/// Row passes: central differences into i16 gradient rows, their products into i32 images,
+/// a vertical 5-row sum (rows clamped), a horizontal 5-tap sum over a replicate-padded row,
+/// then the response in i64 lanes.
+///
+/// # Panics
+/// When a buffer's length does not match `width * height`.
+#[inline(never)]
+pub fn harris(src: &[u8], width: usize, height: usize, out: &mut [i32]) {
+    use super::{HARRIS_K_SHIFT, HARRIS_OUT_SHIFT, HARRIS_RADIUS};
+    assert_eq!(src.len(), width * height, "source length");
+    assert_eq!(out.len(), width * height, "output length");
+    let (w, h) = (width, height);
+    if w == 0 || h == 0 {
+        return;
+    }
+    let row = |y: usize| &src[y * w..][..w];
+    // Products of the gradients, one i32 image each.
+    let mut pxx = vec![0i32; w * h];
+    let mut pyy = vec![0i32; w * h];
+    let mut pxy = vec![0i32; w * h];
+    let (mut gx, mut gy) = (vec![0i16; w], vec![0i16; w]);
+    for y in 0..h {
+        let (up, mid, down) = (row(y.saturating_sub(1)), row(y), row((y + 1).min(h - 1)));
+        if w > 1 {
+            gx[0] = mid[1] as i16 - mid[0] as i16;
+            gx[w - 1] = mid[w - 1] as i16 - mid[w - 2] as i16;
+            for ((g, &a), &b) in gx[1..w - 1].iter_mut().zip(&mid[2..]).zip(&mid[..w - 2]) {
+                *g = a as i16 - b as i16;
+            }
+        } else {
+            gx[0] = 0;
+        }
+        for ((g, &a), &b) in gy.iter_mut().zip(down).zip(up) {
+            *g = a as i16 - b as i16;
+        }
+        let o = y * w;
+        products(&gx, &gy, &mut pxx[o..o + w], &mut pyy[o..o + w], &mut pxy[o..o + w]);
+    }
+    let r = HARRIS_RADIUS;
+    let mut vs = [vec![0i32; w + 2 * r], vec![0i32; w + 2 * r], vec![0i32; w + 2 * r]];
+    let mut hs = [vec![0i32; w], vec![0i32; w], vec![0i32; w]];
+    for y in 0..h {
+        for (img, (v, hsum)) in [&pxx, &pyy, &pxy].into_iter().zip(vs.iter_mut().zip(hs.iter_mut())) {
+            let body = &mut v[r..r + w];
+            body.fill(0);
+            for k in 0..=2 * r {
+                let sy = (y + k).saturating_sub(r).min(h - 1);
+                add_into(body, &img[sy * w..][..w]);
+            }
+            let (first, last) = (v[r], v[r + w - 1]);
+            v[..r].fill(first);
+            v[r + w..].fill(last);
+            hsum.copy_from_slice(&v[..w]);
+            for k in 1..=2 * r {
+                add_into(hsum, &v[k..k + w]);
+            }
+        }
+        response(&hs[0], &hs[1], &hs[2], &mut out[y * w..][..w], HARRIS_K_SHIFT, HARRIS_OUT_SHIFT);
+    }
+}
+
+#[inline(always)]
+fn products(gx: &[i16], gy: &[i16], xx: &mut [i32], yy: &mut [i32], xy: &mut [i32]) {
+    let n = xx.len();
+    let (gx, gy, yy, xy) = (&gx[..n], &gy[..n], &mut yy[..n], &mut xy[..n]);
+    for i in 0..n {
+        let (a, b) = (gx[i] as i32, gy[i] as i32);
+        xx[i] = a * a;
+        yy[i] = b * b;
+        xy[i] = a * b;
+    }
+}
+
+#[inline(always)]
+fn add_into(acc: &mut [i32], row: &[i32]) {
+    let row = &row[..acc.len()];
+    for (a, &b) in acc.iter_mut().zip(row) {
+        *a += b;
+    }
+}
+
+#[inline(always)]
+fn response(sxx: &[i32], syy: &[i32], sxy: &[i32], out: &mut [i32], k_shift: u32, out_shift: u32) {
+    let n = out.len();
+    let (sxx, syy, sxy) = (&sxx[..n], &syy[..n], &sxy[..n]);
+    for i in 0..n {
+        let (a, b, c) = (sxx[i] as i64, syy[i] as i64, sxy[i] as i64);
+        let t = a + b;
+        out[i] = ((a * b - c * c - ((t * t) >> k_shift)) >> out_shift) as i32;
+    }
+}

@@ -12,7 +12,7 @@
 pub mod lanes;
 pub mod scalar;
 
-pub use lanes::{pyr_down, resample};
+pub use lanes::{harris, pyr_down, resample};
 
 /// Taps of the pyramid's smoothing filter, the binomial [1 3 3 1] / 8 in each direction.
 ///
@@ -97,6 +97,22 @@ impl Taps {
         (self.starts[i] as usize, &self.weights[i * self.n..(i + 1) * self.n])
     }
 }
+
+/// Half-width of the Harris window: the structure tensor sums a 5x5 neighbourhood.
+pub const HARRIS_RADIUS: usize = 2;
+/// Harris `k` as a shift: `k = 1/16 = 0.0625`, inside the usual 0.04-0.06..0.1 range, and a
+/// shift instead of a multiply.
+pub const HARRIS_K_SHIFT: u32 = 4;
+/// Bits dropped from the i64 response so it fits the i32 output.
+pub const HARRIS_OUT_SHIFT: u32 = 12;
+// Bit budget: central differences are within +-255 (9 bits signed), their products within
+// 65025 (17 bits), a 5x5 sum within 25 * 65025 = 1_625_625 (21 bits: i32). In i64, the
+// determinant is within [0, 1_625_625^2 = 2.64e12] (Cauchy-Schwarz) and tr^2 / 16 within
+// [0, 6.6e11], so the response is within [-6.6e11, 2.64e12] and after the shift of 12 within
+// [-1.7e8, 6.5e8]: an i32 with room to spare, no saturation needed.
+const HARRIS_SUM_MAX: i64 = 25 * 255 * 255;
+const _: () = assert!(((HARRIS_SUM_MAX * HARRIS_SUM_MAX) >> HARRIS_OUT_SHIFT) < i32::MAX as i64);
+const _: () = assert!((((2 * HARRIS_SUM_MAX) * (2 * HARRIS_SUM_MAX)) >> (HARRIS_K_SHIFT + HARRIS_OUT_SHIFT)) < i32::MAX as i64);
 
 #[cfg(test)]
 mod tests;

@@ -61,3 +61,37 @@ pub fn resample(src: &[u8], xt: &Taps, yt: &Taps, channels: usize, dst: &mut [u8
         }
     }
 }
+
+/// Harris corner response of every pixel: the 5x5 structure tensor of central differences
+/// (borders replicated, also for the window), `det - tr^2 >> HARRIS_K_SHIFT`, in i64, then
+/// `>> HARRIS_OUT_SHIFT` (floor) into `out`.
+///
+/// # Panics
+/// When a buffer's length does not match `width * height`.
+pub fn harris(src: &[u8], width: usize, height: usize, out: &mut [i32]) {
+    use super::{HARRIS_K_SHIFT, HARRIS_OUT_SHIFT, HARRIS_RADIUS};
+    assert_eq!(src.len(), width * height, "source length");
+    assert_eq!(out.len(), width * height, "output length");
+    let cx = |x: isize| x.clamp(0, width as isize - 1) as usize;
+    let cy = |y: isize| y.clamp(0, height as isize - 1) as usize;
+    let px = |x: usize, y: usize| src[y * width + x] as i32;
+    let r = HARRIS_RADIUS as isize;
+    for y in 0..height as isize {
+        for x in 0..width as isize {
+            let (mut sxx, mut syy, mut sxy) = (0i32, 0i32, 0i32);
+            for v in y - r..=y + r {
+                for u in x - r..=x + r {
+                    let (u, v) = (cx(u) as isize, cy(v) as isize);
+                    let ix = px(cx(u + 1), v as usize) - px(cx(u - 1), v as usize);
+                    let iy = px(u as usize, cy(v + 1)) - px(u as usize, cy(v - 1));
+                    sxx += ix * ix;
+                    syy += iy * iy;
+                    sxy += ix * iy;
+                }
+            }
+            let (a, b, c) = (sxx as i64, syy as i64, sxy as i64);
+            let resp = a * b - c * c - (((a + b) * (a + b)) >> HARRIS_K_SHIFT);
+            out[y as usize * width + x as usize] = (resp >> HARRIS_OUT_SHIFT) as i32;
+        }
+    }
+}

@@ -72,3 +72,39 @@ proptest! {
         resample_both::<3>(&px, &xt, &yt);
     }
 }
+
+fn harris_both(src: &[u8], w: usize, h: usize) {
+    let (mut a, mut b) = (vec![0; w * h], vec![1; w * h]);
+    scalar::harris(src, w, h, &mut a);
+    lanes::harris(src, w, h, &mut b);
+    assert_eq!(a, b, "harris {w}x{h}");
+}
+
+#[test]
+fn harris_extremes_agree_and_find_a_corner() {
+    for (w, h) in [(1, 1), (2, 1), (1, 3), (6, 5), (33, 9)] {
+        harris_both(&vec![255; w * h], w, h);
+        let checker: Vec<u8> = (0..w * h).map(|i| if ((i % w) / 2 + (i / w) / 2) % 2 == 0 { 255 } else { 0 }).collect();
+        harris_both(&checker, w, h);
+    }
+    // A bright square on black: the strongest response is at a corner, edges are negative.
+    let (w, h) = (24, 24);
+    let img: Vec<u8> = (0..w * h).map(|i| if (8..16).contains(&(i % w)) && (8..16).contains(&(i / w)) { 200 } else { 10 }).collect();
+    let mut r = vec![0; w * h];
+    super::harris(&img, w, h, &mut r);
+    let best = (0..w * h).max_by_key(|&i| r[i]).unwrap();
+    let (bx, by) = (best % w, best / w);
+    // (The 5x5 box window pulls the peak up to 2 px inside the square's corner at 7.5 / 15.5.)
+    let near = |v: usize| (6..=10).contains(&v) || (13..=17).contains(&v);
+    assert!(near(bx) && near(by), "corner at ({bx}, {by})");
+    assert!(r[12 * w + 8] < 0, "edge response {}", r[12 * w + 8]);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
+
+    #[test]
+    fn harris_matches_oracle((w, h, px) in image(30)) {
+        harris_both(&px[..w * h], w, h);
+    }
+}
