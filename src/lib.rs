@@ -14,6 +14,7 @@ pub mod aperture;
 pub mod capture;
 pub mod demo;
 pub mod estimate;
+pub mod features;
 pub mod fsio;
 pub mod geometry;
 pub mod kernels;

@@ -1,0 +1,131 @@
+//! Harris corners inside a region, strongest per grid cell, with a quadratic sub-pixel peak.
+
+use glam::DVec2;
+
+use super::PATCH_RADIUS;
+use crate::kernels;
+use crate::raster::Gray;
+
+/// Detector settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Detector {
+    cell: usize,
+    per_cell: usize,
+    min_response: i32,
+}
+
+impl Default for Detector {
+    fn default() -> Self {
+        Detector { cell: 12, per_cell: 2, min_response: 1 }
+    }
+}
+
+impl Detector {
+    /// Grid cell size in pixels: each cell keeps its strongest corners, so features spread over
+    /// the region and a small region still gets some. Default: 12.
+    #[must_use]
+    pub fn cell(mut self, px: usize) -> Self {
+        self.cell = px.max(1);
+        self
+    }
+
+    /// Corners kept per cell. Default: 2.
+    #[must_use]
+    pub fn per_cell(mut self, n: usize) -> Self {
+        self.per_cell = n;
+        self
+    }
+
+    /// Weakest response kept (the fixed-point Harris response; edges are negative, flat areas
+    /// 0). Default: 1.
+    #[must_use]
+    pub fn min_response(mut self, r: i32) -> Self {
+        self.min_response = r;
+        self
+    }
+}
+
+/// Corners of `img` inside `[x0, y0, x1, y1)` (clipped to the part of the image where a
+/// descriptor patch fits), positions sub-pixel, strongest first within each cell, cells in
+/// raster order.
+pub fn detect(img: &Gray, region: [usize; 4], cfg: &Detector) -> Vec<(DVec2, i32)> {
+    let (w, h) = (img.width(), img.height());
+    let b = PATCH_RADIUS;
+    let [x0, y0, x1, y1] = [region[0].max(b), region[1].max(b), region[2].min(w.saturating_sub(b)), region[3].min(h.saturating_sub(b))];
+    if x0 >= x1 || y0 >= y1 {
+        return Vec::new();
+    }
+    // Response on the region plus a margin of 4: 3 for the kernel's window and gradient, 1 for
+    // the neighbours the peak test and the sub-pixel fit read.
+    let m = 4;
+    let (cx0, cy0, cx1, cy1) = (x0.saturating_sub(m), y0.saturating_sub(m), (x1 + m).min(w), (y1 + m).min(h));
+    let cw = cx1 - cx0;
+    let mut crop = Vec::with_capacity(cw * (cy1 - cy0));
+    for y in cy0..cy1 {
+        crop.extend_from_slice(&img.row(y)[cx0..cx1]);
+    }
+    let mut resp = vec![0i32; crop.len()];
+    kernels::harris(&crop, cw, cy1 - cy0, &mut resp);
+    let r = |x: usize, y: usize| resp[(y - cy0) * cw + (x - cx0)];
+
+    let (gw, gh) = ((x1 - x0).div_ceil(cfg.cell), (y1 - y0).div_ceil(cfg.cell));
+    let mut cells: Vec<Vec<(i32, usize, usize)>> = vec![Vec::new(); gw * gh];
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let v = r(x, y);
+            if v < cfg.min_response {
+                continue;
+            }
+            // Strict maximum over the 8 neighbours; on a tie the first in raster order wins.
+            let peak = [(-1, -1), (0, -1), (1, -1), (-1, 0)].iter().all(|&(dx, dy)| v > r(x.wrapping_add_signed(dx), y.wrapping_add_signed(dy)))
+                && [(1, 0), (-1, 1), (0, 1), (1, 1)].iter().all(|&(dx, dy)| v >= r(x.wrapping_add_signed(dx), y.wrapping_add_signed(dy)));
+            if peak {
+                cells[(y - y0) / cfg.cell * gw + (x - x0) / cfg.cell].push((v, x, y));
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for mut c in cells {
+        c.sort_by(|a, b| b.0.cmp(&a.0).then((a.2, a.1).cmp(&(b.2, b.1))));
+        for &(v, x, y) in c.iter().take(cfg.per_cell) {
+            let dx = peak_offset(r(x - 1, y), v, r(x + 1, y));
+            let dy = peak_offset(r(x, y - 1), v, r(x, y + 1));
+            out.push((DVec2::new(x as f64 + dx, y as f64 + dy), v));
+        }
+    }
+    out
+}
+
+/// Vertex of the parabola through (-1, a), (0, b), (1, c), within half a pixel.
+fn peak_offset(a: i32, b: i32, c: i32) -> f64 {
+    let (a, b, c) = (a as f64, b as f64, c as f64);
+    let den = a - 2.0 * b + c;
+    if den >= 0.0 { 0.0 } else { (0.5 * (a - c) / den).clamp(-0.5, 0.5) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn corners_of_squares_spread_over_cells() {
+        // Bright squares on a grid: every square gives corners, none outside the region.
+        let img = Gray::from_fn(200, 120, |x, y| [if (x / 20) % 2 == 1 && (y / 20) % 2 == 1 { 220 } else { 30 }]);
+        let f = detect(&img, [0, 0, 200, 120], &Detector::default());
+        assert!(f.len() >= 12, "{} corners", f.len());
+        assert!(f.iter().all(|(p, _)| p.x >= 16.0 && p.x < 184.0 && p.y >= 16.0 && p.y < 104.0));
+        let region = detect(&img, [40, 40, 100, 80], &Detector::default());
+        assert!(!region.is_empty() && region.iter().all(|(p, _)| p.x >= 40.0 && p.x < 100.0 && p.y >= 40.0 && p.y < 80.0));
+        // Flat and saturated images have no corners.
+        assert!(detect(&Gray::from_fn(64, 64, |_, _| [255]), [0, 0, 64, 64], &Detector::default()).is_empty());
+        assert!(detect(&Gray::new(64, 64), [0, 0, 64, 64], &Detector::default()).is_empty());
+        assert!(detect(&img, [150, 0, 10, 5], &Detector::default()).is_empty(), "empty region");
+    }
+
+    #[test]
+    fn sub_pixel_peak() {
+        assert_eq!(peak_offset(1, 4, 1), 0.0);
+        assert!((peak_offset(2, 4, 3) - 1.0 / 6.0).abs() < 1e-12);
+        assert_eq!(peak_offset(4, 4, 4), 0.0, "flat: no offset");
+    }
+}
