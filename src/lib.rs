@@ -10,6 +10,7 @@
 // not matter more than their clarity.
 #![allow(clippy::result_large_err)]
 
+pub mod align;
 pub mod aperture;
 pub mod capture;
 pub mod demo;

@@ -8,7 +8,7 @@
 //! size ratio: the pixel-centre convention of DESIGN.md. [`Scene::frame_to_detail`] gives
 //! that matrix and [`Scene::aperture_position`] its translation part.
 //!
-//! Textures are sums of sinusoids below the frames' Nyquist limit, and each pixel averages
+//! Textures are sums of sinusoids below the frames' Nyquist limit (a falling spectrum), and each pixel averages
 //! 3x3 samples over its area (plane edges are the only sharp features), so images at both
 //! resolutions are faithful samplings of one continuous scene. Values come from `sin`, so
 //! they may differ by one grey level between platforms' libm; the maps are exact.
@@ -74,20 +74,24 @@ impl Scene {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let focal = detail_size.0 as f64;
         let frame_focal = focal / scale as f64;
-        // Highest pattern frequency: 0.3 cycles per frame pixel at the plane's depth.
+        // Frequencies log-uniform from 1/50 of the highest (0.3 cycles per frame pixel at the
+        // plane's depth) up to it, amplitudes falling as 1/sqrt(f): a natural-image-like
+        // spectrum, so every pyramid level keeps some texture. Amplitudes sum to `amp`.
         let mut plane = |depth: f64, rect, base, tint, n: usize, amp: f64| {
             let kmax = 0.3 * frame_focal / depth;
-            let waves = (0..n)
+            let mut waves: Vec<[f64; 4]> = (0..n)
                 .map(|_| {
-                    let k = kmax * (0.15 + 0.85 * rng.random::<f64>());
+                    let k = kmax * (0.02f64.ln() * rng.random::<f64>()).exp();
                     let a = std::f64::consts::TAU * rng.random::<f64>();
-                    [k * a.cos(), k * a.sin(), std::f64::consts::TAU * rng.random::<f64>(), amp / n as f64]
+                    [k * a.cos(), k * a.sin(), std::f64::consts::TAU * rng.random::<f64>(), (kmax / k).sqrt()]
                 })
                 .collect();
+            let total: f64 = waves.iter().map(|w| w[3]).sum();
+            waves.iter_mut().for_each(|w| w[3] *= amp / total);
             ScenePlane { depth, rect, base, tint, waves }
         };
         let planes = vec![
-            plane(2.5, Some([-0.9, -0.2, -0.3, 0.55]), [205.0, 195.0, 180.0], [0.6, 0.6, 0.6], 3, 9.0),
+            plane(2.5, Some([-0.9, -0.2, -0.3, 0.55]), [205.0, 195.0, 180.0], [0.6, 0.6, 0.6], 12, 18.0),
             plane(5.0, Some([0.1, -1.2, 1.6, 0.9]), [90.0, 140.0, 110.0], [1.0, 0.9, 0.7], 8, 140.0),
             plane(10.0, None, [120.0, 110.0, 140.0], [0.8, 0.9, 1.0], 10, 180.0),
         ];
@@ -128,6 +132,26 @@ impl Scene {
     pub fn aperture_position(&self, i: usize, k: usize) -> [f64; 2] {
         let z = self.planes[k].depth;
         self.offsets[i].map(|t| self.focal * t / z)
+    }
+
+    /// A `w x h` rectangle `[x, y, w, h]` of detail pixels where plane `k` is seen alone, with
+    /// a margin of the largest parallax of any frame, so no frame sees another plane there
+    /// either (first such place in raster order, on an 8-pixel grid); `None` if there is none.
+    pub fn plane_region(&self, k: usize, w: usize, h: usize) -> Option<[usize; 4]> {
+        let margin = (0..self.offsets.len())
+            .map(|i| self.aperture_position(i, 0).iter().map(|v| v * v).sum::<f64>().sqrt())
+            .fold(0.0, f64::max)
+            .ceil() as usize
+            + 2;
+        let labels = self.detail_labels();
+        let (dw, dh) = self.detail_size;
+        let (bw, bh) = (w + 2 * margin, h + 2 * margin);
+        let alone = |x0: usize, y0: usize| (y0..y0 + bh).all(|y| labels[y * dw + x0..y * dw + x0 + bw].iter().all(|&l| l as usize == k));
+        (0..dh.checked_sub(bh)? + 1)
+            .step_by(8)
+            .flat_map(|y| (0..=dw - bw.min(dw)).step_by(8).map(move |x| (x, y)))
+            .find(|&(x, y)| x + bw <= dw && alone(x, y))
+            .map(|(x, y)| [x + margin, y + margin, w, h])
     }
 
     /// Which plane each detail pixel's centre sees (row-major, one byte per pixel).
