@@ -20,5 +20,6 @@ pub mod fsio;
 pub mod geometry;
 pub mod kernels;
 pub mod raster;
+pub mod register;
 pub mod session;
 pub mod synthetic;

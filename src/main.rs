@@ -5,7 +5,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use painted_aperture::{capture, demo, session};
+use painted_aperture::geometry::ModelClass;
+use painted_aperture::register::{self, ModelChoice, Preset, Region};
+use painted_aperture::{capture, demo, fsio, session};
 
 #[derive(Parser)]
 #[command(name = "aperture", version, about = "Synthetic-aperture shallow depth of field for camera phones")]
@@ -39,8 +41,44 @@ enum Command {
         #[arg(long, default_value_t = 640, value_parser = clap::value_parser!(u32).range(1..))]
         frame_width: u32,
     },
+    /// Register every frame of a session on a focus region; write a JSON report.
+    Register {
+        /// The session folder.
+        session: PathBuf,
+        /// Focus region X,Y,W,H in detail-image pixels.
+        #[arg(long)]
+        focus: Region,
+        /// Model to fit; `auto` keeps the simplest the matches support (GRIC).
+        #[arg(long, value_enum, default_value_t = ModelArg::Auto)]
+        model: ModelArg,
+        /// Speed against accuracy.
+        #[arg(long, value_enum, default_value_t = PresetArg::Balanced)]
+        preset: PresetArg,
+        /// Seed of the random sampling (one seed, one answer).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Where to write the report.
+        #[arg(long)]
+        json: PathBuf,
+    },
     /// List the cameras libcamera sees.
     Cameras,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ModelArg {
+    Auto,
+    Translation,
+    Similarity,
+    Affine,
+    Homography,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum PresetArg {
+    Fast,
+    Balanced,
+    Accurate,
 }
 
 fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
@@ -56,6 +94,27 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             let (w, h) = s.frame_size();
             let (dw, dh) = s.detail_size();
             println!("{}: detail {dw}x{dh}, {} frames of {w}x{h}", out.display(), s.len());
+        }
+        Command::Register { session, focus, model, preset, seed, json } => {
+            let model = match model {
+                ModelArg::Auto => ModelChoice::Auto,
+                ModelArg::Translation => ModelChoice::Fixed(ModelClass::Translation),
+                ModelArg::Similarity => ModelChoice::Fixed(ModelClass::Similarity),
+                ModelArg::Affine => ModelChoice::Fixed(ModelClass::Affine),
+                ModelArg::Homography => ModelChoice::Fixed(ModelClass::Homography),
+            };
+            let preset = match preset {
+                PresetArg::Fast => Preset::Fast,
+                PresetArg::Balanced => Preset::Balanced,
+                PresetArg::Accurate => Preset::Accurate,
+            };
+            let s = session::Session::load(&session)?;
+            let report = register::register(&s, focus, &register::Settings::preset(preset, model, seed), |_, _| {})?;
+            let mut text = serde_json::to_string_pretty(&report)?;
+            text.push('\n');
+            fsio::write_atomic(&json, text.as_bytes()).map_err(|e| format!("{}: {e}", json.display()))?;
+            let ok = report.frames.iter().filter(|f| f.status == "ok").count();
+            println!("{}: {ok} of {} frames registered in {:.1} ms", json.display(), report.frames.len(), report.total_ms);
         }
         Command::Cameras => {
             let cams = capture::list_cameras()?;

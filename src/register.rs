@@ -1,0 +1,382 @@
+//! Registration of a session's frames on the focus region: the pipeline of `aperture register`.
+//!
+//! The reference is the detail image scaled to the frames' size. Its Harris/BRIEF features
+//! inside the focus region are matched into each frame (gated by the expected displacement),
+//! RANSAC fits the model (or, with `auto`, each model, GRIC choosing the simplest the matches
+//! support), and direct alignment of the region's intensities refines the fit to sub-pixel
+//! accuracy. Where features are too few (a low-texture subject), a correlation search and
+//! direct alignment register the frame alone. A frame neither can register is reported
+//! `failed` with the reason, never with a guessed matrix.
+//!
+//! Matrices map frame pixels to detail pixels (DESIGN.md).
+
+use std::collections::BTreeMap;
+use std::str::FromStr;
+use std::time::Instant;
+
+use glam::{DMat3, DVec2};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use crate::align::{self, DirectAlign};
+use crate::estimate::{self, Ransac};
+use crate::features::{self, Detector, Feature, Integral, Matcher};
+use crate::geometry::{corner_error, ModelClass, Transform};
+use crate::raster::{resize, Filter, Gray, Pyramid};
+use crate::session::{Session, SessionError};
+
+/// A focus region `X,Y,W,H` in detail pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Region {
+    /// Left edge.
+    pub x: u32,
+    /// Top edge.
+    pub y: u32,
+    /// Width.
+    pub w: u32,
+    /// Height.
+    pub h: u32,
+}
+
+impl FromStr for Region {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+        let [x, y, w, h] = parts[..] else {
+            return Err(format!("{s:?}: expected X,Y,W,H (four whole numbers)"));
+        };
+        let num = |v: &str, name: &str| v.parse::<u32>().map_err(|_| format!("{s:?}: {name} {v:?} is not a whole number >= 0"));
+        let r = Region { x: num(x, "X")?, y: num(y, "Y")?, w: num(w, "W")?, h: num(h, "H")? };
+        if r.w == 0 || r.h == 0 {
+            return Err(format!("{s:?}: the region has zero area"));
+        }
+        Ok(r)
+    }
+}
+
+impl Region {
+    /// Checks the region lies inside a `width x height` image.
+    pub fn check(&self, width: usize, height: usize) -> Result<(), RegisterError> {
+        let inside = self.x as u64 + self.w as u64 <= width as u64 && self.y as u64 + self.h as u64 <= height as u64;
+        if inside { Ok(()) } else { Err(RegisterError::Region { region: *self, width, height }) }
+    }
+
+    /// `[x, y, w, h]` as f64.
+    pub fn rect(&self) -> [f64; 4] {
+        [self.x as f64, self.y as f64, self.w as f64, self.h as f64]
+    }
+}
+
+/// Which model to fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ModelChoice {
+    /// Each class, kept by GRIC.
+    Auto,
+    /// This class only.
+    Fixed(ModelClass),
+}
+
+/// Speed against accuracy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Preset {
+    /// Few features, few hypotheses, one refinement level.
+    Fast,
+    /// The default.
+    Balanced,
+    /// Dense features, many hypotheses, tight refinement.
+    Accurate,
+}
+
+/// Errors that stop a whole registration (a frame's own failure is in its report instead).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RegisterError {
+    /// The focus region leaves the detail image.
+    #[error("focus region {x},{y},{w},{h} is outside the {width}x{height} detail image", x = .region.x, y = .region.y, w = .region.w, h = .region.h)]
+    Region {
+        /// The region.
+        region: Region,
+        /// Detail width.
+        width: usize,
+        /// Detail height.
+        height: usize,
+    },
+    /// The session could not be read.
+    #[error(transparent)]
+    Session(#[from] SessionError),
+}
+
+/// All settings of a registration.
+#[derive(Debug, Clone, Copy)]
+pub struct Settings {
+    /// Which model.
+    pub model: ModelChoice,
+    /// The feature detector.
+    pub detector: Detector,
+    /// RANSAC.
+    pub ransac: Ransac,
+    /// Direct alignment.
+    pub direct: DirectAlign,
+    /// Pyramid level direct refinement starts from, after a feature fit.
+    pub refine_from: usize,
+    /// Largest displacement of the focus region between reference and frame, as a fraction of
+    /// the frame width.
+    pub gate: f64,
+    /// Fewest matches before falling back to direct alignment alone.
+    pub min_matches: usize,
+    /// The RNG seed.
+    pub seed: u64,
+}
+
+impl Settings {
+    /// The settings of a preset.
+    pub fn preset(p: Preset, model: ModelChoice, seed: u64) -> Settings {
+        let (cell, per_cell, iters, lk, tol) = match p {
+            Preset::Fast => (16, 1, 100, 8, 1e-2),
+            Preset::Balanced => (12, 2, 400, 20, 2e-3),
+            Preset::Accurate => (8, 3, 2000, 50, 2e-4),
+        };
+        Settings {
+            model,
+            detector: Detector::default().cell(cell).per_cell(per_cell),
+            ransac: Ransac::default().threshold(1.0).max_iterations(iters),
+            direct: DirectAlign::default().iterations(lk).tolerance(tol),
+            refine_from: if p == Preset::Fast { 0 } else { 1 },
+            gate: 0.15,
+            min_matches: 8,
+            seed,
+        }
+    }
+}
+
+/// How a frame was registered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Feature fit refined by direct alignment.
+    FeaturesDirect,
+    /// Feature fit alone (direct refinement failed or disagreed).
+    Features,
+    /// Direct alignment alone (too few features).
+    Direct,
+}
+
+/// One frame's result, as `register --json` writes it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FrameReport {
+    /// The frame file (relative to the session).
+    pub file: String,
+    /// `ok` or `failed`.
+    pub status: &'static str,
+    /// Why it failed.
+    pub error: Option<String>,
+    /// The model class fitted.
+    pub model: Option<ModelClass>,
+    /// Frame pixels to detail pixels, row-major.
+    pub matrix: Option<[f64; 9]>,
+    /// How it was registered.
+    pub method: Option<Method>,
+    /// Feature matches found.
+    pub matches: usize,
+    /// RANSAC inliers among them.
+    pub inliers: usize,
+    /// RMS transfer error of the inliers, detail pixels.
+    pub rms_px: Option<f64>,
+    /// GRIC of each class tried (lower is better; null where RANSAC found nothing), with
+    /// `--model auto`.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub scores: BTreeMap<ModelClass, Option<f64>>,
+    /// Wall time for this frame, milliseconds (excluding decoding).
+    pub time_ms: f64,
+}
+
+/// The report of a whole registration.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Report {
+    /// Report format version.
+    pub version: u32,
+    /// Detail image size.
+    pub detail: Size,
+    /// The focus region.
+    pub focus: Region,
+    /// One entry per frame, in session order.
+    pub frames: Vec<FrameReport>,
+    /// Wall time of the whole registration, milliseconds (excluding decoding).
+    pub total_ms: f64,
+}
+
+/// Width and height.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Size {
+    /// Width.
+    pub width: usize,
+    /// Height.
+    pub height: usize,
+}
+
+/// The reference side, prepared once per registration.
+pub struct Reference {
+    pyramid: Pyramid<1>,
+    features: Vec<Feature>,
+    /// Focus region in reference pixels, `[x0, y0, x1, y1]`.
+    region: [f64; 4],
+    /// Reference pixels to detail pixels.
+    to_detail: DMat3,
+}
+
+/// Pixel-centre scaling from `from` pixels to `to` pixels per axis:
+/// `x' = (x + 0.5) * s - 0.5`.
+fn scaling(from: (usize, usize), to: (usize, usize)) -> DMat3 {
+    let (sx, sy) = (to.0 as f64 / from.0 as f64, to.1 as f64 / from.1 as f64);
+    DMat3::from_cols_array(&[sx, 0.0, 0.0, 0.0, sy, 0.0, 0.5 * sx - 0.5, 0.5 * sy - 0.5, 1.0])
+}
+
+fn describe_all(img: &Gray, pts: Vec<(DVec2, i32)>) -> Vec<Feature> {
+    let integral = Integral::new(img);
+    let positions: Vec<DVec2> = pts.iter().map(|p| p.0).collect();
+    features::describe(img, &integral, &positions)
+        .into_iter()
+        .zip(pts)
+        .filter_map(|(d, (pos, score))| d.map(|desc| Feature { pos, score, desc }))
+        .collect()
+}
+
+impl Reference {
+    /// Prepares the reference: the detail scaled to `frame_size`, its pyramid and the features
+    /// inside `focus` (detail pixels).
+    pub fn new(detail: &Gray, frame_size: (usize, usize), focus: Region, settings: &Settings) -> Reference {
+        let small = resize(detail, frame_size.0, frame_size.1, Filter::Area);
+        let to_detail = scaling(frame_size, (detail.width(), detail.height()));
+        let to_ref = to_detail.inverse();
+        let [x, y, w, h] = focus.rect();
+        // The region's edges (not pixel centres) mapped: x_r = (x_d + 0.5) / s - 0.5 at x_d = x - 0.5.
+        let a = to_ref * DVec2::new(x - 0.5, y - 0.5).extend(1.0);
+        let b = to_ref * DVec2::new(x + w - 0.5, y + h - 0.5).extend(1.0);
+        let region = [a.x + 0.5, a.y + 0.5, b.x - 0.5, b.y - 0.5].map(|v| v.max(0.0));
+        let r = [region[0].floor() as usize, region[1].floor() as usize, region[2].ceil() as usize + 1, region[3].ceil() as usize + 1];
+        let features = describe_all(&small, features::detect(&small, r, &settings.detector));
+        Reference { pyramid: Pyramid::new(small, 5), features, region, to_detail }
+    }
+
+    /// Reference features inside the focus region.
+    pub fn features(&self) -> &[Feature] {
+        &self.features
+    }
+}
+
+/// The outcome of one frame before it becomes a report line.
+struct Registered {
+    to_ref: DMat3,
+    class: ModelClass,
+    method: Method,
+    matches: usize,
+    inliers: usize,
+    rms: Option<f64>,
+    scores: Vec<(ModelClass, Option<f64>)>,
+}
+
+/// Registers one frame (grey) against the reference. `rng` is the frame's own stream.
+fn register_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut ChaCha8Rng) -> Result<Registered, String> {
+    let pyramid = Pyramid::new(frame.clone(), 5);
+    let gate = settings.gate * frame.width() as f64;
+    let [x0, y0, x1, y1] = reference.region;
+    let g = gate.ceil();
+    let search = [(x0 - g).max(0.0) as usize, (y0 - g).max(0.0) as usize, (x1 + g + 1.0) as usize, (y1 + g + 1.0) as usize];
+    let frame_features = describe_all(frame, features::detect(frame, search, &settings.detector));
+    let matches = features::match_features(&reference.features, &frame_features, &Matcher::default().gate(gate));
+    let src: Vec<DVec2> = matches.iter().map(|m| frame_features[m.frame].pos).collect();
+    let dst: Vec<DVec2> = matches.iter().map(|m| reference.features[m.reference].pos).collect();
+
+    let feature_fit = if matches.len() >= settings.min_matches {
+        match settings.model {
+            ModelChoice::Auto => estimate::select(&ModelClass::ALL, &src, &dst, &settings.ransac, None, 0.1, rng).map(|s| (s.chosen, s.scores)),
+            ModelChoice::Fixed(c) => estimate::ransac(c, &src, &dst, &settings.ransac, rng).map(|e| (e, Vec::new())),
+        }
+        .map_err(|e| e.to_string())
+    } else {
+        Err(format!("{} feature matches, {} needed", matches.len(), settings.min_matches))
+    };
+
+    match feature_fit {
+        Ok((est, scores)) => {
+            let class = est.transform.class;
+            let inliers = est.inliers.len();
+            let rms = Some(est.rms);
+            let init = est.transform.inverse().ok_or("feature fit is singular")?.m;
+            // Refine; keep the feature fit when refinement fails or wanders off it.
+            let refined = align::align(&reference.pyramid, &pyramid, reference.region, class, init, settings.refine_from, &settings.direct);
+            let base = Transform { class, m: est.transform.m };
+            let rect = [x0, y0, x1 - x0, y1 - y0];
+            let agree = |m: DMat3| corner_error(&Transform { class, m }, &base, rect) <= 2.0 * settings.ransac.inlier_threshold();
+            match refined.ok().and_then(|a| a.warp.inverse().is_finite().then(|| a.warp.inverse())).filter(|m| agree(*m)) {
+                Some(m) => Ok(Registered { to_ref: m, class, method: Method::FeaturesDirect, matches: matches.len(), inliers, rms, scores }),
+                None => Ok(Registered { to_ref: est.transform.m, class, method: Method::Features, matches: matches.len(), inliers, rms, scores }),
+            }
+        }
+        Err(why) => {
+            // Direct alignment alone: the camera translates, so `auto` means translation here.
+            let class = match settings.model {
+                ModelChoice::Auto => ModelClass::Translation,
+                ModelChoice::Fixed(c) => c,
+            };
+            let radius = (gate / 4.0).ceil() as i32 + 1;
+            let (start, ncc) = align::search_translation(&reference.pyramid, &pyramid, reference.region, DMat3::IDENTITY, 2, radius);
+            if ncc < 0.5 {
+                return Err(format!("{why}; direct search found no match (best correlation {ncc:.2})"));
+            }
+            let a = align::align(&reference.pyramid, &pyramid, reference.region, class, start, 2, &settings.direct).map_err(|e| format!("{why}; {e}"))?;
+            if a.residual > 0.8 {
+                return Err(format!("{why}; direct alignment left a residual of {:.2}", a.residual));
+            }
+            Ok(Registered { to_ref: a.warp.inverse(), class, method: Method::Direct, matches: matches.len(), inliers: 0, rms: None, scores: Vec::new() })
+        }
+    }
+}
+
+/// Registers every frame of `session` on `focus`; `progress` is called after each frame.
+pub fn register(session: &Session, focus: Region, settings: &Settings, mut progress: impl FnMut(usize, usize)) -> Result<Report, RegisterError> {
+    let (dw, dh) = session.detail_size();
+    focus.check(dw, dh)?;
+    let started = Instant::now();
+    let detail = session.load_detail()?.to_gray();
+    let reference = Reference::new(&detail, session.frame_size(), focus, settings);
+    drop(detail);
+    let mut frames = Vec::with_capacity(session.len());
+    let mut total = started.elapsed();
+    for i in 0..session.len() {
+        let gray = session.load_frame(i)?.to_gray();
+        let t0 = Instant::now();
+        // One RNG stream per frame, from the seed and the frame's index: a frame's answer does
+        // not depend on which other frames were registered before it.
+        let mut rng = ChaCha8Rng::seed_from_u64(settings.seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let result = register_frame(&reference, &gray, settings, &mut rng);
+        let dt = t0.elapsed();
+        total += dt;
+        let file = session.frames()[i].file.clone();
+        let time_ms = dt.as_secs_f64() * 1e3;
+        frames.push(match result {
+            Ok(r) => {
+                let m = reference.to_detail * r.to_ref;
+                let scale = reference.to_detail.x_axis.x;
+                FrameReport {
+                    file,
+                    status: "ok",
+                    error: None,
+                    model: Some(r.class),
+                    matrix: Some(Transform { class: r.class, m }.to_row_major()),
+                    method: Some(r.method),
+                    matches: r.matches,
+                    inliers: r.inliers,
+                    rms_px: r.rms.map(|v| v * scale),
+                    scores: r.scores.into_iter().collect(),
+                    time_ms,
+                }
+            }
+            Err(e) => FrameReport { file, status: "failed", error: Some(e), model: None, matrix: None, method: None, matches: 0, inliers: 0, rms_px: None, scores: BTreeMap::new(), time_ms },
+        });
+        progress(i + 1, session.len());
+    }
+    Ok(Report { version: 1, detail: Size { width: dw, height: dh }, focus, frames, total_ms: total.as_secs_f64() * 1e3 })
+}
