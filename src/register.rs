@@ -22,7 +22,7 @@ use serde::Serialize;
 use crate::align::{self, DirectAlign};
 use crate::estimate::{self, Ransac};
 use crate::features::{self, Detector, Feature, Integral, Matcher};
-use crate::geometry::{corner_error, ModelClass, Transform};
+use crate::geometry::{ModelClass, Transform};
 use crate::raster::{resize, Filter, Gray, Pyramid};
 use crate::session::{Session, SessionError};
 
@@ -305,12 +305,12 @@ fn register_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng:
             let inliers = est.inliers.len();
             let rms = Some(est.rms);
             let init = est.transform.inverse().ok_or("feature fit is singular")?.m;
-            // Refine; keep the feature fit when refinement fails or wanders off it.
+            // Refine; keep the feature fit when refinement fails or does not improve the
+            // photometric agreement the feature fit starts from.
             let refined = align::align(&reference.pyramid, &pyramid, reference.region, class, init, settings.refine_from, &settings.direct);
-            let base = Transform { class, m: est.transform.m };
-            let rect = [x0, y0, x1 - x0, y1 - y0];
-            let agree = |m: DMat3| corner_error(&Transform { class, m }, &base, rect) <= 2.0 * settings.ransac.inlier_threshold();
-            match refined.ok().and_then(|a| a.warp.inverse().is_finite().then(|| a.warp.inverse())).filter(|m| agree(*m)) {
+            let start = align::align(&reference.pyramid, &pyramid, reference.region, class, init, 0, &settings.direct.iterations(1)).map(|a| a.start_residual);
+            let better = |a: &align::Aligned| start.as_ref().map_or(true, |&r0| a.residual <= r0);
+            match refined.ok().filter(better).map(|a| a.warp.inverse()).filter(|m| m.is_finite()) {
                 Some(m) => Ok(Registered { to_ref: m, class, method: Method::FeaturesDirect, matches: matches.len(), inliers, rms, scores }),
                 None => Ok(Registered { to_ref: est.transform.m, class, method: Method::Features, matches: matches.len(), inliers, rms, scores }),
             }

@@ -5,6 +5,7 @@ mod it {
     pub mod camera;
     pub mod data;
     pub mod kernels;
+    pub mod register;
     pub mod session;
     pub mod util;
     // These spawn the `aperture` binary. Under qemu-arm user emulation a test process cannot

@@ -75,9 +75,11 @@ pub enum AlignError {
 pub struct Aligned {
     /// The warp from reference pixels to frame pixels (level 0).
     pub warp: DMat3,
-    /// RMS of the normalised intensity error at the finest level (unitless; 0 is perfect,
-    /// about 1.4 is unrelated content).
+    /// RMS of the normalised intensity error at the finest level, at the end (unitless, in
+    /// units of the template's standard deviation: 0 is perfect, about 1.4 is unrelated content).
     pub residual: f64,
+    /// The same at the start of the finest level: what the warp it was given scored.
+    pub start_residual: f64,
     /// Pixels used at the finest level.
     pub pixels: usize,
 }
@@ -179,16 +181,16 @@ pub fn align(template: &Pyramid<1>, image: &Pyramid<1>, region: [f64; 4], class:
         // flat to say anything is skipped; level 0 decides.
         let class_here = if l >= 2 { ModelClass::Translation } else { class };
         match align_level(template.level(l), image.level(l), l, region, class_here, warp, cfg) {
-            Ok((w, residual, pixels)) => {
+            Ok((w, start, residual, pixels)) => {
                 warp = w;
-                last = Some((residual, pixels));
+                last = Some((start, residual, pixels));
             }
             Err(e) if l == 0 => return Err(e),
             Err(_) => {}
         }
     }
-    let (residual, pixels) = last.ok_or(AlignError::TooFewPixels { have: 0, need: cfg.min_pixels })?;
-    Ok(Aligned { warp, residual, pixels })
+    let (start_residual, residual, pixels) = last.ok_or(AlignError::TooFewPixels { have: 0, need: cfg.min_pixels })?;
+    Ok(Aligned { warp, residual, start_residual, pixels })
 }
 
 /// Exhaustive search for the shift of `region` (reference level-0 pixels, `[x0, y0, x1, y1]`)
@@ -251,8 +253,8 @@ pub fn search_translation(template: &Pyramid<1>, image: &Pyramid<1>, region: [f6
 }
 
 /// One level of [`align`]: Gauss-Newton steps from `warp` (level 0 coordinates); the new warp,
-/// the residual and the pixels used.
-fn align_level(t: &Gray, img: &Gray, l: usize, region: [f64; 4], class: ModelClass, warp: DMat3, cfg: &DirectAlign) -> Result<(DMat3, f64, usize), AlignError> {
+/// the residual at the start and at the end, and the pixels used.
+fn align_level(t: &Gray, img: &Gray, l: usize, region: [f64; 4], class: ModelClass, warp: DMat3, cfg: &DirectAlign) -> Result<(DMat3, f64, f64, usize), AlignError> {
     let k = class.params();
     let lm = level_matrix(l);
     let [x0, y0, x1, y1] = region;
@@ -283,6 +285,7 @@ fn align_level(t: &Gray, img: &Gray, l: usize, region: [f64; 4], class: ModelCla
     }
     let mut wl = lm * warp * lm.inverse();
     let mut last = (f64::INFINITY, 0);
+    let mut start = None;
     for _ in 0..cfg.iterations {
         // Warped samples and the normalisation over the pixels both images see.
         let samples: Vec<Option<f64>> = pts.iter().map(|(p, _, _)| {
@@ -336,6 +339,7 @@ fn align_level(t: &Gray, img: &Gray, l: usize, region: [f64; 4], class: ModelCla
             return Err(AlignError::Diverged);
         }
         last = ((sse / n).sqrt() / st, valid.len());
+        start.get_or_insert(last.0);
         // Largest motion of a region corner caused by this step.
         let moved = [(lx0, ly0), (lx1, ly0), (lx0, ly1), (lx1, ly1)]
             .iter()
@@ -349,7 +353,7 @@ fn align_level(t: &Gray, img: &Gray, l: usize, region: [f64; 4], class: ModelCla
             break;
         }
     }
-    Ok((lm.inverse() * wl * lm, last.0, last.1))
+    Ok((lm.inverse() * wl * lm, start.unwrap_or(last.0), last.0, last.1))
 }
 
 #[cfg(test)]

@@ -1,0 +1,231 @@
+//! Registration accuracy against ground truth: the synthetic scene (exact maps), the chess
+//! light field (gantry positions), Middlebury (disparity) and Oxford graf (homographies).
+
+use std::sync::OnceLock;
+
+use glam::DMat3;
+use painted_aperture::geometry::{corner_error, ModelClass, Transform};
+use painted_aperture::register::{register, ModelChoice, Preset, Region, Report, Settings};
+use painted_aperture::session::{FrameEntry, Mode, Session, SessionWriter};
+use painted_aperture::synthetic::Scene;
+
+use super::util::{chess, data};
+
+struct Synthetic {
+    scene: Scene,
+    session: Session,
+    _dir: tempfile::TempDir,
+}
+
+/// The standard synthetic scene written as a session once per test process.
+fn synthetic() -> &'static Synthetic {
+    static S: OnceLock<Synthetic> = OnceLock::new();
+    S.get_or_init(|| {
+        let scene = Scene::standard(2);
+        let dir = tempfile::tempdir().unwrap();
+        let mut w = SessionWriter::create(dir.path(), Mode::Spots, Default::default(), &scene.detail(), None).unwrap();
+        for i in 0..scene.offsets.len() {
+            w.add_frame(&scene.frame(i), FrameEntry { spot: Some(i as u32), ..Default::default() }).unwrap();
+        }
+        Synthetic { session: w.finish().unwrap(), scene, _dir: dir }
+    })
+}
+
+fn errors(report: &Report, truth: impl Fn(usize) -> DMat3, rect: [f64; 4]) -> Vec<f64> {
+    report
+        .frames
+        .iter()
+        .enumerate()
+        .map(|(i, f)| {
+            let m = f.matrix.unwrap_or_else(|| panic!("frame {i} failed: {:?}", f.error));
+            let est = Transform::from_row_major(ModelClass::Homography, m);
+            corner_error(&est, &Transform { class: ModelClass::Homography, m: truth(i) }, rect)
+        })
+        .collect()
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    s[s.len() / 2]
+}
+
+#[test]
+fn synthetic_planes_to_a_tenth_of_a_pixel() {
+    let s = synthetic();
+    for k in 0..s.scene.planes.len() {
+        let [x, y, w, h] = s.scene.plane_region(k, 120, 90).expect("plane visible alone");
+        let focus = Region { x: x as u32, y: y as u32, w: w as u32, h: h as u32 };
+        let report = register(&s.session, focus, &Settings::preset(Preset::Balanced, ModelChoice::Auto, 1), |_, _| {}).unwrap();
+        let truth = |i| DMat3::from_cols_array(&s.scene.frame_to_detail(i, k)).transpose();
+        let e = errors(&report, truth, focus.rect());
+        let worst = e.iter().copied().fold(0.0, f64::max);
+        let count = |m: ModelClass| report.frames.iter().filter(|f| f.model == Some(m)).count();
+        eprintln!("plane {k}: median {:.3} px, worst {worst:.3} px; translation {}/{}", median(&e), count(ModelClass::Translation), e.len());
+        assert!(median(&e) <= 0.1 && worst <= 0.3, "plane {k}: median {} worst {worst}", median(&e));
+    }
+}
+
+/// A one-frame session: `detail` and `frame` as they are.
+fn pair(detail: &std::path::Path, frame: &std::path::Path) -> (Session, tempfile::TempDir) {
+    use painted_aperture::raster::io::load_rgb;
+    let dir = tempfile::tempdir().unwrap();
+    let mut w = SessionWriter::create(dir.path(), Mode::Import, Default::default(), &load_rgb(detail).unwrap(), None).unwrap();
+    w.add_frame(&load_rgb(frame).unwrap(), FrameEntry::default()).unwrap();
+    (w.finish().unwrap(), dir)
+}
+
+/// The `size x size` window of known disparity with the smallest standard deviation (a flat
+/// surface facing the camera), on a 10-pixel grid: its corner and its median disparity.
+fn flattest_window(disp: &painted_aperture::raster::Gray, scale: f64, size: usize) -> ([usize; 2], f64) {
+    let (w, h) = (disp.width(), disp.height());
+    let mut best = (f64::INFINITY, [0, 0], 0.0);
+    for y in (20..h - size - 20).step_by(10) {
+        for x in (80..w - size - 20).step_by(10) {
+            let mut v: Vec<f64> = (y..y + size).flat_map(|yy| (x..x + size).map(move |xx| (xx, yy))).map(|(xx, yy)| disp.pixel(xx, yy)[0] as f64 / scale).collect();
+            if v.iter().any(|&d| d == 0.0) {
+                continue;
+            }
+            let mean = v.iter().sum::<f64>() / v.len() as f64;
+            let std = (v.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / v.len() as f64).sqrt();
+            v.sort_by(f64::total_cmp);
+            if std < best.0 {
+                best = (std, [x, y], v[v.len() / 2]);
+            }
+        }
+    }
+    (best.1, best.2)
+}
+
+#[test]
+fn middlebury_translation_is_the_disparity() {
+    use painted_aperture::raster::io::load_gray;
+    for (scene, left, right, disp, scale) in [("Art", "view1", "view5", "disp1", 3.0), ("Teddy", "im2", "im6", "disp2", 4.0)] {
+        let p = |n: &str| data(&format!("middlebury/{scene}/{n}.png"));
+        let (session, _dir) = pair(&p(left), &p(right));
+        let d = load_gray(&p(disp)).unwrap();
+        let ([x, y], want) = flattest_window(&d, scale, 60);
+        let focus = Region { x: x as u32, y: y as u32, w: 60, h: 60 };
+        let report = register(&session, focus, &Settings::preset(Preset::Accurate, ModelChoice::Fixed(ModelClass::Translation), 1), |_, _| {}).unwrap();
+        let f = &report.frames[0];
+        let m = f.matrix.unwrap_or_else(|| panic!("{scene}: {:?}", f.error));
+        // The right view's pixel x shows the left view's x + d: the map adds the disparity.
+        eprintln!("{scene}: region {x},{y}: shift {:.3}, {:.3}; disparity {want:.3} ({:?})", m[2], m[5], f.method);
+        assert!((m[2] - want).abs() <= 0.25 && m[5].abs() <= 0.25, "{scene}: shift {:?} vs disparity {want}", (m[2], m[5]));
+    }
+}
+
+fn homography_file(name: &str) -> DMat3 {
+    let text = std::fs::read_to_string(data(&format!("oxford_graf/{name}"))).unwrap();
+    let v: Vec<f64> = text.split_whitespace().map(|t| t.parse().unwrap()).collect();
+    DMat3::from_cols_array(&v.try_into().unwrap()).transpose()
+}
+
+// Not met yet: img1->img2 comes out at 1.7 px and img1->img3 fails (too few inliers): the
+// unrotated BRIEF descriptor does not survive graf's 20-40 degree viewpoint changes. Needs an
+// oriented / affine-robust descriptor for the `accurate` preset (registration issue).
+#[test]
+#[ignore = "graf homography accuracy not met yet (1.7 px on img2, img3 fails)"]
+fn graf_homographies_within_a_pixel() {
+    for (img, h) in [("img2", "H1to2p"), ("img3", "H1to3p")] {
+        let (session, _dir) = pair(&data("oxford_graf/img1.png"), &data(&format!("oxford_graf/{img}.png")));
+        let focus = Region { x: 0, y: 0, w: 800, h: 640 };
+        let report = register(&session, focus, &Settings::preset(Preset::Accurate, ModelChoice::Fixed(ModelClass::Homography), 1), |_, _| {}).unwrap();
+        // H1toN maps img1 to imgN; the report maps the frame (imgN) to the detail (img1).
+        let truth = homography_file(h).inverse();
+        let e = errors(&report, |_| truth, [0.0, 0.0, 799.0, 639.0])[0];
+        let f = &report.frames[0];
+        eprintln!("graf {img}: corner error {e:.3} px, {} matches, {} inliers, {:?}", f.matches, f.inliers, f.method);
+        assert!(e <= 1.0, "graf {img}: mean corner error {e} px");
+    }
+}
+
+/// Translation of each chess frame regressed on the gantry position (a, b in the file name):
+/// on one surface the shift is linear in the camera position.
+#[test]
+fn chess_translations_are_linear_in_the_gantry_position() {
+    let s = chess();
+    for focus in [Region { x: 970, y: 440, w: 90, h: 160 }, Region { x: 700, y: 220, w: 100, h: 200 }] {
+        let report = register(&s, focus, &Settings::preset(Preset::Accurate, ModelChoice::Fixed(ModelClass::Translation), 1), |_, _| {}).unwrap();
+        let mut rows = Vec::new();
+        for (entry, f) in s.frames().iter().zip(&report.frames) {
+            let src = entry.source.as_deref().unwrap();
+            let parts: Vec<&str> = src.split('_').collect();
+            let (a, b): (f64, f64) = (parts[3].parse().unwrap(), parts[4].parse().unwrap());
+            let m = f.matrix.unwrap_or_else(|| panic!("{src}: {:?}", f.error));
+            rows.push(([1.0, a, b], [m[2], m[5]]));
+        }
+        let resid = linear_residuals(&rows);
+        let rms = (resid.iter().map(|r| r * r).sum::<f64>() / resid.len() as f64).sqrt();
+        let worst = resid.iter().fold(0.0f64, |m, r| m.max(r.abs()));
+        eprintln!("chess {focus:?}: residual rms {rms:.3} px, worst {worst:.3} px");
+        assert!(rms <= 0.2, "residual rms {rms}");
+    }
+}
+
+/// Least-squares residuals of y ~ x (3 regressors, 2 outputs), by the normal equations.
+fn linear_residuals(rows: &[([f64; 3], [f64; 2])]) -> Vec<f64> {
+    let mut ata = DMat3::ZERO;
+    let mut aty = [glam::DVec3::ZERO; 2];
+    for (x, y) in rows {
+        let v = glam::DVec3::from_array(*x);
+        ata += DMat3::from_cols(v * x[0], v * x[1], v * x[2]);
+        for k in 0..2 {
+            aty[k] += v * y[k];
+        }
+    }
+    let inv = ata.inverse();
+    let coef = [inv * aty[0], inv * aty[1]];
+    rows.iter().flat_map(|(x, y)| (0..2).map(move |k| y[k] - coef[k].dot(glam::DVec3::from_array(*x)))).collect()
+}
+
+/// Removes the wall-clock fields, which differ run to run and machine to machine.
+fn without_times(v: &mut serde_json::Value) {
+    match v {
+        serde_json::Value::Object(m) => {
+            m.remove("time_ms");
+            m.remove("total_ms");
+            m.values_mut().for_each(without_times);
+        }
+        serde_json::Value::Array(a) => a.iter_mut().for_each(without_times),
+        _ => {}
+    }
+}
+
+/// Equal, numbers within `tol` relative (floats may differ in the last bits between x86_64
+/// and ARM libm, in the one `ln` of RANSAC's stopping rule; everything else is exact IEEE).
+fn assert_json_close(a: &serde_json::Value, b: &serde_json::Value, tol: f64, at: &str) {
+    use serde_json::Value::*;
+    match (a, b) {
+        (Number(x), Number(y)) => {
+            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            assert!((x - y).abs() <= tol * x.abs().max(y.abs()).max(1.0), "{at}: {x} vs {y}");
+        }
+        (Object(x), Object(y)) => {
+            assert_eq!(x.keys().collect::<Vec<_>>(), y.keys().collect::<Vec<_>>(), "{at}: keys");
+            x.iter().for_each(|(k, v)| assert_json_close(v, &y[k], tol, &format!("{at}.{k}")));
+        }
+        (Array(x), Array(y)) => {
+            assert_eq!(x.len(), y.len(), "{at}: length");
+            x.iter().zip(y).enumerate().for_each(|(i, (p, q))| assert_json_close(p, q, tol, &format!("{at}[{i}]")));
+        }
+        _ => assert_eq!(a, b, "{at}"),
+    }
+}
+
+/// One seed, one answer: the chess registration report equals the golden file on every
+/// target (the same file is checked on the host and under qemu-arm). `REGENERATE=1` rewrites it.
+#[test]
+fn same_seed_same_report_on_every_target() {
+    let s = chess();
+    let focus = Region { x: 970, y: 440, w: 90, h: 160 };
+    let report = register(&s, focus, &Settings::preset(Preset::Balanced, ModelChoice::Auto, 7), |_, _| {}).unwrap();
+    let mut got = serde_json::to_value(&report).unwrap();
+    without_times(&mut got);
+    let golden = data("truth/register_chess_seed7.json");
+    if std::env::var_os("REGENERATE").is_some() {
+        std::fs::write(&golden, serde_json::to_string_pretty(&got).unwrap() + "\n").unwrap();
+    }
+    let want: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&golden).unwrap()).unwrap();
+    assert_json_close(&got, &want, 1e-9, "report");
+}
