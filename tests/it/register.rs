@@ -83,7 +83,7 @@ fn flattest_window(disp: &painted_aperture::raster::Gray, scale: f64, size: usiz
     for y in (20..h - size - 20).step_by(10) {
         for x in (80..w - size - 20).step_by(10) {
             let mut v: Vec<f64> = (y..y + size).flat_map(|yy| (x..x + size).map(move |xx| (xx, yy))).map(|(xx, yy)| disp.pixel(xx, yy)[0] as f64 / scale).collect();
-            if v.iter().any(|&d| d == 0.0) {
+            if v.contains(&0.0) {
                 continue;
             }
             let mean = v.iter().sum::<f64>() / v.len() as f64;
