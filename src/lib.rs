@@ -12,6 +12,7 @@
 
 pub mod align;
 pub mod aperture;
+pub mod bench;
 pub mod capture;
 pub mod demo;
 pub mod estimate;

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use painted_aperture::geometry::ModelClass;
 use painted_aperture::register::{self, ModelChoice, Preset, Region};
-use painted_aperture::{capture, demo, fsio, session};
+use painted_aperture::{bench, capture, demo, fsio, session};
 
 #[derive(Parser)]
 #[command(name = "aperture", version, about = "Synthetic-aperture shallow depth of field for camera phones")]
@@ -61,8 +61,38 @@ enum Command {
         #[arg(long)]
         json: PathBuf,
     },
+    /// Registration speed and accuracy per preset on a synthetic capture with exact truth.
+    Bench {
+        /// Fewer frames and repeats.
+        #[arg(long)]
+        quick: bool,
+        /// Write the results as JSON too.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Presets to run (default: all).
+        #[arg(long, value_enum)]
+        preset: Vec<PresetArg>,
+        /// Where the rendered capture is cached (default: target/bench-session[-quick]).
+        #[arg(long)]
+        session: Option<PathBuf>,
+        /// Decode frames and prepare the reference, but register nothing (the baseline of an
+        /// instruction count).
+        #[arg(long)]
+        baseline: bool,
+        /// Runs per preset (the median is reported; default 3 with --quick, else 7).
+        #[arg(long)]
+        repeat: Option<usize>,
+    },
     /// List the cameras libcamera sees.
     Cameras,
+}
+
+fn to_preset(p: PresetArg) -> Preset {
+    match p {
+        PresetArg::Fast => Preset::Fast,
+        PresetArg::Balanced => Preset::Balanced,
+        PresetArg::Accurate => Preset::Accurate,
+    }
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -103,18 +133,30 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 ModelArg::Affine => ModelChoice::Fixed(ModelClass::Affine),
                 ModelArg::Homography => ModelChoice::Fixed(ModelClass::Homography),
             };
-            let preset = match preset {
-                PresetArg::Fast => Preset::Fast,
-                PresetArg::Balanced => Preset::Balanced,
-                PresetArg::Accurate => Preset::Accurate,
-            };
             let s = session::Session::load(&session)?;
-            let report = register::register(&s, focus, &register::Settings::preset(preset, model, seed), |_, _| {})?;
+            let report = register::register(&s, focus, &register::Settings::preset(to_preset(preset), model, seed), |_, _| {})?;
             let mut text = serde_json::to_string_pretty(&report)?;
             text.push('\n');
             fsio::write_atomic(&json, text.as_bytes()).map_err(|e| format!("{}: {e}", json.display()))?;
             let ok = report.frames.iter().filter(|f| f.status == "ok").count();
             println!("{}: {ok} of {} frames registered in {:.1} ms", json.display(), report.frames.len(), report.total_ms);
+        }
+        Command::Bench { quick, json, preset: presets, session, baseline, repeat } => {
+            let presets: Vec<Preset> = if presets.is_empty() { vec![Preset::Fast, Preset::Balanced, Preset::Accurate] } else { presets.into_iter().map(to_preset).collect() };
+            let scene = bench::scene(quick);
+            let dir = session.unwrap_or_else(|| PathBuf::from(if quick { "target/bench-session-quick" } else { "target/bench-session" }));
+            let s = bench::session(&scene, &dir)?;
+            let results = bench::run(&scene, &s, &presets, repeat.unwrap_or(if quick { 3 } else { 7 }), !baseline)?;
+            let (fw, fh) = s.frame_size();
+            println!("registration, {} frames of {fw}x{fh}, focus {:?}", s.len(), bench::focus(&scene));
+            println!("{:<10} {:>10} {:>12} {:>14} {:>13}", "preset", "registered", "ms/frame", "median err px", "worst err px");
+            for r in &results {
+                println!("{:<10} {:>7}/{:<2} {:>12.3} {:>14.4} {:>13.4}", r.preset, r.registered, r.frames, r.ms_per_frame, r.median_error_px, r.worst_error_px);
+            }
+            if let Some(path) = json {
+                let text = serde_json::to_string_pretty(&results)? + "\n";
+                fsio::write_atomic(&path, text.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
+            }
         }
         Command::Cameras => {
             let cams = capture::list_cameras()?;

@@ -21,7 +21,7 @@ use serde::Serialize;
 
 use crate::align::{self, DirectAlign};
 use crate::estimate::{self, Ransac};
-use crate::features::{self, Detector, Feature, Integral, Matcher};
+use crate::features::{self, Detector, Feature, Integral, Matcher, PATCH_RADIUS};
 use crate::geometry::{ModelClass, Transform};
 use crate::raster::{resize, Filter, Gray, Pyramid};
 use crate::session::{Session, SessionError};
@@ -266,7 +266,7 @@ impl Reference {
     }
 }
 
-/// The outcome of one frame before it becomes a report line.
+/// The outcome of one frame, in reference pixels, before it becomes a report line.
 struct Registered {
     to_ref: DMat3,
     class: ModelClass,
@@ -277,14 +277,45 @@ struct Registered {
     scores: Vec<(ModelClass, Option<f64>)>,
 }
 
-/// Registers one frame (grey) against the reference. `rng` is the frame's own stream.
-fn register_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut ChaCha8Rng) -> Result<Registered, String> {
-    let pyramid = Pyramid::new(frame.clone(), 5);
+/// Registers frame number `index` (grey, frame size) against `reference`: the matrix from
+/// frame pixels to detail pixels, or why there is none. The frame's RNG stream comes from the
+/// seed and `index`, so a frame's answer does not depend on which frames came before it.
+pub fn register_frame(reference: &Reference, frame: &Gray, settings: &Settings, index: usize) -> Result<FrameReport, String> {
+    let mut rng = ChaCha8Rng::seed_from_u64(settings.seed ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    let r = fit_frame(reference, frame, settings, &mut rng)?;
+    let m = reference.to_detail * r.to_ref;
+    Ok(FrameReport {
+        file: String::new(),
+        status: "ok",
+        error: None,
+        model: Some(r.class),
+        matrix: Some(Transform { class: r.class, m }.to_row_major()),
+        method: Some(r.method),
+        matches: r.matches,
+        inliers: r.inliers,
+        rms_px: r.rms.map(|v| v * reference.to_detail.x_axis.x),
+        scores: r.scores.into_iter().collect(),
+        time_ms: 0.0,
+    })
+}
+
+fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut ChaCha8Rng) -> Result<Registered, String> {
     let gate = settings.gate * frame.width() as f64;
     let [x0, y0, x1, y1] = reference.region;
-    let g = gate.ceil();
-    let search = [(x0 - g).max(0.0) as usize, (y0 - g).max(0.0) as usize, (x1 + g + 1.0) as usize, (y1 + g + 1.0) as usize];
-    let frame_features = describe_all(frame, features::detect(frame, search, &settings.detector));
+    // Everything per frame works on the part the focus region can reach (the region plus the
+    // gate), plus a descriptor patch and some pyramid margin; `offset` maps that crop's
+    // pixels to the frame's.
+    let g = gate.ceil() + (PATCH_RADIUS + 8) as f64;
+    let (w, h) = (frame.width() as f64, frame.height() as f64);
+    let [cx0, cy0, cx1, cy1] = [(x0 - g).clamp(0.0, w), (y0 - g).clamp(0.0, h), (x1 + g + 1.0).clamp(0.0, w), (y1 + g + 1.0).clamp(0.0, h)].map(|v| v as usize);
+    let crop = frame.crop(cx0, cy0, cx1, cy1);
+    let offset = DMat3::from_translation(DVec2::new(cx0 as f64, cy0 as f64));
+    let to_crop = offset.inverse();
+    let pyramid = Pyramid::new(crop.clone(), 5);
+    let mut frame_features = describe_all(&crop, features::detect(&crop, [0, 0, crop.width(), crop.height()], &settings.detector));
+    for f in &mut frame_features {
+        f.pos += DVec2::new(cx0 as f64, cy0 as f64);
+    }
     let matches = features::match_features(&reference.features, &frame_features, &Matcher::default().gate(gate));
     let src: Vec<DVec2> = matches.iter().map(|m| frame_features[m.frame].pos).collect();
     let dst: Vec<DVec2> = matches.iter().map(|m| reference.features[m.reference].pos).collect();
@@ -304,13 +335,13 @@ fn register_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng:
             let class = est.transform.class;
             let inliers = est.inliers.len();
             let rms = Some(est.rms);
-            let init = est.transform.inverse().ok_or("feature fit is singular")?.m;
+            let init = to_crop * est.transform.inverse().ok_or("feature fit is singular")?.m;
             // Refine; keep the feature fit when refinement fails or does not improve the
             // photometric agreement the feature fit starts from.
             let refined = align::align(&reference.pyramid, &pyramid, reference.region, class, init, settings.refine_from, &settings.direct);
             let start = align::align(&reference.pyramid, &pyramid, reference.region, class, init, 0, &settings.direct.iterations(1)).map(|a| a.start_residual);
             let better = |a: &align::Aligned| start.as_ref().map_or(true, |&r0| a.residual <= r0);
-            match refined.ok().filter(better).map(|a| a.warp.inverse()).filter(|m| m.is_finite()) {
+            match refined.ok().filter(better).map(|a| (offset * a.warp).inverse()).filter(|m| m.is_finite()) {
                 Some(m) => Ok(Registered { to_ref: m, class, method: Method::FeaturesDirect, matches: matches.len(), inliers, rms, scores }),
                 None => Ok(Registered { to_ref: est.transform.m, class, method: Method::Features, matches: matches.len(), inliers, rms, scores }),
             }
@@ -322,7 +353,7 @@ fn register_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng:
                 ModelChoice::Fixed(c) => c,
             };
             let radius = (gate / 4.0).ceil() as i32 + 1;
-            let (start, ncc) = align::search_translation(&reference.pyramid, &pyramid, reference.region, DMat3::IDENTITY, 2, radius);
+            let (start, ncc) = align::search_translation(&reference.pyramid, &pyramid, reference.region, to_crop, 2, radius);
             if ncc < 0.5 {
                 return Err(format!("{why}; direct search found no match (best correlation {ncc:.2})"));
             }
@@ -330,7 +361,7 @@ fn register_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng:
             if a.residual > 0.8 {
                 return Err(format!("{why}; direct alignment left a residual of {:.2}", a.residual));
             }
-            Ok(Registered { to_ref: a.warp.inverse(), class, method: Method::Direct, matches: matches.len(), inliers: 0, rms: None, scores: Vec::new() })
+            Ok(Registered { to_ref: (offset * a.warp).inverse(), class, method: Method::Direct, matches: matches.len(), inliers: 0, rms: None, scores: Vec::new() })
         }
     }
 }
@@ -348,34 +379,14 @@ pub fn register(session: &Session, focus: Region, settings: &Settings, mut progr
     for i in 0..session.len() {
         let gray = session.load_frame(i)?.to_gray();
         let t0 = Instant::now();
-        // One RNG stream per frame, from the seed and the frame's index: a frame's answer does
-        // not depend on which other frames were registered before it.
-        let mut rng = ChaCha8Rng::seed_from_u64(settings.seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        let result = register_frame(&reference, &gray, settings, &mut rng);
+        let result = register_frame(&reference, &gray, settings, i);
         let dt = t0.elapsed();
         total += dt;
-        let file = session.frames()[i].file.clone();
-        let time_ms = dt.as_secs_f64() * 1e3;
-        frames.push(match result {
-            Ok(r) => {
-                let m = reference.to_detail * r.to_ref;
-                let scale = reference.to_detail.x_axis.x;
-                FrameReport {
-                    file,
-                    status: "ok",
-                    error: None,
-                    model: Some(r.class),
-                    matrix: Some(Transform { class: r.class, m }.to_row_major()),
-                    method: Some(r.method),
-                    matches: r.matches,
-                    inliers: r.inliers,
-                    rms_px: r.rms.map(|v| v * scale),
-                    scores: r.scores.into_iter().collect(),
-                    time_ms,
-                }
-            }
-            Err(e) => FrameReport { file, status: "failed", error: Some(e), model: None, matrix: None, method: None, matches: 0, inliers: 0, rms_px: None, scores: BTreeMap::new(), time_ms },
-        });
+        let failed = |e| FrameReport { file: String::new(), status: "failed", error: Some(e), model: None, matrix: None, method: None, matches: 0, inliers: 0, rms_px: None, scores: BTreeMap::new(), time_ms: 0.0 };
+        let mut f = result.unwrap_or_else(failed);
+        f.file = session.frames()[i].file.clone();
+        f.time_ms = dt.as_secs_f64() * 1e3;
+        frames.push(f);
         progress(i + 1, session.len());
     }
     Ok(Report { version: 1, detail: Size { width: dw, height: dh }, focus, frames, total_ms: total.as_secs_f64() * 1e3 })

@@ -215,6 +215,21 @@ impl<const C: usize> Raster<C> {
     }
 }
 
+impl<const C: usize> Raster<C> {
+    /// The part `[x0, x1) x [y0, y1)`, copied.
+    ///
+    /// # Panics
+    /// When the rectangle is not inside the image.
+    pub fn crop(&self, x0: usize, y0: usize, x1: usize, y1: usize) -> Self {
+        assert!(x0 <= x1 && y0 <= y1 && x1 <= self.width && y1 <= self.height, "crop outside {self:?}");
+        let mut data = Vec::with_capacity((x1 - x0) * (y1 - y0) * C);
+        for y in y0..y1 {
+            data.extend_from_slice(&self.row(y)[x0 * C..x1 * C]);
+        }
+        Raster { width: x1 - x0, height: y1 - y0, data }
+    }
+}
+
 impl Rgb {
     /// Luma by BT.601 weights in Q8 (77, 150, 29: they sum to 256, so white stays 255),
     /// rounded half up.
