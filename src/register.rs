@@ -22,7 +22,7 @@ use serde::Serialize;
 use crate::align::{self, DirectAlign};
 use crate::estimate::{self, Ransac};
 use crate::features::{self, Detector, Feature, Integral, Matcher, PATCH_RADIUS};
-use crate::geometry::{ModelClass, Transform};
+use crate::geometry::{corner_error, ModelClass, Transform};
 use crate::raster::{resize, Filter, Gray, Pyramid};
 use crate::session::{Session, SessionError};
 
@@ -141,7 +141,9 @@ impl Settings {
         Settings {
             model,
             detector: Detector::default().cell(cell).per_cell(per_cell),
-            ransac: Ransac::default().threshold(1.0).max_iterations(iters),
+            // Feature positions are good to about a pixel (more with noise); direct alignment
+            // makes the fit sub-pixel afterwards.
+            ransac: Ransac::default().threshold(2.0).max_iterations(iters),
             direct: DirectAlign::default().iterations(lk).tolerance(tol),
             refine_from: if p == Preset::Fast { 0 } else { 1 },
             gate: 0.15,
@@ -322,7 +324,12 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
 
     let feature_fit = if matches.len() >= settings.min_matches {
         match settings.model {
-            ModelChoice::Auto => estimate::select(&ModelClass::ALL, &src, &dst, &settings.ransac, None, 0.1, rng).map(|s| (s.chosen, s.scores)),
+            // The noise level that makes the inlier threshold the 95% bound of the transfer
+            // error (t^2 = 5.99 sigma^2 for two degrees of freedom; Hartley & Zisserman 4.7).
+            ModelChoice::Auto => {
+                let sigma = settings.ransac.inlier_threshold() / 5.99f64.sqrt();
+                estimate::select(&ModelClass::ALL, &src, &dst, &settings.ransac, Some(sigma), sigma, rng).map(|s| (s.chosen, s.scores))
+            }
             ModelChoice::Fixed(c) => estimate::ransac(c, &src, &dst, &settings.ransac, rng).map(|e| (e, Vec::new())),
         }
         .map_err(|e| e.to_string())
@@ -336,13 +343,21 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
             let inliers = est.inliers.len();
             let rms = Some(est.rms);
             let init = to_crop * est.transform.inverse().ok_or("feature fit is singular")?.m;
-            // Refine; keep the feature fit when refinement fails or does not improve the
-            // photometric agreement the feature fit starts from.
+            // Refine. Keep the feature fit only when refinement fails, or both moves the region
+            // farther than the inlier threshold allows and scores a worse photometric residual
+            // than the feature fit (a refinement that wandered off); a small move is trusted
+            // even when noise makes the residuals too close to compare.
             let refined = align::align(&reference.pyramid, &pyramid, reference.region, class, init, settings.refine_from, &settings.direct);
             let start = align::align(&reference.pyramid, &pyramid, reference.region, class, init, 0, &settings.direct.iterations(1)).map(|a| a.start_residual);
-            let better = |a: &align::Aligned| start.as_ref().map_or(true, |&r0| a.residual <= r0);
-            match refined.ok().filter(better).map(|a| (offset * a.warp).inverse()).filter(|m| m.is_finite()) {
-                Some(m) => Ok(Registered { to_ref: m, class, method: Method::FeaturesDirect, matches: matches.len(), inliers, rms, scores }),
+            let rect = [x0, y0, x1 - x0, y1 - y0];
+            let feature_fit = Transform { class, m: est.transform.m };
+            let trusted = |a: &align::Aligned, m: &DMat3| {
+                let near = corner_error(&Transform { class, m: *m }, &feature_fit, rect) <= settings.ransac.inlier_threshold();
+                near || start.as_ref().is_ok_and(|&r0| a.residual <= r0)
+            };
+            let refined = refined.ok().map(|a| (a, (offset * a.warp).inverse())).filter(|(a, m)| m.is_finite() && trusted(a, m));
+            match refined {
+                Some((_, m)) => Ok(Registered { to_ref: m, class, method: Method::FeaturesDirect, matches: matches.len(), inliers, rms, scores }),
                 None => Ok(Registered { to_ref: est.transform.m, class, method: Method::Features, matches: matches.len(), inliers, rms, scores }),
             }
         }
@@ -352,12 +367,15 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
                 ModelChoice::Auto => ModelClass::Translation,
                 ModelChoice::Fixed(c) => c,
             };
-            let radius = (gate / 4.0).ceil() as i32 + 1;
-            let (start, ncc) = align::search_translation(&reference.pyramid, &pyramid, reference.region, to_crop, 2, radius);
-            if ncc < 0.5 {
-                return Err(format!("{why}; direct search found no match (best correlation {ncc:.2})"));
+            // Search on the coarsest level (at most 2) where the region still spans 12 pixels.
+            let side = (x1 - x0).min(y1 - y0);
+            let level = (0..=2).rev().find(|&l| side / (1u32 << l) as f64 >= 12.0).unwrap_or(0);
+            let radius = (gate / (1u32 << level) as f64).ceil() as i32 + 1;
+            let (start, ncc, runner_up) = align::search_translation(&reference.pyramid, &pyramid, reference.region, to_crop, level, radius);
+            if ncc < 0.5 || ncc - runner_up < 0.05 {
+                return Err(format!("{why}; direct search found no unique match (best correlation {ncc:.2}, runner-up {runner_up:.2})"));
             }
-            let a = align::align(&reference.pyramid, &pyramid, reference.region, class, start, 2, &settings.direct).map_err(|e| format!("{why}; {e}"))?;
+            let a = align::align(&reference.pyramid, &pyramid, reference.region, class, start, level, &settings.direct).map_err(|e| format!("{why}; {e}"))?;
             if a.residual > 0.8 {
                 return Err(format!("{why}; direct alignment left a residual of {:.2}", a.residual));
             }

@@ -198,8 +198,10 @@ pub fn align(template: &Pyramid<1>, image: &Pyramid<1>, region: [f64; 4], class:
 /// around `init`'s shift, by normalised cross-correlation. The start for [`align`] when no
 /// feature fit is there to give one: Lucas-Kanade only converges from within about a pixel of
 /// the answer at its coarsest level, and a low-texture region's coarse levels carry little.
-/// Returns `init` with its translation replaced (level-0 pixels) and the best correlation.
-pub fn search_translation(template: &Pyramid<1>, image: &Pyramid<1>, region: [f64; 4], init: DMat3, level: usize, radius: i32) -> (DMat3, f64) {
+/// Returns `init` with its translation replaced (level-0 pixels), the best correlation, and
+/// the best correlation more than 2 pixels (of that level) away from it: a runner-up close to
+/// the best means the region's texture repeats or is too weak to say where it is.
+pub fn search_translation(template: &Pyramid<1>, image: &Pyramid<1>, region: [f64; 4], init: DMat3, level: usize, radius: i32) -> (DMat3, f64, f64) {
     let l = level.min(template.len() - 1).min(image.len() - 1);
     let (t, img) = (template.level(l), image.level(l));
     let lm = level_matrix(l);
@@ -212,7 +214,7 @@ pub fn search_translation(template: &Pyramid<1>, image: &Pyramid<1>, region: [f6
     let centre_shift = (base.x / base.z - (x0 + x1) as f64 / 2.0, base.y / base.z - (y0 + y1) as f64 / 2.0);
     let (sx, sy) = (centre_shift.0.round() as i64, centre_shift.1.round() as i64);
     let (w, h) = (img.width() as i64, img.height() as i64);
-    let mut best = (f64::NEG_INFINITY, sx, sy);
+    let mut scores = Vec::new();
     for dy in -radius as i64..=radius as i64 {
         for dx in -radius as i64..=radius as i64 {
             let (ox, oy) = (sx + dx, sy + dy);
@@ -236,11 +238,11 @@ pub fn search_translation(template: &Pyramid<1>, image: &Pyramid<1>, region: [f6
             let cov = sti - st * si / n;
             let den = ((stt - st * st / n) * (sii - si * si / n)).sqrt();
             let ncc = if den > 0.0 { cov / den } else { 0.0 };
-            if ncc > best.0 {
-                best = (ncc, ox, oy);
-            }
+            scores.push((ncc, ox, oy));
         }
     }
+    let best = scores.iter().copied().fold((f64::NEG_INFINITY, sx, sy), |b, s| if s.0 > b.0 { s } else { b });
+    let second = scores.iter().filter(|s| (s.1 - best.1).abs() > 2 || (s.2 - best.2).abs() > 2).map(|s| s.0).fold(f64::NEG_INFINITY, f64::max);
     let scale = (1u64 << l) as f64;
     let shift = DVec2::new(best.1 as f64, best.2 as f64) * scale;
     let mut m = init;
@@ -249,7 +251,7 @@ pub fn search_translation(template: &Pyramid<1>, image: &Pyramid<1>, region: [f6
     let now = init * c0.extend(1.0);
     let delta = c0 + shift - DVec2::new(now.x / now.z, now.y / now.z);
     m = DMat3::from_translation(delta) * m;
-    (m, best.0)
+    (m, best.0, second)
 }
 
 /// One level of [`align`]: Gauss-Newton steps from `warp` (level 0 coordinates); the new warp,

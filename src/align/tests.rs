@@ -43,7 +43,7 @@ fn each_plane_from_a_coarse_search_to_sub_pixel() {
         let (r, rect) = region(&s, k);
         for i in [0, 3, 5, 7] {
             let frame = Pyramid::new(s.scene.frame(i).to_gray(), 4);
-            let (start, _) = search_translation(&s.template, &frame, r, DMat3::IDENTITY, 2, 4);
+            let (start, _, _) = search_translation(&s.template, &frame, r, DMat3::IDENTITY, 2, 4);
             for class in [ModelClass::Translation, ModelClass::Homography] {
                 let a = align(&s.template, &frame, r, class, start, 2, &DirectAlign::default()).unwrap();
                 let est = Transform { class, m: a.warp.inverse() };

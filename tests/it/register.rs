@@ -229,3 +229,68 @@ fn same_seed_same_report_on_every_target() {
     let want: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&golden).unwrap()).unwrap();
     assert_json_close(&got, &want, 1e-9, "report");
 }
+
+/// A session of `frames` with `detail`, in a temporary folder.
+fn session_of(detail: &painted_aperture::raster::Rgb, frames: &[painted_aperture::raster::Rgb]) -> (Session, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    let mut w = SessionWriter::create(dir.path(), Mode::Stream, Default::default(), detail, None).unwrap();
+    for f in frames {
+        w.add_frame(f, FrameEntry::default()).unwrap();
+    }
+    (w.finish().unwrap(), dir)
+}
+
+/// Adds noise of standard deviation `sigma` grey levels (the mean of 12 uniforms, a close
+/// Gaussian with integer-free, libm-free arithmetic), clamped to 0..=255.
+fn noisy(img: &painted_aperture::raster::Rgb, sigma: f64, seed: u64) -> painted_aperture::raster::Rgb {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let data = img.as_slice().iter().map(|&v| (v as f64 + sigma * ((0..12).map(|_| rng.random::<f64>()).sum::<f64>() - 6.0)).round().clamp(0.0, 255.0) as u8).collect();
+    painted_aperture::raster::Rgb::from_vec(img.width(), img.height(), data).unwrap()
+}
+
+#[test]
+fn noise_small_regions_and_featureless_frames() {
+    let s = synthetic();
+    let every = |k: usize| (0..s.scene.offsets.len()).step_by(k).collect::<Vec<_>>();
+    // Sigma 10 grey levels on every frame (the detail stays clean, as a still would be).
+    let frames: Vec<_> = every(3).iter().map(|&i| noisy(&s.scene.frame(i), 10.0, i as u64)).collect();
+    let (session, _d) = session_of(&s.scene.detail(), &frames);
+    let [x, y, w, h] = s.scene.plane_region(1, 160, 120).unwrap();
+    let focus = Region { x: x as u32, y: y as u32, w: w as u32, h: h as u32 };
+    let report = register(&session, focus, &Settings::preset(Preset::Balanced, ModelChoice::Auto, 1), |_, _| {}).unwrap();
+    let idx = every(3);
+    let e = errors(&report, |j| DMat3::from_cols_array(&s.scene.frame_to_detail(idx[j], 1)).transpose(), focus.rect());
+    let worst = e.iter().copied().fold(0.0, f64::max);
+    eprintln!("noise sigma 10: median {:.3} px, worst {worst:.3} px", median(&e));
+    // (The worst frames are the ones where the noisy matches make GRIC keep a similarity.)
+    assert!(median(&e) <= 0.1 && worst <= 0.75, "noise: median {} worst {worst}", median(&e));
+
+    // A 48x36 focus region (detail pixels: 24x18 in the frames).
+    let [x, y, _, _] = s.scene.plane_region(2, 48, 36).unwrap();
+    let focus = Region { x: x as u32, y: y as u32, w: 48, h: 36 };
+    let report = register(&s.session, focus, &Settings::preset(Preset::Accurate, ModelChoice::Auto, 1), |_, _| {}).unwrap();
+    let e = errors(&report, |i| DMat3::from_cols_array(&s.scene.frame_to_detail(i, 2)).transpose(), focus.rect());
+    let worst = e.iter().copied().fold(0.0, f64::max);
+    eprintln!("48x36 region: median {:.3} px, worst {worst:.3} px", median(&e));
+    assert!(median(&e) <= 0.15 && worst <= 0.5, "48x36: median {} worst {worst}", median(&e));
+
+    // Flat and saturated frames: every frame fails with a reason, none gets a matrix.
+    for v in [0u8, 255] {
+        let flat = painted_aperture::raster::Rgb::from_fn(400, 300, |_, _| [v; 3]);
+        let (session, _d) = session_of(&s.scene.detail(), &[flat.clone(), flat]);
+        let report = register(&session, Region { x: 300, y: 200, w: 100, h: 80 }, &Settings::preset(Preset::Fast, ModelChoice::Auto, 1), |_, _| {}).unwrap();
+        for f in &report.frames {
+            assert!(f.status == "failed" && f.matrix.is_none() && f.error.as_deref().is_some_and(|e| !e.is_empty()), "{f:?}");
+        }
+    }
+}
+
+#[test]
+fn focus_region_outside_the_detail_is_an_error() {
+    let s = chess();
+    let e = register(&s, Region { x: 1300, y: 700, w: 200, h: 50 }, &Settings::preset(Preset::Fast, ModelChoice::Auto, 1), |_, _| {}).unwrap_err();
+    assert!(e.to_string().contains("outside the 1400x800 detail"), "{e}");
+    assert!("10,10,0,5".parse::<Region>().unwrap_err().contains("zero area"));
+    assert!("10,10,5".parse::<Region>().is_err() && "a,1,2,3".parse::<Region>().is_err() && "-1,0,4,4".parse::<Region>().is_err());
+}
