@@ -21,7 +21,7 @@ use serde::Serialize;
 
 use crate::align::{self, DirectAlign};
 use crate::estimate::{self, Ransac};
-use crate::features::{self, Detector, Feature, Integral, Matcher, PATCH_RADIUS};
+use crate::features::{self, BoxSums, Detector, Feature, Matcher, PATCH_RADIUS};
 use crate::geometry::{corner_error, ModelClass, Transform};
 use crate::raster::{resize, Filter, Gray, Pyramid};
 use crate::session::{Session, SessionError};
@@ -236,9 +236,9 @@ fn scaling(from: (usize, usize), to: (usize, usize)) -> DMat3 {
 }
 
 fn describe_all(img: &Gray, pts: Vec<(DVec2, i32)>) -> Vec<Feature> {
-    let integral = Integral::new(img);
+    let boxes = BoxSums::new(img);
     let positions: Vec<DVec2> = pts.iter().map(|p| p.0).collect();
-    features::describe(img, &integral, &positions)
+    features::describe(img, &boxes, &positions)
         .into_iter()
         .zip(pts)
         .filter_map(|(d, (pos, score))| d.map(|desc| Feature { pos, score, desc }))
@@ -313,7 +313,8 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
     let crop = frame.crop(cx0, cy0, cx1, cy1);
     let offset = DMat3::from_translation(DVec2::new(cx0 as f64, cy0 as f64));
     let to_crop = offset.inverse();
-    let pyramid = Pyramid::new(crop.clone(), 5);
+    // Levels: refinement starts at `refine_from`, the featureless search at level 2 at most.
+    let pyramid = Pyramid::new(crop.clone(), settings.refine_from.max(2) + 1);
     let mut frame_features = describe_all(&crop, features::detect(&crop, [0, 0, crop.width(), crop.height()], &settings.detector));
     for f in &mut frame_features {
         f.pos += DVec2::new(cx0 as f64, cy0 as f64);
@@ -348,12 +349,14 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
             // than the feature fit (a refinement that wandered off); a small move is trusted
             // even when noise makes the residuals too close to compare.
             let refined = align::align(&reference.pyramid, &pyramid, reference.region, class, init, settings.refine_from, &settings.direct);
-            let start = align::align(&reference.pyramid, &pyramid, reference.region, class, init, 0, &settings.direct.iterations(1)).map(|a| a.start_residual);
             let rect = [x0, y0, x1 - x0, y1 - y0];
             let feature_fit = Transform { class, m: est.transform.m };
             let trusted = |a: &align::Aligned, m: &DMat3| {
-                let near = corner_error(&Transform { class, m: *m }, &feature_fit, rect) <= settings.ransac.inlier_threshold();
-                near || start.as_ref().is_ok_and(|&r0| a.residual <= r0)
+                corner_error(&Transform { class, m: *m }, &feature_fit, rect) <= settings.ransac.inlier_threshold() || {
+                    // The residual the feature fit itself scores (one pass at level 0).
+                    let start = align::align(&reference.pyramid, &pyramid, reference.region, class, init, 0, &settings.direct.iterations(1));
+                    start.is_ok_and(|s| a.residual <= s.start_residual)
+                }
             };
             let refined = refined.ok().map(|a| (a, (offset * a.warp).inverse())).filter(|(a, m)| m.is_finite() && trusted(a, m));
             match refined {

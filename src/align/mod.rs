@@ -139,6 +139,28 @@ fn sample(img: &Gray, x: f64, y: f64) -> Option<f64> {
     Some(top * (1.0 - fy) + bottom * fy)
 }
 
+/// Adds `sign * sd sd^T` to the lower triangle of `h` (the first `k` rows and columns).
+fn accumulate_outer(h: &mut [[f64; 8]; 8], sd: &[f64; 8], k: usize, sign: f64) {
+    for r in 0..k {
+        let a = sign * sd[r];
+        for (q, hq) in h[r][..=r].iter_mut().enumerate() {
+            *hq += a * sd[q];
+        }
+    }
+}
+
+/// Mean and standard deviation.
+fn mean_std(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut n, mut s1, mut s2) = (0.0, 0.0, 0.0);
+    for v in values {
+        n += 1.0;
+        s1 += v;
+        s2 += v * v;
+    }
+    let m = s1 / n;
+    (m, (s2 / n - m * m).max(0.0).sqrt())
+}
+
 /// Solves the symmetric positive-definite `k x k` system by Cholesky; `None` when it is not
 /// positive definite enough (relative pivot under 1e-12).
 fn solve_spd(a: &[[f64; 8]; 8], b: &[f64; 8], k: usize) -> Option<[f64; 8]> {
@@ -285,46 +307,67 @@ fn align_level(t: &Gray, img: &Gray, l: usize, region: [f64; 4], class: ModelCla
             pts.push((DVec2::new(x as f64, y as f64), tp(x, y), sd));
         }
     }
+    // The Gauss-Newton matrix of all template pixels, once (the point of the inverse-
+    // compositional form); pixels whose warped position leaves the frame are taken out of it
+    // per iteration.
+    let mut hess_all = [[0.0; 8]; 8];
+    for (_, _, sd) in &pts {
+        accumulate_outer(&mut hess_all, sd, k, 1.0);
+    }
+    let (mt_all, st_all) = mean_std(pts.iter().map(|p| p.1));
     let mut wl = lm * warp * lm.inverse();
     let mut last = (f64::INFINITY, 0);
     let mut start = None;
+    // Coarse levels may use few pixels (their answer is only a start); level 0 must have the
+    // configured minimum.
+    let need = if l == 0 { cfg.min_pixels } else { COARSE_MIN_PIXELS.max(2 * k) };
+    let mut samples = vec![f64::NAN; pts.len()];
     for _ in 0..cfg.iterations {
-        // Warped samples and the normalisation over the pixels both images see.
-        let samples: Vec<Option<f64>> = pts.iter().map(|(p, _, _)| {
+        // Warped samples (NaN outside the frame) and the normalisation over the pixels both
+        // images see.
+        let (mut n, mut si1, mut si2) = (0usize, 0.0, 0.0);
+        let mut outside = Vec::new();
+        for (i, (p, _, _)) in pts.iter().enumerate() {
             let q = wl * p.extend(1.0);
-            sample(img, q.x / q.z, q.y / q.z)
-        }).collect();
-        let valid: Vec<usize> = (0..pts.len()).filter(|&i| samples[i].is_some()).collect();
-        // Coarse levels may use few pixels (their answer is only a start); level 0 must have
-        // the configured minimum.
-        let need = if l == 0 { cfg.min_pixels } else { COARSE_MIN_PIXELS.max(2 * k) };
-        if valid.len() < need {
-            return Err(AlignError::TooFewPixels { have: valid.len(), need });
+            match sample(img, q.x / q.z, q.y / q.z) {
+                Some(v) => {
+                    samples[i] = v;
+                    n += 1;
+                    si1 += v;
+                    si2 += v * v;
+                }
+                None => {
+                    samples[i] = f64::NAN;
+                    outside.push(i);
+                }
+            }
         }
-        let n = valid.len() as f64;
-        let stats = |f: &dyn Fn(usize) -> f64| {
-            let m = valid.iter().map(|&i| f(i)).sum::<f64>() / n;
-            let var = valid.iter().map(|&i| (f(i) - m).powi(2)).sum::<f64>() / n;
-            (m, var.sqrt())
-        };
-        let (mt, st) = stats(&|i| pts[i].1);
-        let (mi, si) = stats(&|i| samples[i].expect("valid"));
+        if n < need {
+            return Err(AlignError::TooFewPixels { have: n, need });
+        }
+        let nf = n as f64;
+        let (mt, st) = if outside.is_empty() { (mt_all, st_all) } else { mean_std(pts.iter().zip(&samples).filter(|(_, v)| !v.is_nan()).map(|(p, _)| p.1)) };
+        let mi = si1 / nf;
+        let si = (si2 / nf - mi * mi).max(0.0).sqrt();
         if st < 1e-6 || si < 1e-6 {
             return Err(AlignError::Flat);
         }
-        let mut hess = [[0.0; 8]; 8];
+        let mut hess = hess_all;
+        for &i in &outside {
+            accumulate_outer(&mut hess, &pts[i].2, k, -1.0);
+        }
         let mut rhs = [0.0; 8];
         let mut sse = 0.0;
-        for &i in &valid {
-            let (_, tv, sd) = &pts[i];
+        let gain = st / si;
+        for ((_, tv, sd), &v) in pts.iter().zip(&samples) {
+            if v.is_nan() {
+                continue;
+            }
             // Error in template units: the frame normalised to the template's mean and spread.
-            let e = (samples[i].expect("valid") - mi) * (st / si) - (tv - mt);
+            let e = (v - mi) * gain - (tv - mt);
             sse += e * e;
             for r in 0..k {
                 rhs[r] += sd[r] * e;
-                for q in 0..=r {
-                    hess[r][q] += sd[r] * sd[q];
-                }
             }
         }
         for r in 1..k {
@@ -333,6 +376,7 @@ fn align_level(t: &Gray, img: &Gray, l: usize, region: [f64; 4], class: ModelCla
                 row[r] = lower[0][q];
             }
         }
+        let valid_len = n;
         let dp = solve_spd(&hess, &rhs, k).ok_or(AlignError::Singular(class))?;
         let step = norm.inverse() * increment(class, &dp[..k]) * norm;
         let inv = step.inverse();
@@ -340,7 +384,7 @@ fn align_level(t: &Gray, img: &Gray, l: usize, region: [f64; 4], class: ModelCla
         if !wl.is_finite() {
             return Err(AlignError::Diverged);
         }
-        last = ((sse / n).sqrt() / st, valid.len());
+        last = ((sse / nf).sqrt() / st, valid_len);
         start.get_or_insert(last.0);
         // Largest motion of a region corner caused by this step.
         let moved = [(lx0, ly0), (lx1, ly0), (lx0, ly1), (lx1, ly1)]

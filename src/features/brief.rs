@@ -1,5 +1,5 @@
 //! BRIEF-256 (Calonder et al. 2010) with ORB's smoothing: each of the 256 bits compares the
-//! sums of two 5x5 boxes in a 31x31 patch, read from an integral image (so no blur pass).
+//! sums of two 5x5 boxes in a 31x31 patch, read from an image of box sums ([`BoxSums`]).
 //! The test pattern is fixed: drawn once from a seeded ChaCha stream with integer arithmetic
 //! only (a bell-shaped mean of three uniform offsets), so it is the same on every target.
 
@@ -39,39 +39,51 @@ fn pattern() -> &'static [[(i32, i32); 2]; 256] {
     })
 }
 
-/// Summed-area table with a zero first row and column: `(w + 1) x (h + 1)` u32 (at most
-/// 255 * w * h, so images up to 16.8 M pixels).
-pub struct Integral {
+/// 5x5 box sums of an image (u16: at most 25 * 255 = 6375), the smoothed image the tests
+/// compare; `sums[y * w + x]` is the box centred at (x, y), 0 within 2 pixels of the border.
+/// Built by two separable passes of row-wide u16 adds (vectorized); each descriptor bit is
+/// then two loads and a compare.
+pub struct BoxSums {
     w: usize,
-    sums: Vec<u32>,
+    sums: Vec<u16>,
 }
 
-impl Integral {
-    /// The table of `img`.
+impl BoxSums {
+    /// The box sums of `img`.
     pub fn new(img: &Gray) -> Self {
         let (w, h) = (img.width(), img.height());
-        let mut sums = vec![0u32; (w + 1) * (h + 1)];
-        for y in 0..h {
-            let mut run = 0u32;
-            for x in 0..w {
-                run += img.row(y)[x] as u32;
-                sums[(y + 1) * (w + 1) + x + 1] = sums[y * (w + 1) + x + 1] + run;
+        let r = BOX as usize;
+        let mut sums = vec![0u16; w * h];
+        if w > 2 * r && h > 2 * r {
+            let n = w - 2 * r;
+            // Horizontal 5-sums of every row, then vertical 5-sums of those.
+            let mut rows = vec![0u16; h * n];
+            for (y, out) in rows.chunks_exact_mut(n).enumerate() {
+                let src = img.row(y);
+                out.iter_mut().zip(&src[..n]).for_each(|(o, &v)| *o = v as u16);
+                for k in 1..=2 * r {
+                    out.iter_mut().zip(&src[k..k + n]).for_each(|(o, &v)| *o += v as u16);
+                }
+            }
+            for y in r..h - r {
+                let out = &mut sums[y * w + r..y * w + r + n];
+                out.copy_from_slice(&rows[(y - r) * n..][..n]);
+                for k in 1..=2 * r {
+                    out.iter_mut().zip(&rows[(y - r + k) * n..][..n]).for_each(|(o, &v)| *o += v);
+                }
             }
         }
-        Integral { w, sums }
+        BoxSums { w, sums }
     }
 
-    /// Sum of the 5x5 box centred at (x, y); the box must lie inside the image.
-    fn box5(&self, x: i32, y: i32) -> u32 {
-        let s = self.w + 1;
-        let (x0, y0, x1, y1) = ((x - BOX) as usize, (y - BOX) as usize, (x + BOX + 1) as usize, (y + BOX + 1) as usize);
-        self.sums[y1 * s + x1] + self.sums[y0 * s + x0] - self.sums[y0 * s + x1] - self.sums[y1 * s + x0]
+    fn at(&self, x: i32, y: i32) -> u16 {
+        self.sums[y as usize * self.w + x as usize]
     }
 }
 
 /// Descriptors of features at `points` (rounded to the nearest pixel); `None` for a point
 /// whose patch leaves the image.
-pub fn describe(img: &Gray, integral: &Integral, points: &[DVec2]) -> Vec<Option<Descriptor>> {
+pub fn describe(img: &Gray, boxes: &BoxSums, points: &[DVec2]) -> Vec<Option<Descriptor>> {
     let r = PATCH_RADIUS as f64 - 1.0;
     let (w, h) = (img.width() as f64, img.height() as f64);
     points
@@ -84,7 +96,7 @@ pub fn describe(img: &Gray, integral: &Integral, points: &[DVec2]) -> Vec<Option
             let (x, y) = (x as i32, y as i32);
             let mut d = [0u64; 4];
             for (i, [a, b]) in pattern().iter().enumerate() {
-                if integral.box5(x + a.0, y + a.1) < integral.box5(x + b.0, y + b.1) {
+                if boxes.at(x + a.0, y + a.1) < boxes.at(x + b.0, y + b.1) {
                     d[i / 64] |= 1 << (i % 64);
                 }
             }
@@ -106,7 +118,12 @@ mod tests {
     fn descriptors_follow_the_texture() {
         let img = Gray::from_fn(80, 80, |x, y| [((x * 7 + y * 13) % 29 * 8) as u8]);
         let shifted = Gray::from_fn(80, 80, |x, y| [(((x + 3) * 7 + y * 13) % 29 * 8) as u8]);
-        let (ia, ib) = (Integral::new(&img), Integral::new(&shifted));
+        let (ia, ib) = (BoxSums::new(&img), BoxSums::new(&shifted));
+        // Box sums against their definition.
+        for (x, y) in [(2, 2), (40, 17), (77, 77)] {
+            let want: u32 = (y - 2..=y + 2).flat_map(|v| (x - 2..=x + 2).map(move |u| (u, v))).map(|(u, v)| img.pixel(u, v)[0] as u32).sum();
+            assert_eq!(ia.at(x as i32, y as i32) as u32, want, "box at ({x}, {y})");
+        }
         let p = DVec2::new(40.0, 40.0);
         let a = describe(&img, &ia, &[p])[0].unwrap();
         let same = describe(&shifted, &ib, &[p - DVec2::new(3.0, 0.0)])[0].unwrap();
