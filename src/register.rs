@@ -133,10 +133,12 @@ pub struct Settings {
 impl Settings {
     /// The settings of a preset.
     pub fn preset(p: Preset, model: ModelChoice, seed: u64) -> Settings {
-        let (cell, per_cell, iters, lk, tol) = match p {
-            Preset::Fast => (16, 1, 100, 8, 1e-2),
-            Preset::Balanced => (12, 2, 400, 20, 2e-3),
-            Preset::Accurate => (8, 3, 2000, 50, 2e-4),
+        // The gate is the largest expected motion of the focus region between the detail and
+        // a frame, as a fraction of the frame width: `fast` assumes a steady hand (8%).
+        let (cell, per_cell, iters, lk, tol, gate) = match p {
+            Preset::Fast => (16, 1, 100, 8, 1e-2, 0.08),
+            Preset::Balanced => (12, 2, 400, 20, 2e-3, 0.15),
+            Preset::Accurate => (10, 2, 2000, 50, 2e-4, 0.15),
         };
         Settings {
             model,
@@ -146,7 +148,7 @@ impl Settings {
             ransac: Ransac::default().threshold(2.0).max_iterations(iters),
             direct: DirectAlign::default().iterations(lk).tolerance(tol),
             refine_from: if p == Preset::Fast { 0 } else { 1 },
-            gate: 0.15,
+            gate,
             min_matches: 8,
             seed,
         }

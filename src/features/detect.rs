@@ -67,18 +67,25 @@ pub fn detect(img: &Gray, region: [usize; 4], cfg: &Detector) -> Vec<(DVec2, i32
     let mut resp = vec![0i32; crop.len()];
     kernels::harris(&crop, cw, cy1 - cy0, &mut resp);
     let r = |x: usize, y: usize| resp[(y - cy0) * cw + (x - cx0)];
+    let row = |y: usize| &resp[(y - cy0) * cw..][..cw];
 
     let (gw, gh) = ((x1 - x0).div_ceil(cfg.cell), (y1 - y0).div_ceil(cfg.cell));
     let mut cells: Vec<Vec<(i32, usize, usize)>> = vec![Vec::new(); gw * gh];
     for y in y0..y1 {
+        let (up, mid, down) = (row(y - 1), row(y), row(y + 1));
         for x in x0..x1 {
-            let v = r(x, y);
-            if v < cfg.min_response {
-                continue;
-            }
+            let i = x - cx0;
+            let v = mid[i];
             // Strict maximum over the 8 neighbours; on a tie the first in raster order wins.
-            let peak = [(-1, -1), (0, -1), (1, -1), (-1, 0)].iter().all(|&(dx, dy)| v > r(x.wrapping_add_signed(dx), y.wrapping_add_signed(dy)))
-                && [(1, 0), (-1, 1), (0, 1), (1, 1)].iter().all(|&(dx, dy)| v >= r(x.wrapping_add_signed(dx), y.wrapping_add_signed(dy)));
+            let peak = v >= cfg.min_response
+                && v > up[i - 1]
+                && v > up[i]
+                && v > up[i + 1]
+                && v > mid[i - 1]
+                && v >= mid[i + 1]
+                && v >= down[i - 1]
+                && v >= down[i]
+                && v >= down[i + 1];
             if peak {
                 cells[(y - y0) / cfg.cell * gw + (x - x0) / cfg.cell].push((v, x, y));
             }
