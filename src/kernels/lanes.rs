@@ -160,9 +160,10 @@ fn v_mac(acc: &mut [u32], row: &[u16], w: u16) {
 
 /// Harris response; bit-identical to [`super::scalar::harris`].
 ///
-/// Row passes: central differences into i16 gradient rows, their products into i32 images,
-/// a vertical 5-row sum (rows clamped), a horizontal 5-tap sum over a replicate-padded row,
-/// then the response in i64 lanes.
+/// Row passes: central differences into i16 gradient rows, their products into a ring of
+/// five i32 rows (the window's height; rows clamped at the borders), a vertical 5-row sum, a
+/// horizontal 5-tap sum over a replicate-padded row, then the response in i64 lanes. Memory
+/// is a few rows, not images.
 ///
 /// # Panics
 /// When a buffer's length does not match `width * height`.
@@ -175,45 +176,52 @@ pub fn harris(src: &[u8], width: usize, height: usize, out: &mut [i32]) {
     if w == 0 || h == 0 {
         return;
     }
-    let row = |y: usize| &src[y * w..][..w];
-    // Products of the gradients, one i32 image each.
-    let mut pxx = vec![0i32; w * h];
-    let mut pyy = vec![0i32; w * h];
-    let mut pxy = vec![0i32; w * h];
-    let (mut gx, mut gy) = (vec![0i16; w], vec![0i16; w]);
-    for y in 0..h {
-        let (up, mid, down) = (row(y.saturating_sub(1)), row(y), row((y + 1).min(h - 1)));
-        if w > 1 {
-            gx[0] = mid[1] as i16 - mid[0] as i16;
-            gx[w - 1] = mid[w - 1] as i16 - mid[w - 2] as i16;
-            for ((g, &a), &b) in gx[1..w - 1].iter_mut().zip(&mid[2..]).zip(&mid[..w - 2]) {
-                *g = a as i16 - b as i16;
-            }
-        } else {
-            gx[0] = 0;
-        }
-        for ((g, &a), &b) in gy.iter_mut().zip(down).zip(up) {
-            *g = a as i16 - b as i16;
-        }
-        let o = y * w;
-        products(&gx, &gy, &mut pxx[o..o + w], &mut pyy[o..o + w], &mut pxy[o..o + w]);
-    }
     let r = HARRIS_RADIUS;
+    let taps = 2 * r + 1;
+    let row = |y: usize| &src[y * w..][..w];
+    // ring[slot] holds the products of source row `held[slot]`; rows of one window are
+    // consecutive, so `row % taps` never collides inside it.
+    let mut ring = vec![[vec![0i32; w], vec![0i32; w], vec![0i32; w]]; taps];
+    let mut held = vec![usize::MAX; taps];
+    let (mut gx, mut gy) = (vec![0i16; w], vec![0i16; w]);
     let mut vs = [vec![0i32; w + 2 * r], vec![0i32; w + 2 * r], vec![0i32; w + 2 * r]];
     let mut hs = [vec![0i32; w], vec![0i32; w], vec![0i32; w]];
     for y in 0..h {
-        for (img, (v, hsum)) in [&pxx, &pyy, &pxy].into_iter().zip(vs.iter_mut().zip(hs.iter_mut())) {
+        for k in 0..taps {
+            let sy = (y + k).saturating_sub(r).min(h - 1);
+            let slot = sy % taps;
+            if held[slot] == sy {
+                continue;
+            }
+            held[slot] = sy;
+            let (up, mid, down) = (row(sy.saturating_sub(1)), row(sy), row((sy + 1).min(h - 1)));
+            if w > 1 {
+                gx[0] = mid[1] as i16 - mid[0] as i16;
+                gx[w - 1] = mid[w - 1] as i16 - mid[w - 2] as i16;
+                for ((g, &a), &b) in gx[1..w - 1].iter_mut().zip(&mid[2..]).zip(&mid[..w - 2]) {
+                    *g = a as i16 - b as i16;
+                }
+            } else {
+                gx[0] = 0;
+            }
+            for ((g, &a), &b) in gy.iter_mut().zip(down).zip(up) {
+                *g = a as i16 - b as i16;
+            }
+            let [xx, yy, xy] = &mut ring[slot];
+            products(&gx, &gy, xx, yy, xy);
+        }
+        for (c, (v, hsum)) in vs.iter_mut().zip(hs.iter_mut()).enumerate() {
             let body = &mut v[r..r + w];
             body.fill(0);
-            for k in 0..=2 * r {
+            for k in 0..taps {
                 let sy = (y + k).saturating_sub(r).min(h - 1);
-                add_into(body, &img[sy * w..][..w]);
+                add_into(body, &ring[sy % taps][c]);
             }
             let (first, last) = (v[r], v[r + w - 1]);
             v[..r].fill(first);
             v[r + w..].fill(last);
             hsum.copy_from_slice(&v[..w]);
-            for k in 1..=2 * r {
+            for k in 1..taps {
                 add_into(hsum, &v[k..k + w]);
             }
         }
