@@ -31,7 +31,7 @@ fn assert_error(o: &Output, needles: &[&str]) {
 
 #[test]
 fn every_subcommand_has_help() {
-    for sub in [&["--help"][..], &["demo", "--help"], &["import", "--help"], &["cameras", "--help"]] {
+    for sub in [&["--help"][..], &["demo", "--help"], &["import", "--help"], &["register", "--help"], &["bench", "--help"], &["cameras", "--help"]] {
         let o = aperture(sub);
         assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("Usage"), "{sub:?}");
     }
@@ -153,5 +153,34 @@ fn import_killed_after_k_frames_leaves_k_incomplete() {
         assert_eq!((loaded.len(), loaded.is_complete()), (k, false), "k = {k}");
         assert_eq!(loaded.load_frame(k - 1).unwrap(), img);
         assert_eq!(fs::read_dir(s.join("frames")).unwrap().count(), k, "only finished frames on disk");
+    }
+}
+
+#[test]
+fn register_writes_the_report_and_refuses_bad_regions() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("r.json");
+    let chess = data("chess");
+    let (chess, json_s) = (chess.to_str().unwrap(), json.to_str().unwrap());
+    let o = aperture(&["register", chess, "--focus", "970,440,90,160", "--preset", "fast", "--seed", "3", "--json", json_s]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("24 of 24 frames registered"));
+    let v: serde_json::Value = serde_json::from_str(&fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!((v["version"].as_u64(), v["detail"]["width"].as_u64(), v["frames"].as_array().map(Vec::len)), (Some(1), Some(1400), Some(24)));
+    for f in v["frames"].as_array().unwrap() {
+        assert_eq!(f["status"], "ok");
+        assert_eq!(f["matrix"].as_array().map(Vec::len), Some(9));
+        assert!(f["model"].is_string() && f["time_ms"].is_number() && f["file"].as_str().unwrap().starts_with("frames/"));
+    }
+    // A region outside the detail: exit 1, one line, no report.
+    let other = dir.path().join("x.json");
+    assert_error(&aperture(&["register", chess, "--focus", "1350,0,100,100", "--json", other.to_str().unwrap()]), &["focus region", "outside", "1400x800"]);
+    assert!(!other.exists());
+    // Malformed and zero-area regions, unknown models: usage errors (exit 2).
+    for bad in [&["--focus", "1,2,3"][..], &["--focus", "0,0,0,10"], &["--focus", "1,1,5,5", "--model", "cubic"]] {
+        let mut args = vec!["register", chess, "--json", other.to_str().unwrap()];
+        args.extend_from_slice(bad);
+        let o = aperture(&args);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", stderr(&o));
     }
 }
