@@ -126,6 +126,8 @@ pub struct Settings {
     pub gate: f64,
     /// Fewest matches before falling back to direct alignment alone.
     pub min_matches: usize,
+    /// Steer descriptors to each feature's orientation (survives camera roll).
+    pub oriented: bool,
     /// The RNG seed.
     pub seed: u64,
 }
@@ -150,6 +152,7 @@ impl Settings {
             refine_from: if p == Preset::Fast { 0 } else { 1 },
             gate,
             min_matches: 8,
+            oriented: p == Preset::Accurate,
             seed,
         }
     }
@@ -237,10 +240,10 @@ fn scaling(from: (usize, usize), to: (usize, usize)) -> DMat3 {
     DMat3::from_cols_array(&[sx, 0.0, 0.0, 0.0, sy, 0.0, 0.5 * sx - 0.5, 0.5 * sy - 0.5, 1.0])
 }
 
-fn describe_all(img: &Gray, pts: Vec<(DVec2, i32)>) -> Vec<Feature> {
+fn describe_all(img: &Gray, pts: Vec<(DVec2, i32)>, oriented: bool) -> Vec<Feature> {
     let boxes = BoxSums::new(img);
     let positions: Vec<DVec2> = pts.iter().map(|p| p.0).collect();
-    features::describe(img, &boxes, &positions)
+    features::describe(img, &boxes, &positions, oriented)
         .into_iter()
         .zip(pts)
         .filter_map(|(d, (pos, score))| d.map(|desc| Feature { pos, score, desc }))
@@ -260,7 +263,7 @@ impl Reference {
         let b = to_ref * DVec2::new(x + w - 0.5, y + h - 0.5).extend(1.0);
         let region = [a.x + 0.5, a.y + 0.5, b.x - 0.5, b.y - 0.5].map(|v| v.max(0.0));
         let r = [region[0].floor() as usize, region[1].floor() as usize, region[2].ceil() as usize + 1, region[3].ceil() as usize + 1];
-        let features = describe_all(&small, features::detect(&small, r, &settings.detector));
+        let features = describe_all(&small, features::detect(&small, r, &settings.detector), settings.oriented);
         Reference { pyramid: Pyramid::new(small, 5), features, region, to_detail }
     }
 
@@ -317,7 +320,7 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
     let to_crop = offset.inverse();
     // Levels: refinement starts at `refine_from`, the featureless search at level 2 at most.
     let pyramid = Pyramid::new(crop.clone(), settings.refine_from.max(2) + 1);
-    let mut frame_features = describe_all(&crop, features::detect(&crop, [0, 0, crop.width(), crop.height()], &settings.detector));
+    let mut frame_features = describe_all(&crop, features::detect(&crop, [0, 0, crop.width(), crop.height()], &settings.detector), settings.oriented);
     for f in &mut frame_features {
         f.pos += DVec2::new(cx0 as f64, cy0 as f64);
     }

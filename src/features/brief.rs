@@ -21,22 +21,68 @@ const REACH: i32 = 15;
 /// Distance from a feature to the image border for its descriptor to fit.
 pub const PATCH_RADIUS: usize = (REACH + BOX + 1) as usize;
 
-/// Pairs of (dx, dy) offsets, one pair per bit.
-fn pattern() -> &'static [[(i32, i32); 2]; 256] {
-    static PATTERN: OnceLock<[[(i32, i32); 2]; 256]> = OnceLock::new();
+/// Orientation bins of steered descriptors (11.25 degrees each).
+pub const ANGLE_BINS: usize = 32;
+
+type Pattern = [[(i32, i32); 2]; 256];
+
+/// Pairs of (dx, dy) offsets, one pair per bit, inside the disc of radius `REACH` (so every
+/// rotation of the pattern stays inside the patch).
+fn pattern() -> &'static Pattern {
+    static PATTERN: OnceLock<Pattern> = OnceLock::new();
     PATTERN.get_or_init(|| {
         let mut rng = ChaCha8Rng::seed_from_u64(0xB81E_F256);
-        let mut offset = || {
+        let mut offset = || loop {
             let mut u = || rng.random_range(0..=2 * REACH as u32) as i32 - REACH;
-            (u() + u() + u()) / 3
+            let p = ((u() + u() + u()) / 3, (u() + u() + u()) / 3);
+            if p.0 * p.0 + p.1 * p.1 <= REACH * REACH {
+                break p;
+            }
         };
         std::array::from_fn(|_| loop {
-            let pair = [(offset(), offset()), (offset(), offset())];
+            let pair = [offset(), offset()];
             if pair[0] != pair[1] {
                 break pair;
             }
         })
     })
+}
+
+/// The pattern rotated to each orientation bin (offsets rounded to the nearest pixel, and
+/// clamped to the disc, which rounding can leave by under a pixel).
+fn steered() -> &'static [Pattern] {
+    static STEERED: OnceLock<Vec<Pattern>> = OnceLock::new();
+    STEERED.get_or_init(|| {
+        (0..ANGLE_BINS)
+            .map(|k| {
+                let (sin, cos) = (std::f64::consts::TAU * k as f64 / ANGLE_BINS as f64).sin_cos();
+                let rot = |(x, y): (i32, i32)| {
+                    let (x, y) = (x as f64, y as f64);
+                    let (rx, ry) = ((x * cos - y * sin).round(), (x * sin + y * cos).round());
+                    (rx.clamp(-REACH as f64, REACH as f64) as i32, ry.clamp(-REACH as f64, REACH as f64) as i32)
+                };
+                pattern().map(|[a, b]| [rot(a), rot(b)])
+            })
+            .collect()
+    })
+}
+
+/// Orientation bin of the patch at (x, y): the direction of its intensity centroid (Rosin;
+/// as in ORB), over the disc of radius `REACH`.
+fn orientation(img: &Gray, x: i32, y: i32) -> usize {
+    let (mut m10, mut m01) = (0i64, 0i64);
+    for dy in -REACH..=REACH {
+        let row = img.row((y + dy) as usize);
+        for dx in -REACH..=REACH {
+            if dx * dx + dy * dy <= REACH * REACH {
+                let v = row[(x + dx) as usize] as i64;
+                m10 += dx as i64 * v;
+                m01 += dy as i64 * v;
+            }
+        }
+    }
+    let a = (m01 as f64).atan2(m10 as f64);
+    ((a / std::f64::consts::TAU * ANGLE_BINS as f64).round() as i64).rem_euclid(ANGLE_BINS as i64) as usize
 }
 
 /// 5x5 box sums of an image (u16: at most 25 * 255 = 6375), the smoothed image the tests
@@ -82,8 +128,10 @@ impl BoxSums {
 }
 
 /// Descriptors of features at `points` (rounded to the nearest pixel); `None` for a point
-/// whose patch leaves the image.
-pub fn describe(img: &Gray, boxes: &BoxSums, points: &[DVec2]) -> Vec<Option<Descriptor>> {
+/// whose patch leaves the image. `oriented` steers each pattern to the patch's orientation
+/// (rotation invariance, for camera roll; costs a moment sum per feature and some
+/// distinctiveness).
+pub fn describe(img: &Gray, boxes: &BoxSums, points: &[DVec2], oriented: bool) -> Vec<Option<Descriptor>> {
     let r = PATCH_RADIUS as f64 - 1.0;
     let (w, h) = (img.width() as f64, img.height() as f64);
     points
@@ -94,8 +142,9 @@ pub fn describe(img: &Gray, boxes: &BoxSums, points: &[DVec2]) -> Vec<Option<Des
                 return None;
             }
             let (x, y) = (x as i32, y as i32);
+            let pat = if oriented { &steered()[orientation(img, x, y)] } else { pattern() };
             let mut d = [0u64; 4];
-            for (i, [a, b]) in pattern().iter().enumerate() {
+            for (i, [a, b]) in pat.iter().enumerate() {
                 if boxes.at(x + a.0, y + a.1) < boxes.at(x + b.0, y + b.1) {
                     d[i / 64] |= 1 << (i % 64);
                 }
@@ -125,12 +174,25 @@ mod tests {
             assert_eq!(ia.at(x as i32, y as i32) as u32, want, "box at ({x}, {y})");
         }
         let p = DVec2::new(40.0, 40.0);
-        let a = describe(&img, &ia, &[p])[0].unwrap();
-        let same = describe(&shifted, &ib, &[p - DVec2::new(3.0, 0.0)])[0].unwrap();
-        let other = describe(&img, &ia, &[p + DVec2::new(5.0, 2.0)])[0].unwrap();
+        let a = describe(&img, &ia, &[p], false)[0].unwrap();
+        let same = describe(&shifted, &ib, &[p - DVec2::new(3.0, 0.0)], false)[0].unwrap();
+        let other = describe(&img, &ia, &[p + DVec2::new(5.0, 2.0)], false)[0].unwrap();
         assert_eq!(hamming(&a, &same), 0);
         assert!(hamming(&a, &other) > 40, "{}", hamming(&a, &other));
-        assert!(describe(&img, &ia, &[DVec2::new(5.0, 40.0)])[0].is_none(), "patch leaves the image");
-        assert!(pattern().iter().flatten().all(|&(dx, dy)| dx.abs() <= REACH && dy.abs() <= REACH));
+        assert!(describe(&img, &ia, &[DVec2::new(5.0, 40.0)], false)[0].is_none(), "patch leaves the image");
+        assert!(steered().iter().flatten().flatten().all(|&(dx, dy)| dx.abs() <= REACH && dy.abs() <= REACH));
+    }
+
+    #[test]
+    fn steered_descriptors_survive_a_quarter_turn() {
+        // A blob pattern and the same rotated by 90 degrees about the centre.
+        let f = |x: f64, y: f64| ((x * 0.31).sin() * (y * 0.17 + x * 0.05).cos() * 90.0 + (x * 0.07 - y * 0.11).sin() * 30.0 + 128.0) as u8;
+        let img = Gray::from_fn(81, 81, |x, y| [f(x as f64 - 40.0, y as f64 - 40.0)]);
+        let rot = Gray::from_fn(81, 81, |x, y| [f(y as f64 - 40.0, 40.0 - x as f64)]);
+        let (ba, bb) = (BoxSums::new(&img), BoxSums::new(&rot));
+        let c = [DVec2::new(40.0, 40.0)];
+        let (a, b) = (describe(&img, &ba, &c, true)[0].unwrap(), describe(&rot, &bb, &c, true)[0].unwrap());
+        let (ua, ub) = (describe(&img, &ba, &c, false)[0].unwrap(), describe(&rot, &bb, &c, false)[0].unwrap());
+        assert!(hamming(&a, &b) < 40 && hamming(&ua, &ub) > 80, "steered {} plain {}", hamming(&a, &b), hamming(&ua, &ub));
     }
 }

@@ -121,20 +121,19 @@ fn homography_file(name: &str) -> DMat3 {
     DMat3::from_cols_array(&v.try_into().unwrap()).transpose()
 }
 
-// Not met yet: img1->img2 comes out at 1.7 px and img1->img3 fails (too few inliers): the
-// unrotated BRIEF descriptor does not survive graf's 20-40 degree viewpoint changes. Needs an
-// oriented / affine-robust descriptor for the `accurate` preset (registration issue).
+/// H1toN maps img1's pixels into imgN's; the report maps the frame (imgN) to the detail
+/// (img1), so its inverse is compared with H1toN on img1's corners. The focus region is the
+/// image less a 32-pixel border (the border pixels' gradients are clamped).
 #[test]
-#[ignore = "graf homography accuracy not met yet (1.7 px on img2, img3 fails)"]
 fn graf_homographies_within_a_pixel() {
     for (img, h) in [("img2", "H1to2p"), ("img3", "H1to3p")] {
         let (session, _dir) = pair(&data("oxford_graf/img1.png"), &data(&format!("oxford_graf/{img}.png")));
-        let focus = Region { x: 0, y: 0, w: 800, h: 640 };
+        let focus = Region { x: 32, y: 32, w: 736, h: 576 };
         let report = register(&session, focus, &Settings::preset(Preset::Accurate, ModelChoice::Fixed(ModelClass::Homography), 1), |_, _| {}).unwrap();
-        // H1toN maps img1 to imgN; the report maps the frame (imgN) to the detail (img1).
-        let truth = homography_file(h).inverse();
-        let e = errors(&report, |_| truth, [0.0, 0.0, 799.0, 639.0])[0];
         let f = &report.frames[0];
+        let m = f.matrix.unwrap_or_else(|| panic!("graf {img}: {:?}", f.error));
+        let est = Transform::from_row_major(ModelClass::Homography, m).inverse().unwrap();
+        let e = corner_error(&est, &Transform { class: ModelClass::Homography, m: homography_file(h) }, [0.0, 0.0, 799.0, 639.0]);
         eprintln!("graf {img}: corner error {e:.3} px, {} matches, {} inliers, {:?}", f.matches, f.inliers, f.method);
         assert!(e <= 1.0, "graf {img}: mean corner error {e} px");
     }
