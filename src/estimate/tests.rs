@@ -135,3 +135,34 @@ fn gric_charges_parameters() {
     let g = gric(ModelClass::Translation, std::iter::repeat_n(1e9, 10), 1.0);
     assert!((g - (40.0 + 4f64.ln() * 2.0 * 10.0 + 40f64.ln() * 2.0)).abs() < 1e-9);
 }
+
+mod proptests {
+    use glam::DVec2;
+    use proptest::prelude::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    use crate::estimate::{select, Ransac};
+    use crate::geometry::ModelClass;
+
+    fn coord() -> impl Strategy<Value = f64> {
+        prop_oneof![8 => -100.0..4196.0f64, 1 => Just(f64::NAN), 1 => Just(f64::INFINITY), 1 => Just(1e300)]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+
+        /// Arbitrary correspondences (coordinates up to 4096 and beyond, NaN, infinities,
+        /// duplicates): model selection never panics, and an answer is finite with its
+        /// inliers within the threshold.
+        #[test]
+        fn selection_never_panics(pts in proptest::collection::vec((coord(), coord(), coord(), coord()), 0..40), seed in any::<u64>()) {
+            let src: Vec<DVec2> = pts.iter().map(|p| DVec2::new(p.0, p.1)).collect();
+            let dst: Vec<DVec2> = pts.iter().map(|p| DVec2::new(p.2, p.3)).collect();
+            let cfg = Ransac::default().max_iterations(50);
+            if let Ok(s) = select(&ModelClass::ALL, &src, &dst, &cfg, None, 0.1, &mut ChaCha8Rng::seed_from_u64(seed)) {
+                prop_assert!(s.chosen.transform.m.is_finite() && s.chosen.rms.is_finite() && s.chosen.rms <= cfg.inlier_threshold());
+            }
+        }
+    }
+}
