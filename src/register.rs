@@ -140,7 +140,7 @@ impl Settings {
         let (cell, per_cell, iters, lk, tol, gate) = match p {
             Preset::Fast => (16, 1, 100, 8, 1e-2, 0.08),
             Preset::Balanced => (12, 2, 400, 20, 2e-3, 0.15),
-            Preset::Accurate => (10, 2, 2000, 50, 2e-4, 0.15),
+            Preset::Accurate => (14, 2, 2000, 50, 2e-4, 0.15),
         };
         Settings {
             model,

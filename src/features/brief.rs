@@ -70,16 +70,20 @@ fn steered() -> &'static [Pattern] {
 /// Orientation bin of the patch at (x, y): the direction of its intensity centroid (Rosin;
 /// as in ORB), over the disc of radius `REACH`.
 fn orientation(img: &Gray, x: i32, y: i32) -> usize {
-    let (mut m10, mut m01) = (0i64, 0i64);
+    // Half-width of the disc on each row (integer square root, no floats).
+    let half = |dy: i32| (0..=REACH).rev().find(|u| u * u + dy * dy <= REACH * REACH).unwrap_or(0);
+    // i32 is enough: |m| <= 15 * 255 * 709 pixels < 2.8e6.
+    let (mut m10, mut m01) = (0i32, 0i32);
     for dy in -REACH..=REACH {
-        let row = img.row((y + dy) as usize);
-        for dx in -REACH..=REACH {
-            if dx * dx + dy * dy <= REACH * REACH {
-                let v = row[(x + dx) as usize] as i64;
-                m10 += dx as i64 * v;
-                m01 += dy as i64 * v;
-            }
+        let u = half(dy);
+        let row = &img.row((y + dy) as usize)[(x - u) as usize..=(x + u) as usize];
+        let (mut sum, mut moment) = (0i32, 0i32);
+        for (dx, &v) in (-u..=u).zip(row) {
+            sum += v as i32;
+            moment += dx * v as i32;
         }
+        m10 += moment;
+        m01 += dy * sum;
     }
     let a = (m01 as f64).atan2(m10 as f64);
     ((a / std::f64::consts::TAU * ANGLE_BINS as f64).round() as i64).rem_euclid(ANGLE_BINS as i64) as usize
