@@ -231,7 +231,7 @@ pub fn search_translation(template: &Pyramid<1>, image: &Pyramid<1>, region: [f6
     let b = lm * DVec3::new(region[2], region[3], 1.0);
     let (x0, y0) = (a.x.ceil().max(0.0) as usize, a.y.ceil().max(0.0) as usize);
     let (x1, y1) = ((b.x.floor() as usize).min(t.width() - 1), (b.y.floor() as usize).min(t.height() - 1));
-    let tv: Vec<(i64, i64, f64)> = (y0..=y1).flat_map(|y| (x0..=x1).map(move |x| (x as i64, y as i64, 0.0))).map(|(x, y, _)| (x, y, t.as_slice()[y as usize * t.width() + x as usize] as f64)).collect();
+    let tv: Vec<(i64, i64, f64)> = (y0..=y1).flat_map(|y| (x0..=x1).map(move |x| (x as i64, y as i64, t.row(y)[x] as f64))).collect();
     let base = lm * init * lm.inverse() * DVec3::new((x0 + x1) as f64 / 2.0, (y0 + y1) as f64 / 2.0, 1.0);
     let centre_shift = (base.x / base.z - (x0 + x1) as f64 / 2.0, base.y / base.z - (y0 + y1) as f64 / 2.0);
     let (sx, sy) = (centre_shift.0.round() as i64, centre_shift.1.round() as i64);
@@ -267,13 +267,11 @@ pub fn search_translation(template: &Pyramid<1>, image: &Pyramid<1>, region: [f6
     let second = scores.iter().filter(|s| (s.1 - best.1).abs() > 2 || (s.2 - best.2).abs() > 2).map(|s| s.0).fold(f64::NEG_INFINITY, f64::max);
     let scale = (1u64 << l) as f64;
     let shift = DVec2::new(best.1 as f64, best.2 as f64) * scale;
-    let mut m = init;
     // Replace the shift of the region's centre, keeping the rest of `init`.
     let c0 = DVec2::new((region[0] + region[2]) / 2.0, (region[1] + region[3]) / 2.0);
     let now = init * c0.extend(1.0);
     let delta = c0 + shift - DVec2::new(now.x / now.z, now.y / now.z);
-    m = DMat3::from_translation(delta) * m;
-    (m, best.0, second)
+    (DMat3::from_translation(delta) * init, best.0, second)
 }
 
 /// One level of [`align`]: Gauss-Newton steps from `warp` (level 0 coordinates); the new warp,
