@@ -318,9 +318,9 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
     let crop = frame.crop(cx0, cy0, cx1, cy1);
     let offset = DMat3::from_translation(DVec2::new(cx0 as f64, cy0 as f64));
     let to_crop = offset.inverse();
-    // Levels: refinement starts at `refine_from`, the featureless search at level 2 at most.
-    let pyramid = Pyramid::new(crop.clone(), settings.refine_from.max(2) + 1);
     let mut frame_features = describe_all(&crop, features::detect(&crop, [0, 0, crop.width(), crop.height()], &settings.detector), settings.oriented);
+    // Levels: refinement starts at `refine_from`, the featureless search at level 2 at most.
+    let pyramid = Pyramid::new(crop, settings.refine_from.max(2) + 1);
     for f in &mut frame_features {
         f.pos += DVec2::new(cx0 as f64, cy0 as f64);
     }
