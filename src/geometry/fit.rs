@@ -92,8 +92,48 @@ fn affine(s: &[DVec2], d: &[DVec2]) -> Option<DMat3> {
     Some(DMat3::from_cols(m.x_axis.extend(0.0), m.y_axis.extend(0.0), glam::DVec3::Z))
 }
 
+/// Exactly four conditioned correspondences: the 8x8 linear system with `h33 = 1`, by
+/// Gaussian elimination with partial pivoting (a tenth of the DLT's cost: RANSAC's minimal
+/// solver). Conditioning puts both centroids at the origin, which a non-degenerate
+/// homography of the sample maps to a finite point, so `h33` is far from 0 here. `None` when
+/// the system is singular (collinear points).
+fn homography4(s: &[DVec2], d: &[DVec2]) -> Option<DMat3> {
+    let mut a = [[0.0f64; 9]; 8];
+    for (i, (p, q)) in s.iter().zip(d).enumerate() {
+        a[2 * i] = [p.x, p.y, 1.0, 0.0, 0.0, 0.0, -q.x * p.x, -q.x * p.y, q.x];
+        a[2 * i + 1] = [0.0, 0.0, 0.0, p.x, p.y, 1.0, -q.y * p.x, -q.y * p.y, q.y];
+    }
+    for c in 0..8 {
+        let pivot = (c..8).max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))?;
+        let size = a[pivot][c].abs();
+        if size.is_nan() || size <= 1e-10 {
+            return None;
+        }
+        a.swap(c, pivot);
+        for r in c + 1..8 {
+            let f = a[r][c] / a[c][c];
+            let pivot_row = a[c];
+            for (x, p) in a[r][c..].iter_mut().zip(&pivot_row[c..]) {
+                *x -= f * p;
+            }
+        }
+    }
+    let mut h = [0.0f64; 9];
+    h[8] = 1.0;
+    for r in (0..8).rev() {
+        let s: f64 = (r + 1..8).map(|k| a[r][k] * h[k]).sum();
+        h[r] = (a[r][8] - s) / a[r][r];
+    }
+    Some(DMat3::from_cols_array(&h).transpose())
+}
+
 /// DLT: the null vector of the 2n x 9 system, through the 9x9 normal matrix.
 fn homography(s: &[DVec2], d: &[DVec2]) -> Option<DMat3> {
+    if s.len() == 4 {
+        if let Some(h) = homography4(s, d) {
+            return Some(h);
+        }
+    }
     let mut ata = [[0.0f64; 9]; 9];
     for (p, q) in s.iter().zip(d) {
         let rows = [
