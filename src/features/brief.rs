@@ -126,6 +126,7 @@ impl BoxSums {
         BoxSums { w, sums }
     }
 
+    #[cfg(test)]
     fn at(&self, x: i32, y: i32) -> u16 {
         self.sums[y as usize * self.w + x as usize]
     }
@@ -147,9 +148,14 @@ pub fn describe(img: &Gray, boxes: &BoxSums, points: &[DVec2], oriented: bool) -
             }
             let (x, y) = (x as i32, y as i32);
             let pat = if oriented { &steered()[orientation(img, x, y)] } else { pattern() };
+            // The patch's box sums as one slice, offsets as row-major indices into it: two
+            // loads and a compare per bit.
+            let w = boxes.w as i32;
+            let patch = &boxes.sums[((y - REACH) * w + x - REACH) as usize..=((y + REACH) * w + x + REACH) as usize];
+            let at = |(dx, dy): (i32, i32)| patch[((dy + REACH) * w + dx + REACH) as usize];
             let mut d = [0u64; 4];
-            for (i, [a, b]) in pat.iter().enumerate() {
-                if boxes.at(x + a.0, y + a.1) < boxes.at(x + b.0, y + b.1) {
+            for (i, &[a, b]) in pat.iter().enumerate() {
+                if at(a) < at(b) {
                     d[i / 64] |= 1 << (i % 64);
                 }
             }
