@@ -161,6 +161,40 @@ fn mean_std(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (m, (s2 / n - m * m).max(0.0).sqrt())
 }
 
+/// The common case of a pure shift whose rectangle `[x0, y0, x1, y1]` (inclusive) lands
+/// strictly inside the image: every sample shares one pair of bilinear weights, so rows are
+/// interpolated as slices. Fills `out` (row-major over the rectangle) with exactly what
+/// [`sample`] gives and returns true; returns false (touching nothing) otherwise.
+fn shifted_rectangle(img: &Gray, wl: &DMat3, [x0, y0, x1, y1]: [usize; 4], out: &mut [f64]) -> bool {
+    if wl.x_axis != DVec3::X || wl.y_axis != DVec3::Y || wl.z_axis.z != 1.0 {
+        return false;
+    }
+    let (tx, ty) = (wl.z_axis.x, wl.z_axis.y);
+    let (ax, ay) = (x0 as f64 + tx, y0 as f64 + ty);
+    let (bx, by) = (x1 as f64 + tx, y1 as f64 + ty);
+    let (w, h) = (img.width() as f64, img.height() as f64);
+    if !(ax >= 0.0 && ay >= 0.0 && bx < w - 1.0 && by < h - 1.0) {
+        return false;
+    }
+    let cols = x1 - x0 + 1;
+    for (r, row_out) in out.chunks_exact_mut(cols).enumerate() {
+        // Per sample as in `sample`: x0 = floor(x), fx = x - x0, both exact per position.
+        let y = (y0 + r) as f64 + ty;
+        let yi = y.floor() as usize;
+        let fy = y - yi as f64;
+        let (top, bottom) = (img.row(yi), img.row(yi + 1));
+        for (c, o) in row_out.iter_mut().enumerate() {
+            let x = (x0 + c) as f64 + tx;
+            let xi = x.floor() as usize;
+            let fx = x - xi as f64;
+            let t = top[xi] as f64 * (1.0 - fx) + top[xi + 1] as f64 * fx;
+            let b = bottom[xi] as f64 * (1.0 - fx) + bottom[xi + 1] as f64 * fx;
+            *o = t * (1.0 - fy) + b * fy;
+        }
+    }
+    true
+}
+
 /// Solves the symmetric positive-definite `k x k` system by Cholesky; `None` when it is not
 /// positive definite enough (relative pivot under 1e-12).
 fn solve_spd(a: &[[f64; 8]; 8], b: &[f64; 8], k: usize) -> Option<[f64; 8]> {
@@ -325,19 +359,19 @@ fn align_level(t: &Gray, img: &Gray, l: usize, region: [f64; 4], class: ModelCla
         // images see.
         let (mut n, mut si1, mut si2) = (0usize, 0.0, 0.0);
         let mut outside = Vec::new();
-        for (i, (p, _, _)) in pts.iter().enumerate() {
-            let q = wl * p.extend(1.0);
-            match sample(img, q.x / q.z, q.y / q.z) {
-                Some(v) => {
-                    samples[i] = v;
-                    n += 1;
-                    si1 += v;
-                    si2 += v * v;
-                }
-                None => {
-                    samples[i] = f64::NAN;
-                    outside.push(i);
-                }
+        if !shifted_rectangle(img, &wl, [lx0, ly0, lx1, ly1], &mut samples) {
+            for (i, (p, _, _)) in pts.iter().enumerate() {
+                let q = wl * p.extend(1.0);
+                samples[i] = sample(img, q.x / q.z, q.y / q.z).unwrap_or(f64::NAN);
+            }
+        }
+        for (i, &v) in samples.iter().enumerate() {
+            if v.is_nan() {
+                outside.push(i);
+            } else {
+                n += 1;
+                si1 += v;
+                si2 += v * v;
             }
         }
         if n < need {
