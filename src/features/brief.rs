@@ -139,6 +139,12 @@ impl BoxSums {
 pub fn describe(img: &Gray, boxes: &BoxSums, points: &[DVec2], oriented: bool) -> Vec<Option<Descriptor>> {
     let r = PATCH_RADIUS as f64 - 1.0;
     let (w, h) = (img.width() as f64, img.height() as f64);
+    // Each pattern's offsets as signed row-major indices for this image width, computed once
+    // per pattern used: a bit is then two loads and a compare.
+    let stride = boxes.w as isize;
+    let to_index = |p: &Pattern| p.map(|[a, b]| [a.1 as isize * stride + a.0 as isize, b.1 as isize * stride + b.0 as isize]);
+    let plain = to_index(pattern());
+    let mut steered_index: Vec<Option<[[isize; 2]; 256]>> = vec![None; if oriented { ANGLE_BINS } else { 0 }];
     points
         .iter()
         .map(|p| {
@@ -147,15 +153,16 @@ pub fn describe(img: &Gray, boxes: &BoxSums, points: &[DVec2], oriented: bool) -
                 return None;
             }
             let (x, y) = (x as i32, y as i32);
-            let pat = if oriented { &steered()[orientation(img, x, y)] } else { pattern() };
-            // The patch's box sums as one slice, offsets as row-major indices into it: two
-            // loads and a compare per bit.
-            let w = boxes.w as i32;
-            let patch = &boxes.sums[((y - REACH) * w + x - REACH) as usize..=((y + REACH) * w + x + REACH) as usize];
-            let at = |(dx, dy): (i32, i32)| patch[((dy + REACH) * w + dx + REACH) as usize];
+            let offsets = if oriented {
+                let bin = orientation(img, x, y);
+                &*steered_index[bin].get_or_insert_with(|| to_index(&steered()[bin]))
+            } else {
+                &plain
+            };
+            let centre = y as isize * stride + x as isize;
             let mut d = [0u64; 4];
-            for (i, &[a, b]) in pat.iter().enumerate() {
-                if at(a) < at(b) {
+            for (i, &[a, b]) in offsets.iter().enumerate() {
+                if boxes.sums[(centre + a) as usize] < boxes.sums[(centre + b) as usize] {
                     d[i / 64] |= 1 << (i % 64);
                 }
             }
