@@ -262,8 +262,7 @@ fn noise_small_regions_and_featureless_frames() {
     let e = errors(&report, |j| DMat3::from_cols_array(&s.scene.frame_to_detail(idx[j], 1)).transpose(), focus.rect());
     let worst = e.iter().copied().fold(0.0, f64::max);
     eprintln!("noise sigma 10: median {:.3} px, worst {worst:.3} px", median(&e));
-    // (The worst frames are the ones where the noisy matches make GRIC keep a similarity.)
-    assert!(median(&e) <= 0.1 && worst <= 0.75, "noise: median {} worst {worst}", median(&e));
+    assert!(median(&e) <= 0.1 && worst <= 0.4, "noise: median {} worst {worst}", median(&e));
 
     // A 48x36 focus region (detail pixels: 24x18 in the frames).
     let [x, y, _, _] = s.scene.plane_region(2, 48, 36).unwrap();
