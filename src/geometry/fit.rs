@@ -4,7 +4,9 @@
 //! centroid and scaled to mean distance sqrt 2) and mapped back, so a 4096-pixel image is as
 //! well conditioned as a unit square. The homography is the DLT: the unit null vector of
 //! `A^T A` (smallest eigenvalue), with no component forced to 1, so maps with `h33` near 0 are
-//! still found.
+//! still found. Exactly four points (RANSAC's minimal samples) take the 8x8 system with
+//! `h33 = 1` instead, safe there because conditioning centres both point sets (see
+//! `homography4`), and fall back to the DLT when it is singular.
 
 use glam::{DMat2, DMat3, DVec2};
 
