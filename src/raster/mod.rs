@@ -3,7 +3,7 @@
 //! The types are deliberately plain (width, height, a `Vec<u8>` of `width * height * C`
 //! bytes, rows packed with no padding) so every kernel can walk them as slices. Camera and
 //! screen buffers, which have strides and other layouts, are converted at the edge
-//! ([`format`]). Coordinates follow DESIGN.md: pixel centres at integers, (0, 0) top-left.
+//! ([`format`](mod@format)). Coordinates follow DESIGN.md: pixel centres at integers, (0, 0) top-left.
 
 pub mod format;
 pub mod io;
