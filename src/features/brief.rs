@@ -15,7 +15,7 @@ use crate::raster::Gray;
 pub type Descriptor = [u64; 4];
 
 /// Box half-width (5x5 boxes).
-const BOX: i32 = 2;
+const BOX: i32 = crate::kernels::BOX5_RADIUS as i32;
 /// Largest test offset (31x31 patch).
 const REACH: i32 = 15;
 /// Distance from a feature to the image border for its descriptor to fit.
@@ -89,41 +89,20 @@ fn orientation(img: &Gray, x: i32, y: i32) -> usize {
     ((a / std::f64::consts::TAU * ANGLE_BINS as f64).round() as i64).rem_euclid(ANGLE_BINS as i64) as usize
 }
 
-/// 5x5 box sums of an image (u16: at most 25 * 255 = 6375), the smoothed image the tests
-/// compare; `sums[y * w + x]` is the box centred at (x, y), 0 within 2 pixels of the border.
-/// Built by two separable passes of row-wide u16 adds (vectorized); each descriptor bit is
-/// then two loads and a compare.
+/// 5x5 box sums of an image, the smoothed image the tests compare; `sums[y * w + x]` is the
+/// box centred at (x, y), 0 within 2 pixels of the border. Each descriptor bit is two loads
+/// and a compare.
 pub struct BoxSums {
     w: usize,
     sums: Vec<u16>,
 }
 
 impl BoxSums {
-    /// The box sums of `img`.
+    /// The box sums of `img` ([`crate::kernels::box5`]).
     pub fn new(img: &Gray) -> Self {
-        let (w, h) = (img.width(), img.height());
-        let r = BOX as usize;
-        let mut sums = vec![0u16; w * h];
-        if w > 2 * r && h > 2 * r {
-            let n = w - 2 * r;
-            // Horizontal 5-sums of every row, then vertical 5-sums of those.
-            let mut rows = vec![0u16; h * n];
-            for (y, out) in rows.chunks_exact_mut(n).enumerate() {
-                let src = img.row(y);
-                out.iter_mut().zip(&src[..n]).for_each(|(o, &v)| *o = v as u16);
-                for k in 1..=2 * r {
-                    out.iter_mut().zip(&src[k..k + n]).for_each(|(o, &v)| *o += v as u16);
-                }
-            }
-            for y in r..h - r {
-                let out = &mut sums[y * w + r..y * w + r + n];
-                out.copy_from_slice(&rows[(y - r) * n..][..n]);
-                for k in 1..=2 * r {
-                    out.iter_mut().zip(&rows[(y - r + k) * n..][..n]).for_each(|(o, &v)| *o += v);
-                }
-            }
-        }
-        BoxSums { w, sums }
+        let mut sums = vec![0u16; img.width() * img.height()];
+        crate::kernels::box5(img.as_slice(), img.width(), img.height(), &mut sums);
+        BoxSums { w: img.width(), sums }
     }
 
     #[cfg(test)]

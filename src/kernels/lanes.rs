@@ -259,3 +259,36 @@ fn response(sxx: &[i32], syy: &[i32], sxy: &[i32], out: &mut [i32], k_shift: u32
         out[i] = ((a * b - c * c - ((t * t) >> k_shift)) >> out_shift) as i32;
     }
 }
+
+/// 5x5 box sums; bit-identical to [`super::scalar::box5`]. Two separable passes of row-wide
+/// u16 adds (NEON `vaddw.u8` / `vadd.i16`).
+///
+/// # Panics
+/// When a buffer's length does not match `width * height`.
+#[inline(never)]
+pub fn box5(src: &[u8], width: usize, height: usize, out: &mut [u16]) {
+    let (w, h, r) = (width, height, super::BOX5_RADIUS);
+    assert_eq!(src.len(), w * h, "source length");
+    assert_eq!(out.len(), w * h, "output length");
+    out.fill(0);
+    if w <= 2 * r || h <= 2 * r {
+        return;
+    }
+    let n = w - 2 * r;
+    // Horizontal 5-sums of every row, then vertical 5-sums of those.
+    let mut rows = vec![0u16; h * n];
+    for (y, dst) in rows.chunks_exact_mut(n).enumerate() {
+        let row = &src[y * w..][..w];
+        dst.iter_mut().zip(&row[..n]).for_each(|(o, &v)| *o = v as u16);
+        for k in 1..=2 * r {
+            dst.iter_mut().zip(&row[k..k + n]).for_each(|(o, &v)| *o += v as u16);
+        }
+    }
+    for y in r..h - r {
+        let dst = &mut out[y * w + r..y * w + r + n];
+        dst.copy_from_slice(&rows[(y - r) * n..][..n]);
+        for k in 1..=2 * r {
+            dst.iter_mut().zip(&rows[(y - r + k) * n..][..n]).for_each(|(o, &v)| *o += v);
+        }
+    }
+}

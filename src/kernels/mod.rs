@@ -12,7 +12,7 @@
 pub mod lanes;
 pub mod scalar;
 
-pub use lanes::{harris, pyr_down, resample};
+pub use lanes::{box5, harris, pyr_down, resample};
 
 /// Taps of the pyramid's smoothing filter, the binomial [1 3 3 1] / 8 in each direction.
 ///
@@ -97,6 +97,10 @@ impl Taps {
         (self.starts[i] as usize, &self.weights[i * self.n..(i + 1) * self.n])
     }
 }
+
+/// Half-width of the box of [`box5`] (5x5). Sums are at most 25 * 255 = 6375: u16.
+pub const BOX5_RADIUS: usize = 2;
+const _: () = assert!(((2 * BOX5_RADIUS + 1) * (2 * BOX5_RADIUS + 1) * 255) < u16::MAX as usize);
 
 /// Half-width of the Harris window: the structure tensor sums a 5x5 neighbourhood.
 pub const HARRIS_RADIUS: usize = 2;

@@ -95,3 +95,24 @@ pub fn harris(src: &[u8], width: usize, height: usize, out: &mut [i32]) {
         }
     }
 }
+
+/// 5x5 box sums: `out[y * width + x]` is the sum of the 25 pixels centred at (x, y), and 0
+/// where the box would leave the image (within 2 pixels of the border).
+///
+/// # Panics
+/// When a buffer's length does not match `width * height`.
+pub fn box5(src: &[u8], width: usize, height: usize, out: &mut [u16]) {
+    let r = super::BOX5_RADIUS;
+    assert_eq!(src.len(), width * height, "source length");
+    assert_eq!(out.len(), width * height, "output length");
+    for y in 0..height {
+        for x in 0..width {
+            let inside = x >= r && y >= r && x + r < width && y + r < height;
+            out[y * width + x] = if inside {
+                (y - r..=y + r).flat_map(|v| (x - r..=x + r).map(move |u| (u, v))).map(|(u, v)| src[v * width + u] as u16).sum()
+            } else {
+                0
+            };
+        }
+    }
+}

@@ -108,3 +108,27 @@ proptest! {
         harris_both(&px[..w * h], w, h);
     }
 }
+
+fn box5_both(src: &[u8], w: usize, h: usize) {
+    let (mut a, mut b) = (vec![0; w * h], vec![1; w * h]);
+    scalar::box5(src, w, h, &mut a);
+    lanes::box5(src, w, h, &mut b);
+    assert_eq!(a, b, "box5 {w}x{h}");
+}
+
+#[test]
+fn box5_extremes_agree() {
+    for (w, h) in [(1, 1), (4, 9), (5, 5), (6, 7), (40, 6)] {
+        box5_both(&vec![255; w * h], w, h);
+        box5_both(&(0..w * h).map(|i| (i * 37 % 256) as u8).collect::<Vec<_>>(), w, h);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
+
+    #[test]
+    fn box5_matches_oracle((w, h, px) in image(30)) {
+        box5_both(&px[..w * h], w, h);
+    }
+}
