@@ -7,21 +7,23 @@ use super::{lanes, pyr_down_size, scalar, Taps};
 use crate::raster::resize::taps;
 use crate::raster::Filter;
 
+/// Runs the oracle and the fast kernel on outputs of `n` elements, filled differently first
+/// (0 and 1) so an output the fast path forgets to write shows, and requires equal results.
+fn agree<T: Copy + From<u8> + PartialEq + std::fmt::Debug>(n: usize, oracle: impl FnOnce(&mut [T]), fast: impl FnOnce(&mut [T]), what: &str) {
+    let (mut a, mut b) = (vec![T::from(0); n], vec![T::from(1); n]);
+    oracle(&mut a);
+    fast(&mut b);
+    assert_eq!(a, b, "{what}");
+}
+
 fn pyr_both<const C: usize>(src: &[u8], w: usize, h: usize) {
     let (ow, oh) = pyr_down_size(w, h);
-    let mut a = vec![0; ow * oh * C];
-    let mut b = vec![1; ow * oh * C];
-    scalar::pyr_down(src, w, h, C, &mut a);
-    lanes::pyr_down(src, w, h, C, &mut b);
-    assert_eq!(a, b, "pyr_down {w}x{h}x{C}");
+    agree::<u8>(ow * oh * C, |o| scalar::pyr_down(src, w, h, C, o), |o| lanes::pyr_down(src, w, h, C, o), &format!("pyr_down {w}x{h}x{C}"));
 }
 
 fn resample_both<const C: usize>(src: &[u8], xt: &Taps, yt: &Taps) {
-    let n = xt.len() * yt.len() * C;
-    let (mut a, mut b) = (vec![0; n], vec![1; n]);
-    scalar::resample(src, xt, yt, C, &mut a);
-    lanes::resample(src, xt, yt, C, &mut b);
-    assert_eq!(a, b, "resample {}x{} -> {}x{} x{C}", xt.src_len(), yt.src_len(), xt.len(), yt.len());
+    let what = format!("resample {}x{} -> {}x{} x{C}", xt.src_len(), yt.src_len(), xt.len(), yt.len());
+    agree::<u8>(xt.len() * yt.len() * C, |o| scalar::resample(src, xt, yt, C, o), |o| lanes::resample(src, xt, yt, C, o), &what);
 }
 
 #[test]
@@ -74,10 +76,7 @@ proptest! {
 }
 
 fn harris_both(src: &[u8], w: usize, h: usize) {
-    let (mut a, mut b) = (vec![0; w * h], vec![1; w * h]);
-    scalar::harris(src, w, h, &mut a);
-    lanes::harris(src, w, h, &mut b);
-    assert_eq!(a, b, "harris {w}x{h}");
+    agree::<i32>(w * h, |o| scalar::harris(src, w, h, o), |o| lanes::harris(src, w, h, o), &format!("harris {w}x{h}"));
 }
 
 #[test]
@@ -110,10 +109,7 @@ proptest! {
 }
 
 fn box5_both(src: &[u8], w: usize, h: usize) {
-    let (mut a, mut b) = (vec![0; w * h], vec![1; w * h]);
-    scalar::box5(src, w, h, &mut a);
-    lanes::box5(src, w, h, &mut b);
-    assert_eq!(a, b, "box5 {w}x{h}");
+    agree::<u16>(w * h, |o| scalar::box5(src, w, h, o), |o| lanes::box5(src, w, h, o), &format!("box5 {w}x{h}"));
 }
 
 #[test]
