@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::{Map, Value};
 
-use super::{DetailEntry, FrameEntry, Mode, Session, SessionError, SessionFile, FORMAT_NAME, INDEX, VERSION};
+use super::{Checker, DetailEntry, FrameEntry, Mode, Session, SessionError, SessionFile, FORMAT_NAME, INDEX, VERSION};
 use crate::fsio;
 use crate::raster::{io as rio, Rgb};
 
@@ -55,17 +55,10 @@ impl SessionWriter {
         let i = self.meta.frames.len();
         entry.file = format!("frames/{:04}.png", i + 1);
         let size = (img.width(), img.height());
-        if let Some(want) = self.frame_size.filter(|&w| w != size) {
-            return Err(SessionError::Size {
-                path: self.dir.join(INDEX),
-                entry: format!("frame {}", i + 1),
-                file: entry.source.clone().unwrap_or_else(|| entry.file.clone()),
-                found_w: size.0,
-                found_h: size.1,
-                want_w: want.0,
-                want_h: want.1,
-                why: "the size of frame 1",
-            });
+        if let Some(want) = self.frame_size {
+            let check = Checker { dir: &self.dir, index: self.dir.join(INDEX) };
+            let file = entry.source.as_deref().unwrap_or(&entry.file);
+            check.size(&format!("frame {}", i + 1), file, size, want, "the size of frame 1")?;
         }
         rio::save(img, &self.dir.join(&entry.file))?;
         self.frame_size = Some(size);
