@@ -26,7 +26,7 @@ fn pyramid(cr: &mut Criterion) {
 
 fn resize(cr: &mut Criterion) {
     // Import (detail-sized view to a frame) and compose (frame-sized blend to the detail).
-    let cases = [("area 1400x800->350x200 rgb", Filter::Area, (1400, 800), (350, 200)), ("bilinear 640x480->2592x1968 rgb", Filter::Bilinear, (640, 480), (2592, 1968))];
+    let cases = [("area 1400x800->350x200 rgb", Filter::Area, (1400, 800), (350, 200)), ("bilinear 640x480->2592x1968 rgb", Filter::Bilinear, (640, 480), (2592, 1968)), ("bicubic 640x480->2592x1968 rgb", Filter::Bicubic, (640, 480), (2592, 1968))];
     for (name, filter, (sw, sh), (ow, oh)) in cases {
         let mut g = cr.benchmark_group(name);
         g.sample_size(20);

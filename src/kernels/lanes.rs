@@ -89,9 +89,9 @@ fn v_binomial(r0: &[u16], r1: &[u16], r2: &[u16], r3: &[u16], out: &mut [u8]) {
 
 /// Separable resampling by tap tables; bit-identical to [`super::scalar::resample`].
 ///
-/// The horizontal pass (a gather: each output reads its own window) fills one u16 Q8 row per
+/// The horizontal pass (a gather: each output reads its own window) fills one i32 Q8 row per
 /// source row the vertical taps touch; the vertical pass is a row-wide multiply-accumulate
-/// into u32 (NEON `vmlal.u16`), one source row per tap.
+/// into i32 (NEON `vmla.i32`), one source row per tap, then a clamp to 0..=255.
 ///
 /// # Panics
 /// When a buffer's length does not match the tables, or `channels` is not 1 or 3.
@@ -115,11 +115,11 @@ fn resample_n<const C: usize>(src: &[u8], xt: &Taps, yt: &Taps, dst: &mut [u8]) 
     // Only the source rows some output reads, in one block [lo, hi).
     let lo = (0..yt.len()).map(|y| yt.get(y).0).min().unwrap_or(0);
     let hi = (0..yt.len()).map(|y| yt.get(y).0 + yt.taps()).max().unwrap_or(0);
-    let mut hrows = vec![0u16; (hi - lo) * n];
+    let mut hrows = vec![0i32; (hi - lo) * n];
     for (row, out) in src.chunks_exact(sw * C).skip(lo).zip(hrows.chunks_exact_mut(n)) {
         h_taps::<C>(row, xt, out);
     }
-    let mut acc = vec![0u32; n];
+    let mut acc = vec![0i32; n];
     for (y, out) in dst.chunks_exact_mut(n).enumerate() {
         let (sy, ws) = yt.get(y);
         acc.fill(1 << (V_SHIFT - 1));
@@ -128,33 +128,33 @@ fn resample_n<const C: usize>(src: &[u8], xt: &Taps, yt: &Taps, dst: &mut [u8]) 
             v_mac(&mut acc, &hrows[r * n..][..n], w);
         }
         for (o, &a) in out.iter_mut().zip(&acc) {
-            *o = (a >> V_SHIFT) as u8;
+            *o = (a >> V_SHIFT).clamp(0, 255) as u8;
         }
     }
 }
 
 #[inline(always)]
-fn h_taps<const C: usize>(row: &[u8], xt: &Taps, out: &mut [u16]) {
+fn h_taps<const C: usize>(row: &[u8], xt: &Taps, out: &mut [i32]) {
     for (x, px) in out.chunks_exact_mut(C).enumerate() {
         let (sx, ws) = xt.get(x);
         let window = &row[sx * C..(sx + ws.len()) * C];
-        let mut acc = [1u32 << (H_SHIFT - 1); C];
+        let mut acc = [1i32 << (H_SHIFT - 1); C];
         for (s, &w) in window.chunks_exact(C).zip(ws) {
             for c in 0..C {
-                acc[c] += w as u32 * s[c] as u32;
+                acc[c] += w as i32 * s[c] as i32;
             }
         }
         for c in 0..C {
-            px[c] = (acc[c] >> H_SHIFT) as u16;
+            px[c] = acc[c] >> H_SHIFT;
         }
     }
 }
 
 #[inline(always)]
-fn v_mac(acc: &mut [u32], row: &[u16], w: u16) {
+fn v_mac(acc: &mut [i32], row: &[i32], w: i16) {
     let row = &row[..acc.len()];
     for (a, &h) in acc.iter_mut().zip(row) {
-        *a += w as u32 * h as u32;
+        *a += w as i32 * h;
     }
 }
 

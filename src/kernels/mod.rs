@@ -35,23 +35,28 @@ pub fn pyr_down_size(width: usize, height: usize) -> (usize, usize) {
 
 /// Resampling weights are Q14: each output's weights sum to exactly `1 << WEIGHT_BITS`.
 pub const WEIGHT_BITS: u32 = 14;
-/// Fraction bits the horizontal pass keeps: its u16 output is the value in Q8.
-/// 255 << 8 = 65280 fits u16.
+/// Fraction bits the horizontal pass keeps: its i32 output is the value in Q8.
 pub const MID_BITS: u32 = 8;
 /// Shift after the horizontal pass: Q(8 + 14) -> Q8.
 pub const H_SHIFT: u32 = WEIGHT_BITS - MID_BITS;
 /// Shift after the vertical pass: Q(8 + 14) -> integer.
 pub const V_SHIFT: u32 = WEIGHT_BITS + MID_BITS;
-// Bit budget of the vertical pass: 65280 * 2^14 < 2^30, so a u32 accumulator has 2 bits of
-// headroom (weights are non-negative and sum to 2^14, so partial sums never exceed the total).
-const _: () = assert!((255u64 << (MID_BITS + WEIGHT_BITS)) + (1 << (V_SHIFT - 1)) < u32::MAX as u64);
+/// Largest sum of a window's absolute weights, in Q14: 1.25, the worst case of Catmull-Rom
+/// (-1/16, 9/16, 9/16, -1/16 halfway between samples); non-negative filters have exactly 1.
+pub const ABS_WEIGHT_SUM_MAX: i64 = 5 << (WEIGHT_BITS - 2);
+// Bit budget of both passes, in i32, with negative lobes: a horizontal sum lies within
+// +-255 * 1.25 * 2^14 (23 bits), its Q8 result within +-255 * 1.25 * 2^8 = +-81600 (18 bits),
+// and the vertical sum of those within +-81600 * 1.25 * 2^14 = +-1.67e9 < 2^31. Shifts are
+// arithmetic (floor); the result is clamped to 0..=255 (overshoot at edges saturates).
+const MID_MAX: i64 = (255 * ABS_WEIGHT_SUM_MAX + (1 << (H_SHIFT - 1))) >> H_SHIFT;
+const _: () = assert!(MID_MAX * ABS_WEIGHT_SUM_MAX + (1 << (V_SHIFT - 1)) < i32::MAX as i64);
 
 /// Resampling weights along one axis: output `i` reads source samples
-/// `starts[i] .. starts[i] + n` with Q14 weights `weights[i * n ..][.. n]`.
+/// `starts[i] .. starts[i] + n` with signed Q14 weights `weights[i * n ..][.. n]`.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Taps {
     starts: Vec<u32>,
-    weights: Vec<u16>,
+    weights: Vec<i16>,
     n: usize,
     src_len: usize,
 }
@@ -61,13 +66,15 @@ impl Taps {
     ///
     /// # Panics
     /// When a window leaves `0..src_len`, the lengths disagree, or some output's weights do
-    /// not sum to `1 << WEIGHT_BITS` (a bug in the table builder, not bad input).
-    pub fn new(starts: Vec<u32>, weights: Vec<u16>, n: usize, src_len: usize) -> Self {
+    /// not sum to `1 << WEIGHT_BITS` or their absolute values to more than
+    /// [`ABS_WEIGHT_SUM_MAX`] (a bug in the table builder, not bad input).
+    pub fn new(starts: Vec<u32>, weights: Vec<i16>, n: usize, src_len: usize) -> Self {
         assert!(n >= 1 && weights.len() == starts.len() * n, "tap table shape");
         for (i, &s) in starts.iter().enumerate() {
             assert!(s as usize + n <= src_len, "taps of output {i} leave the source");
-            let sum: u32 = weights[i * n..(i + 1) * n].iter().map(|&w| w as u32).sum();
-            assert_eq!(sum, 1 << WEIGHT_BITS, "weights of output {i}");
+            let w = &weights[i * n..(i + 1) * n];
+            assert_eq!(w.iter().map(|&w| w as i64).sum::<i64>(), 1 << WEIGHT_BITS, "weights of output {i}");
+            assert!(w.iter().map(|&w| (w as i64).abs()).sum::<i64>() <= ABS_WEIGHT_SUM_MAX, "absolute weights of output {i}");
         }
         Taps { starts, weights, n, src_len }
     }
@@ -93,7 +100,7 @@ impl Taps {
     }
 
     /// First source index and weights of output `i`.
-    pub fn get(&self, i: usize) -> (usize, &[u16]) {
+    pub fn get(&self, i: usize) -> (usize, &[i16]) {
         (self.starts[i] as usize, &self.weights[i * self.n..(i + 1) * self.n])
     }
 }

@@ -34,7 +34,8 @@ pub fn pyr_down(src: &[u8], width: usize, height: usize, channels: usize, dst: &
 }
 
 /// Separable resampling by tap tables: for each output, the horizontal sum over `xt`'s taps
-/// rounded to Q8, then the vertical sum of those over `yt`'s taps rounded to an integer.
+/// rounded to Q8, then the vertical sum of those over `yt`'s taps rounded to an integer and
+/// clamped to 0..=255. Rounding adds half and floors (ties up, also for negative sums).
 /// `src` is `xt.src_len() x yt.src_len()` pixels, `dst` `xt.len() x yt.len()`.
 ///
 /// # Panics
@@ -48,15 +49,15 @@ pub fn resample(src: &[u8], xt: &Taps, yt: &Taps, channels: usize, dst: &mut [u8
         for x in 0..ow {
             let (sx, wxs) = xt.get(x);
             for c in 0..channels {
-                let mut acc = 1u32 << (V_SHIFT - 1);
+                let mut acc = 1i32 << (V_SHIFT - 1);
                 for (j, &wy) in wys.iter().enumerate() {
-                    let mut row = 1u32 << (H_SHIFT - 1);
+                    let mut row = 1i32 << (H_SHIFT - 1);
                     for (i, &wx) in wxs.iter().enumerate() {
-                        row += wx as u32 * src[((sy + j) * sw + sx + i) * channels + c] as u32;
+                        row += wx as i32 * src[((sy + j) * sw + sx + i) * channels + c] as i32;
                     }
-                    acc += wy as u32 * (row >> H_SHIFT);
+                    acc += wy as i32 * (row >> H_SHIFT);
                 }
-                dst[(y * ow + x) * channels + c] = (acc >> V_SHIFT) as u8;
+                dst[(y * ow + x) * channels + c] = (acc >> V_SHIFT).clamp(0, 255) as u8;
             }
         }
     }

@@ -37,7 +37,7 @@ fn extremes_agree() {
                 pyr_both::<1>(&g, w, h);
                 pyr_both::<3>(&rgb, w, h);
                 for (ow, oh) in [(1, 1), (w * 2 + 1, h + 3), (w.div_ceil(3), h)] {
-                    for filter in [Filter::Bilinear, Filter::Area] {
+                    for filter in [Filter::Bilinear, Filter::Area, Filter::Bicubic] {
                         let (xt, yt) = (taps(filter, w, ow), taps(filter, h, oh));
                         resample_both::<1>(&g, &xt, &yt);
                         resample_both::<3>(&rgb, &xt, &yt);
@@ -67,8 +67,8 @@ proptest! {
     }
 
     #[test]
-    fn resample_matches_oracle((w, h, px) in image(40), ow in 1usize..60, oh in 1usize..60, area in any::<bool>()) {
-        let filter = if area { Filter::Area } else { Filter::Bilinear };
+    fn resample_matches_oracle((w, h, px) in image(40), ow in 1usize..60, oh in 1usize..60, f in 0usize..3) {
+        let filter = [Filter::Area, Filter::Bilinear, Filter::Bicubic][f];
         let (xt, yt) = (taps(filter, w, ow), taps(filter, h, oh));
         resample_both::<1>(&px[..w * h], &xt, &yt);
         resample_both::<3>(&px, &xt, &yt);

@@ -21,6 +21,10 @@ pub enum Filter {
     /// overlap), like OpenCV's `INTER_AREA`: the right filter for shrinking. Enlarging gives
     /// sharp-edged pixel replication with blended seams.
     Area,
+    /// Catmull-Rom cubic (Keys' kernel with a = -1/2, borders replicated): interpolates like
+    /// bilinear but keeps edges and fine texture sharper, with a slight overshoot (clamped).
+    /// The filter for enlarging, such as the blend to the detail resolution.
+    Bicubic,
 }
 
 /// Resizes `img` to `width x height`.
@@ -53,6 +57,7 @@ pub fn taps(filter: Filter, src_len: usize, dst_len: usize) -> Taps {
         .map(|i| match filter {
             Filter::Bilinear => bilinear(i, scale, src_len),
             Filter::Area => area(i, scale, src_len),
+            Filter::Bicubic => bicubic(i, scale, src_len),
         })
         .collect();
     quantize(windows, src_len)
@@ -68,6 +73,31 @@ fn bilinear(i: usize, scale: f64, src_len: usize) -> (usize, Vec<f64>) {
     (start, vec![1.0 - f, f])
 }
 
+/// Keys' cubic with a = -1/2 at distance `d` (Keys 1981, eq. 15).
+fn keys(d: f64) -> f64 {
+    let d = d.abs();
+    if d < 1.0 {
+        (1.5 * d - 2.5) * d * d + 1.0
+    } else if d < 2.0 {
+        ((-0.5 * d + 2.5) * d - 4.0) * d + 2.0
+    } else {
+        0.0
+    }
+}
+
+fn bicubic(i: usize, scale: f64, src_len: usize) -> (usize, Vec<f64>) {
+    // Four taps around the sample point; taps past a border fold onto the edge pixel.
+    let sx = ((i as f64 + 0.5) * scale - 0.5).clamp(0.0, (src_len - 1) as f64);
+    let base = sx.floor() as i64 - 1;
+    let mut w = vec![0.0; src_len.min(4)];
+    let start = base.clamp(0, (src_len - w.len()) as i64);
+    for k in 0..4 {
+        let j = (base + k).clamp(0, src_len as i64 - 1);
+        w[(j - start) as usize] += keys(sx - (base + k) as f64);
+    }
+    (start as usize, w)
+}
+
 fn area(i: usize, scale: f64, src_len: usize) -> (usize, Vec<f64>) {
     // Output i covers source edges [a, b); source pixel j covers [j, j + 1).
     let a = i as f64 * scale;
@@ -78,7 +108,8 @@ fn area(i: usize, scale: f64, src_len: usize) -> (usize, Vec<f64>) {
     (start, w)
 }
 
-/// Q14 weights, windows padded to one common length that stays inside the source.
+/// Q14 weights, windows padded to one common length that stays inside the source. The
+/// rounding residue goes to the largest weight.
 fn quantize(windows: Vec<(usize, Vec<f64>)>, src_len: usize) -> Taps {
     let one = 1i64 << WEIGHT_BITS;
     let n = windows.iter().map(|(_, w)| w.len()).max().unwrap_or(1).min(src_len.max(1));
@@ -91,9 +122,9 @@ fn quantize(windows: Vec<(usize, Vec<f64>)>, src_len: usize) -> Taps {
         q[big] += one - q.iter().sum::<i64>();
         // Slide the window left where it would run past the source end.
         let s = start.min(src_len - n);
-        let mut row = vec![0u16; n];
+        let mut row = vec![0i16; n];
         for (k, v) in q.into_iter().enumerate() {
-            row[start + k - s] = v as u16;
+            row[start + k - s] = v as i16;
         }
         starts.push(s as u32);
         weights.extend_from_slice(&row);
@@ -109,7 +140,7 @@ mod tests {
     #[test]
     fn same_size_is_identity() {
         let img = Rgb::from_fn(7, 5, |x, y| [(x * 30) as u8, (y * 40) as u8, (x * y) as u8]);
-        for f in [Filter::Bilinear, Filter::Area] {
+        for f in [Filter::Bilinear, Filter::Area, Filter::Bicubic] {
             assert_eq!(resize(&img, 7, 5, f), img, "{f:?}");
         }
     }
@@ -138,10 +169,28 @@ mod tests {
     }
 
     #[test]
+    fn bicubic_is_exact_on_ramps_and_clamps_overshoot() {
+        // Catmull-Rom reproduces quadratics; on a ramp it is exact away from the borders.
+        let ramp = Gray::from_fn(16, 1, |x, _| [(12 * x) as u8]);
+        let up = resize(&ramp, 64, 1, Filter::Bicubic);
+        for (i, &v) in up.as_slice().iter().enumerate().skip(8).take(48) {
+            let want = 12.0 * ((i as f64 + 0.5) / 4.0 - 0.5);
+            assert!((v as f64 - want).abs() <= 0.5, "{i}: {v} vs {want}");
+        }
+        // A step overshoots by about 7%: clamped at 0 and 255, never wrapped.
+        let step = Gray::from_fn(8, 1, |x, _| [if x < 4 { 0 } else { 255 }]);
+        let up = resize(&step, 32, 1, Filter::Bicubic);
+        assert_eq!(&up.as_slice()[..12], &[0; 12]);
+        assert_eq!(&up.as_slice()[20..], &[255; 12]);
+        assert!(up.as_slice().windows(2).all(|p| p[0] <= p[1]), "{:?}", up.as_slice());
+    }
+
+    #[test]
     fn one_pixel_sources_and_targets() {
         let img = Gray::from_fn(1, 1, |_, _| [77]);
         assert_eq!(resize(&img, 3, 2, Filter::Bilinear).as_slice(), &[77; 6]);
         assert_eq!(resize(&img, 3, 2, Filter::Area).as_slice(), &[77; 6]);
+        assert_eq!(resize(&img, 3, 2, Filter::Bicubic).as_slice(), &[77; 6]);
         let wide = Gray::from_fn(5, 1, |x, _| [x as u8 * 50]);
         assert_eq!(resize(&wide, 1, 1, Filter::Area).as_slice(), &[100]);
         assert!(resize(&wide, 0, 0, Filter::Area).is_empty());
