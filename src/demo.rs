@@ -1,11 +1,11 @@
-//! `aperture demo`: renders the bundled chess light field. Until registration lands this is
-//! the plain average of the frames (the archive's rectification already aligns one plane),
-//! scaled up to the detail resolution.
+//! `aperture demo`: renders the bundled chess light field, focused on a piece of the front
+//! rows, with every default of `aperture render`.
 
 use std::path::{Path, PathBuf};
 
-use crate::aperture::Average;
-use crate::raster::{io as rio, resize, Filter, Rgb};
+use crate::raster::io as rio;
+use crate::register::{ModelChoice, Preset, Region, Settings};
+use crate::render::{self, RenderError, RenderSettings};
 use crate::session::{Session, SessionError};
 
 /// The bundled session, where the source tree put it.
@@ -13,23 +13,22 @@ pub fn bundled_session() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/chess")
 }
 
-/// The plain average of a session's frames, at the detail image's size.
-pub fn plain_average(session: &Session) -> Result<Rgb, SessionError> {
-    let (w, h) = session.frame_size();
-    let mut avg = Average::new(w, h);
-    for i in 0..session.len() {
-        avg.add(&session.load_frame(i)?);
-    }
-    let mean = avg.mean().expect("a loaded session has frames");
-    let (dw, dh) = session.detail_size();
-    Ok(resize(&mean, dw, dh, Filter::Bilinear))
-}
+/// The demo's focus region on the bundled session (detail pixels).
+pub const FOCUS: Region = Region { x: 970, y: 440, w: 90, h: 160 };
 
-/// Renders `session` to `out` and returns the absolute path written.
-pub fn render(session: &Path, out: &Path) -> Result<PathBuf, SessionError> {
+/// Renders `session` focused on `focus` to `out` and returns the absolute path written.
+pub fn render(session: &Path, focus: Region, out: &Path) -> Result<PathBuf, RenderError> {
     let session = Session::load(session)?;
-    rio::format_of(out)?;
-    let img = plain_average(&session)?;
-    rio::save(&img, out)?;
-    out.canonicalize().map_err(|source| SessionError::Io { path: out.to_owned(), source })
+    rio::format_of(out).map_err(SessionError::from)?;
+    let settings = RenderSettings {
+        focus,
+        planes: Vec::new(),
+        aperture: Default::default(),
+        matte: Default::default(),
+        register: Settings::preset(Preset::Balanced, ModelChoice::Auto, 1),
+        focus_stack: None,
+    };
+    let img = render::render(&session, &settings, &mut |_, _, _| {})?;
+    rio::save(&img.images[0], out).map_err(SessionError::from)?;
+    out.canonicalize().map_err(|source| SessionError::Io { path: out.to_owned(), source }.into())
 }

@@ -2,7 +2,8 @@
 //! aperture. One sharp detail still, many frames taken while the camera moves, every frame
 //! aligned on the chosen plane and averaged, the result composed at full resolution.
 //!
-//! The core ([`raster`], [`kernels`], [`aperture`], [`synthetic`]) is pure and deterministic;
+//! The core ([`raster`], [`kernels`], [`features`], [`geometry`], [`estimate`], [`align`],
+//! [`register`], [`aperture`], [`compose`], [`render`], [`synthetic`]) is pure and deterministic;
 //! [`session`], [`capture`] and [`fsio`] face the file system and the devices. See
 //! DESIGN.md (flow and formats) and ARCHITECTURE.md (how the code is laid out).
 #![deny(missing_docs)]
@@ -14,6 +15,7 @@ pub mod align;
 pub mod aperture;
 pub mod bench;
 pub mod capture;
+pub mod compose;
 pub mod demo;
 pub mod estimate;
 pub mod features;
@@ -22,5 +24,6 @@ pub mod geometry;
 pub mod kernels;
 pub mod raster;
 pub mod register;
+pub mod render;
 pub mod session;
 pub mod synthetic;

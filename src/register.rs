@@ -199,6 +199,13 @@ pub struct FrameReport {
     pub time_ms: f64,
 }
 
+impl FrameReport {
+    /// A frame that could not be registered, and why (file and time filled in by the caller).
+    pub fn failed(why: String) -> FrameReport {
+        FrameReport { file: String::new(), status: "failed", error: Some(why), model: None, matrix: None, method: None, matches: 0, inliers: 0, rms_px: None, scores: BTreeMap::new(), time_ms: 0.0 }
+    }
+}
+
 /// The report of a whole registration.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Report {
@@ -235,7 +242,7 @@ pub struct Reference {
 
 /// Pixel-centre scaling from `from` pixels to `to` pixels per axis:
 /// `x' = (x + 0.5) * s - 0.5`.
-fn scaling(from: (usize, usize), to: (usize, usize)) -> DMat3 {
+pub fn scaling(from: (usize, usize), to: (usize, usize)) -> DMat3 {
     let (sx, sy) = (to.0 as f64 / from.0 as f64, to.1 as f64 / from.1 as f64);
     DMat3::from_cols_array(&[sx, 0.0, 0.0, 0.0, sy, 0.0, 0.5 * sx - 0.5, 0.5 * sy - 0.5, 1.0])
 }
@@ -408,8 +415,7 @@ pub fn register(session: &Session, focus: Region, settings: &Settings, mut progr
         let result = register_frame(&reference, &gray, settings, i);
         let dt = t0.elapsed();
         total += dt;
-        let failed = |e| FrameReport { file: String::new(), status: "failed", error: Some(e), model: None, matrix: None, method: None, matches: 0, inliers: 0, rms_px: None, scores: BTreeMap::new(), time_ms: 0.0 };
-        let mut f = result.unwrap_or_else(failed);
+        let mut f = result.unwrap_or_else(FrameReport::failed);
         f.file = session.frames()[i].file.clone();
         f.time_ms = dt.as_secs_f64() * 1e3;
         frames.push(f);

@@ -1,65 +1,263 @@
-//! Blending frames into the synthetic aperture. For now the plain, unregistered average
-//! (what a lens would give if it were focused on the plane the session's frames already
-//! agree on, such as the rectified chess light field's reference plane).
+//! The synthetic aperture: every registered frame warped into the reference (the detail
+//! image's view at frame resolution) and accumulated with its aperture weight.
+//!
+//! Frames stream through an [`Accumulator`], which holds per-pixel sums, never the frames.
+//! Each reference pixel keeps the total weight of the frames that saw it (its coverage), so a
+//! pixel near a frame border is the mean of the frames that cover it: borders never darken
+//! or smear the blend. The per-pixel spread across frames (their variance) is kept as well:
+//! in-focus pixels agree from frame to frame, off-plane ones do not, which is what the
+//! `stack` matte reads.
+//!
+//! Warping is fixed point ([`kernels::warp_accumulate`]): Q16 source positions per output
+//! row span, Q8 bilinear weights. A row of an affine map is one span; a homography's rows are
+//! cut into spans of [`PROJECTIVE_SPAN`] outputs, exact at both ends and linear between.
 
+pub mod weights;
+
+use glam::{DMat3, DVec3};
+
+pub use weights::{Aperture, ApertureError, Shape, Weights};
+
+use crate::kernels::{self, Span, WarpRow, WARP_COORD_BITS, WARP_FRAC_BITS, WARP_WEIGHT_TOTAL};
 use crate::raster::Rgb;
 
-/// Streams frames into per-pixel sums; holds one u32 per channel sample, never the frames.
+/// Outputs per linear piece of a projective row (the error of the linear step stays far
+/// below 1/100 pixel for the mild perspective of a hand-held frame).
+pub const PROJECTIVE_SPAN: usize = 16;
+
+/// Weighted sums of warped frames at the reference size.
 #[derive(Debug, Clone)]
-pub struct Average {
+pub struct Accumulator {
     width: usize,
     height: usize,
-    sums: Vec<u32>,
-    count: u32,
+    /// Sum of Q8 sample times weight, three per pixel (RGB interleaved).
+    acc: Vec<u32>,
+    /// Sum of squared 8-bit sample times weight, three per pixel.
+    sq: Vec<u32>,
+    /// Per row, the coverage difference: `width + 1` entries whose prefix sum is the weight
+    /// that covered each pixel.
+    cover: Vec<i32>,
+    /// Weight added so far (the bit budget caps it at [`WARP_WEIGHT_TOTAL`]).
+    total: u32,
 }
 
-impl Average {
-    /// An empty average of `width x height` frames.
+/// The blend of an accumulation.
+#[derive(Debug, Clone)]
+pub struct Blend {
+    /// The weighted mean of the frames (pixels no frame covered come from the fallback).
+    pub image: Rgb,
+    /// Per pixel, the weighted variance across frames, mean of the three channels, in grey
+    /// levels squared (0 where no frame covered the pixel).
+    pub spread: Vec<f32>,
+    /// Share of each pixel's weight in the whole aperture (0..1): 1 where every frame saw it.
+    pub coverage: Vec<f32>,
+    /// Pixels no frame covered.
+    pub uncovered: usize,
+}
+
+fn q16(v: f64) -> i32 {
+    (v * (1 << WARP_COORD_BITS) as f64).round() as i32
+}
+
+impl Accumulator {
+    /// An empty accumulation of `width x height` reference pixels.
     pub fn new(width: usize, height: usize) -> Self {
-        Average { width, height, sums: vec![0; width * height * 3], count: 0 }
+        Accumulator { width, height, acc: vec![0; width * height * 3], sq: vec![0; width * height * 3], cover: vec![0; (width + 1) * height], total: 0 }
     }
 
-    /// Adds a frame.
+    /// Adds `frame` warped by `to_frame` (reference pixels to frame pixels) with `weight`.
     ///
     /// # Panics
-    /// When the frame's size differs from the average's, or after 2^24 frames (the u32 sums
-    /// hold 255 * 2^24 at most).
-    pub fn add(&mut self, frame: &Rgb) {
-        assert_eq!((frame.width(), frame.height()), (self.width, self.height), "frame size");
-        assert!(self.count < 1 << 24, "too many frames for u32 sums");
-        for (s, &v) in self.sums.iter_mut().zip(frame.as_slice()) {
-            *s += v as u32;
+    /// When the weights added would pass [`WARP_WEIGHT_TOTAL`] (the caller quantizes the
+    /// aperture's shares to that total: [`Weights::quantized`]).
+    pub fn add(&mut self, frame: &Rgb, to_frame: &DMat3, weight: u16) {
+        self.total += weight as u32;
+        assert!(self.total <= WARP_WEIGHT_TOTAL as u32, "frame weights sum past the accumulator's budget");
+        if weight == 0 {
+            return;
         }
-        self.count += 1;
+        let (fw, fh) = (frame.width(), frame.height());
+        let h = to_frame.transpose().to_cols_array(); // row-major
+        let affine = h[6] == 0.0 && h[7] == 0.0 && h[8] == 1.0;
+        let w = self.width;
+        for y in 0..self.height {
+            let acc = &mut self.acc[y * w * 3..(y + 1) * w * 3];
+            let sq = &mut self.sq[y * w * 3..(y + 1) * w * 3];
+            let cover = &mut self.cover[y * (w + 1)..(y + 1) * (w + 1)];
+            let at = |x: f64| {
+                let p = *to_frame * DVec3::new(x, y as f64, 1.0);
+                (p.x / p.z, p.y / p.z)
+            };
+            let pieces: Vec<(usize, usize)> = if affine {
+                inside_run(at(0.0), (h[0], h[3]), w, fw, fh).into_iter().collect()
+            } else {
+                (0..w).step_by(PROJECTIVE_SPAN).map(|a| (a, (a + PROJECTIVE_SPAN).min(w))).collect()
+            };
+            for (a, b) in pieces {
+                let (x0, y0) = at(a as f64);
+                let (dx, dy) = if affine {
+                    (h[0], h[3])
+                } else {
+                    let (x1, y1) = at(b as f64);
+                    ((x1 - x0) / (b - a) as f64, (y1 - y0) / (b - a) as f64)
+                };
+                // Far outside any image (a wild homography piece): nothing to sample.
+                let limit = (1i64 << (31 - WARP_COORD_BITS)) as f64 / 2.0;
+                if !(x0.abs() < limit && y0.abs() < limit && (x0 + dx * (b - a) as f64).abs() < limit && (y0 + dy * (b - a) as f64).abs() < limit) {
+                    continue;
+                }
+                let span = Span { x: q16(x0), y: q16(y0), dx: q16(dx), dy: q16(dy) };
+                let mut diff = vec![0i32; b - a + 1];
+                kernels::warp_accumulate(frame.as_slice(), fw, fh, span, weight, WarpRow { acc: &mut acc[3 * a..3 * b], sq: &mut sq[3 * a..3 * b], cover: &mut diff });
+                for (c, d) in cover[a..=b].iter_mut().zip(&diff) {
+                    *c += d;
+                }
+            }
+        }
     }
 
-    /// Frames added so far.
-    pub fn count(&self) -> u32 {
-        self.count
+    /// Weight added so far.
+    pub fn total(&self) -> u32 {
+        self.total
     }
 
-    /// The mean, rounded half up; `None` before the first frame.
-    pub fn mean(&self) -> Option<Rgb> {
-        let n = self.count;
-        if n == 0 {
-            return None;
+    /// The blend; pixels no frame covered take `fallback`'s (the reference itself).
+    ///
+    /// # Panics
+    /// When `fallback` is not the accumulator's size.
+    pub fn finish(&self, fallback: &Rgb) -> Blend {
+        assert_eq!((fallback.width(), fallback.height()), (self.width, self.height), "fallback size");
+        let (w, n) = (self.width, self.width * self.height);
+        let mut image = fallback.clone();
+        let mut spread = vec![0f32; n];
+        let mut coverage = vec![0f32; n];
+        let mut uncovered = 0;
+        let one = (1u64 << WARP_FRAC_BITS) as f64;
+        for y in 0..self.height {
+            let mut c = 0i64;
+            for x in 0..w {
+                c += self.cover[y * (w + 1) + x] as i64;
+                let i = y * w + x;
+                if c <= 0 {
+                    uncovered += 1;
+                    continue;
+                }
+                let px = &mut image.as_mut_slice()[3 * i..3 * i + 3];
+                let mut var = 0.0;
+                for ((v, &a), &s) in px.iter_mut().zip(&self.acc[3 * i..3 * i + 3]).zip(&self.sq[3 * i..3 * i + 3]) {
+                    // Rounded half up: (a / 256 + 1/2) / c.
+                    *v = ((a as u64 + (c as u64) * (1 << (WARP_FRAC_BITS - 1))) / ((c as u64) << WARP_FRAC_BITS)) as u8;
+                    let mean = a as f64 / one / c as f64;
+                    var += (s as f64 / c as f64 - mean * mean).max(0.0);
+                }
+                spread[i] = (var / 3.0) as f32;
+                coverage[i] = (c as f64 / self.total.max(1) as f64) as f32;
+            }
         }
-        let data = self.sums.iter().map(|&s| ((s + n / 2) / n) as u8).collect();
-        Some(Rgb::from_vec(self.width, self.height, data).expect("sums have the frame's size"))
+        Blend { image, spread, coverage, uncovered }
     }
+}
+
+/// The outputs `[a, b)` of an affine row whose source position `p0 + i * d` keeps the 2x2
+/// neighbourhood inside a `fw x fh` frame, widened by a pixel each way (the kernel makes the
+/// exact cut); `None` when there are none.
+fn inside_run((x0, y0): (f64, f64), (dx, dy): (f64, f64), w: usize, fw: usize, fh: usize) -> Option<(usize, usize)> {
+    let (mut lo, mut hi) = (0.0f64, w as f64);
+    for (p, d, len) in [(x0, dx, fw as f64), (y0, dy, fh as f64)] {
+        // -1 <= p + i d <= len, in outputs i.
+        if d.abs() < 1e-12 {
+            if p < -1.0 || p > len {
+                return None;
+            }
+        } else {
+            let (t0, t1) = ((-1.0 - p) / d, (len - p) / d);
+            lo = lo.max(t0.min(t1).floor() - 1.0);
+            hi = hi.min(t0.max(t1).ceil() + 1.0);
+        }
+    }
+    let (a, b) = (lo.max(0.0) as usize, hi.clamp(0.0, w as f64) as usize);
+    (a < b).then_some((a, b))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    fn texture(w: usize, h: usize) -> Rgb {
+        Rgb::from_fn(w, h, |x, y| [(x * 7 + y * 3) as u8, (x * x + y) as u8, ((x ^ y) * 5) as u8])
+    }
+
     #[test]
-    fn mean_rounds_half_up() {
-        let mut a = Average::new(2, 1);
-        assert!(a.mean().is_none());
-        a.add(&Rgb::from_fn(2, 1, |x, _| [x as u8, 10, 255]));
-        a.add(&Rgb::from_fn(2, 1, |_, _| [1, 11, 255]));
-        assert_eq!(a.mean().unwrap().as_slice(), &[1, 11, 255, 1, 11, 255]);
-        assert_eq!(a.count(), 2);
+    fn one_frame_at_identity_is_itself_and_borders_fall_back() {
+        let f = texture(20, 10);
+        let mut a = Accumulator::new(20, 10);
+        a.add(&f, &DMat3::IDENTITY, 1000);
+        let b = a.finish(&Rgb::from_fn(20, 10, |_, _| [1, 2, 3]));
+        // The last column and row have no 2x2 neighbourhood: they fall back.
+        for y in 0..10 {
+            for x in 0..20 {
+                let want = if x < 19 && y < 9 { f.pixel(x, y) } else { [1, 2, 3] };
+                assert_eq!(b.image.pixel(x, y), want, "{x},{y}");
+            }
+        }
+        assert_eq!(b.uncovered, 20 + 9);
+        assert!(b.spread.iter().all(|&s| s < 0.5));
+    }
+
+    #[test]
+    fn coverage_keeps_borders_bright_and_spread_sees_disagreement() {
+        // Two white frames, one shifted 5 pixels: where only one covers, the blend is still
+        // white, not half grey. A frame of other content raises the spread.
+        let white = Rgb::from_fn(30, 8, |_, _| [255, 255, 255]);
+        let mut a = Accumulator::new(30, 8);
+        a.add(&white, &DMat3::IDENTITY, 30000);
+        a.add(&white, &DMat3::from_translation(glam::DVec2::new(5.0, 0.0)), 30000);
+        let b = a.finish(&Rgb::new(30, 8));
+        // The shifted frame covers reference x 0..=23 (x + 5 <= 28), the other 0..=28.
+        assert!((0..29).all(|x| b.image.pixel(x, 3) == [255; 3]));
+        assert_eq!((b.coverage[3 * 30 + 2], b.coverage[3 * 30 + 26]), (1.0, 0.5));
+        let mut c = Accumulator::new(30, 8);
+        c.add(&white, &DMat3::IDENTITY, 100);
+        c.add(&Rgb::new(30, 8), &DMat3::IDENTITY, 100);
+        let d = c.finish(&Rgb::new(30, 8));
+        assert_eq!(d.image.pixel(3, 3), [128; 3]);
+        assert!((d.spread[3 * 30 + 3] - 127.5 * 127.5).abs() < 100.0, "{}", d.spread[3 * 30 + 3]);
+    }
+
+    #[test]
+    fn affine_and_projective_spans_agree_with_direct_sampling() {
+        // A mild homography and the affine part of it: every covered pixel equals bilinear
+        // sampling at the exact position within a grey level.
+        let f = Rgb::from_fn(64, 48, |x, y| [(x * 4) as u8, (y * 5) as u8, ((x + y) * 2) as u8]);
+        for h in [DMat3::from_cols_array(&[0.98, 0.02, 0.0, -0.03, 1.01, 0.0, 2.3, 1.7, 1.0]), DMat3::from_cols_array(&[0.98, 0.02, 1e-4, -0.03, 1.01, -2e-4, 2.3, 1.7, 1.0])] {
+            let mut a = Accumulator::new(60, 44);
+            a.add(&f, &h, 500);
+            let b = a.finish(&Rgb::new(60, 44));
+            let mut checked = 0;
+            for y in 0..44 {
+                for x in 0..60 {
+                    let p = h * DVec3::new(x as f64, y as f64, 1.0);
+                    let (sx, sy) = (p.x / p.z, p.y / p.z);
+                    if sx < 0.5 || sy < 0.5 || sx > 62.5 || sy > 46.5 {
+                        continue;
+                    }
+                    // The ramps are linear, so bilinear sampling is the ramp itself.
+                    let want = [4.0 * sx, 5.0 * sy, 2.0 * (sx + sy)];
+                    for c in 0..3 {
+                        assert!((b.image.pixel(x, y)[c] as f64 - want[c]).abs() <= 1.0, "{x},{y} c{c}: {:?} vs {want:?}", b.image.pixel(x, y));
+                    }
+                    checked += 1;
+                }
+            }
+            assert!(checked > 2000, "{checked}");
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "budget")]
+    fn weight_budget_is_enforced() {
+        let mut a = Accumulator::new(2, 2);
+        a.add(&Rgb::new(2, 2), &DMat3::IDENTITY, u16::MAX);
+        a.add(&Rgb::new(2, 2), &DMat3::IDENTITY, 1);
     }
 }

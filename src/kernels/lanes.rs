@@ -3,7 +3,7 @@
 //! on the device). No `unsafe`: bounds checks are hoisted by slicing rows to their exact
 //! length before each loop.
 
-use super::{pyr_down_size, Taps, H_SHIFT, PYR_BIAS, PYR_SHIFT, V_SHIFT};
+use super::{bilinear_q8, pyr_down_size, scalar, Span, Taps, WarpRow, H_SHIFT, PYR_BIAS, PYR_SHIFT, V_SHIFT, WARP_COORD_BITS, WARP_FRAC_BITS};
 
 /// One pyramid level down; bit-identical to [`super::scalar::pyr_down`].
 ///
@@ -290,5 +290,77 @@ pub fn box5(src: &[u8], width: usize, height: usize, out: &mut [u16]) {
         for k in 1..=2 * r {
             dst.iter_mut().zip(&rows[(y - r + k) * n..][..n]).for_each(|(o, &v)| *o += v);
         }
+    }
+}
+
+/// Warp and accumulate one row span; bit-identical to [`super::scalar::warp_accumulate`].
+///
+/// A shift (the camera translates, so most frames) has one set of bilinear weights for the
+/// whole span and consecutive source pixels: the outputs inside the source are one run, done
+/// as row-wide u16 multiply-adds on the interleaved bytes and u16 x u16 -> u32
+/// multiply-accumulates (NEON `vmla.i16`, `vmlal.u16`), the coverage as the run's two ends.
+/// Any other span is a gather, which NEON cannot do: it goes to the oracle.
+///
+/// # Panics
+/// As the oracle.
+#[inline(never)]
+pub fn warp_accumulate(src: &[u8], sw: usize, sh: usize, span: Span, w: u16, row: WarpRow) {
+    let WarpRow { acc, sq, cover } = row;
+    if !span.is_shift() {
+        return scalar::warp_accumulate(src, sw, sh, span, w, WarpRow { acc, sq, cover });
+    }
+    let n = cover.len() - 1;
+    assert_eq!(src.len(), sw * sh * 3, "source length");
+    assert!(acc.len() == 3 * n && sq.len() == 3 * n, "accumulator lengths");
+    let q8 = |v: i32| (v as i64 + (1 << (WARP_COORD_BITS - WARP_FRAC_BITS - 1))) >> (WARP_COORD_BITS - WARP_FRAC_BITS);
+    let (x, y) = (q8(span.x), q8(span.y));
+    let (ix, iy) = (x >> WARP_FRAC_BITS, y >> WARP_FRAC_BITS);
+    if iy < 0 || iy + 1 >= sh as i64 || sw < 2 {
+        return;
+    }
+    // Outputs i with 0 <= ix + i <= sw - 2.
+    let (lo, hi) = ((-ix).clamp(0, n as i64) as usize, (sw as i64 - 1 - ix).clamp(0, n as i64) as usize);
+    if lo >= hi {
+        return;
+    }
+    let k = bilinear_q8((x & 255) as u32, (y & 255) as u32);
+    let m = 3 * (hi - lo);
+    let first = (iy as usize * sw + (ix + lo as i64) as usize) * 3;
+    let top = &src[first..first + m + 3];
+    let bottom = &src[first + sw * 3..first + sw * 3 + m + 3];
+    shift_mac(top, bottom, k, w, &mut acc[3 * lo..3 * hi], &mut sq[3 * lo..3 * hi]);
+    cover[lo] += w as i32;
+    cover[hi] -= w as i32;
+}
+
+#[inline(always)]
+fn shift_mac(top: &[u8], bottom: &[u8], k: [u16; 4], w: u16, acc: &mut [u32], sq: &mut [u32]) {
+    let m = acc.len();
+    let (t0, t1, b0, b1) = (&top[..m], &top[3..m + 3], &bottom[..m], &bottom[3..m + 3]);
+    let sq = &mut sq[..m];
+    for j in 0..m {
+        // Weights sum to 256, so the sum is at most 65280: u16 arithmetic is exact.
+        let s = t0[j] as u16 * k[0] + t1[j] as u16 * k[1] + b0[j] as u16 * k[2] + b1[j] as u16 * k[3];
+        let g = (s + 128) >> WARP_FRAC_BITS;
+        acc[j] += s as u32 * w as u32;
+        sq[j] += (g * g) as u32 * w as u32;
+    }
+}
+
+/// Composite of one row; bit-identical to [`super::scalar::composite`]. The matte is spread
+/// to one u16 weight per byte, then one u16 multiply-add pass over the interleaved bytes
+/// (`d * m + b * (256 - m)` is at most 65280: u16 lanes, NEON `vmla.i16`).
+///
+/// # Panics
+/// As the oracle.
+#[inline(never)]
+pub fn composite(detail: &mut [u8], blend: &[u8], matte: &[u8]) {
+    assert!(detail.len() == 3 * matte.len() && blend.len() == detail.len(), "composite row lengths");
+    let mut m3 = vec![0u16; detail.len()];
+    for (w, &m) in m3.chunks_exact_mut(3).zip(matte) {
+        w.fill(m as u16 + (m as u16 >> 7));
+    }
+    for ((d, &b), &m) in detail.iter_mut().zip(blend).zip(&m3) {
+        *d = ((*d as u16 * m + b as u16 * (256 - m) + 128) >> 8) as u8;
     }
 }

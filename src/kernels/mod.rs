@@ -12,7 +12,7 @@
 pub mod lanes;
 pub mod scalar;
 
-pub use lanes::{box5, harris, pyr_down, resample};
+pub use lanes::{box5, composite, harris, pyr_down, resample, warp_accumulate};
 
 /// Taps of the pyramid's smoothing filter, the binomial [1 3 3 1] / 8 in each direction.
 ///
@@ -127,3 +127,61 @@ const _: () = assert!((((2 * HARRIS_SUM_MAX) * (2 * HARRIS_SUM_MAX)) >> (HARRIS_
 
 #[cfg(test)]
 mod tests;
+
+/// Fraction bits of warp sample positions: coordinates reach the kernels in Q16 (i32 holds
+/// +-32768 pixels, eight times the largest 4096-pixel image) and are rounded to Q8 (1/256
+/// pixel, an error of at most 1/512 pixel) for the bilinear weights.
+pub const WARP_COORD_BITS: u32 = 16;
+/// Fraction bits of the bilinear weights and of a warped sample: Q8, each weight 0..=256 and
+/// the four summing to exactly 256, so a sample is at most 255 * 256 = 65280: u16 lanes.
+pub const WARP_FRAC_BITS: u32 = 8;
+/// Largest total of the frame weights of one accumulation. A pixel's sum over frames of
+/// sample (Q8, <= 65280) times weight is then below 65280 * 65535 < 2^32, and its sum of
+/// squared 8-bit samples times weight below 65025 * 65535: both u32, no saturation.
+pub const WARP_WEIGHT_TOTAL: u16 = u16::MAX;
+const _: () = assert!((255u64 << WARP_FRAC_BITS) * WARP_WEIGHT_TOTAL as u64 <= u32::MAX as u64);
+
+/// One output row span of a warp: output pixel `i` (0..n) samples the source at
+/// `(x + i * dx, y + i * dy)`, Q16 ([`WARP_COORD_BITS`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Span {
+    /// Source x of the first output, Q16.
+    pub x: i32,
+    /// Source y of the first output, Q16.
+    pub y: i32,
+    /// Source x step per output, Q16.
+    pub dx: i32,
+    /// Source y step per output, Q16.
+    pub dy: i32,
+}
+
+impl Span {
+    /// A pure shift: every output steps one source pixel right (the fast path).
+    pub fn is_shift(&self) -> bool {
+        self.dx == 1 << WARP_COORD_BITS && self.dy == 0
+    }
+}
+
+/// The accumulator rows of one warp span (`n` outputs): the Q8 sample sums and the
+/// squared-sample sums (`3 n` each, RGB interleaved) and the coverage difference row (`n + 1`).
+#[derive(Debug)]
+pub struct WarpRow<'a> {
+    /// Sample times weight.
+    pub acc: &'a mut [u32],
+    /// Squared 8-bit sample times weight.
+    pub sq: &'a mut [u32],
+    /// Coverage differences.
+    pub cover: &'a mut [i32],
+}
+
+/// Bilinear weights (Q8, summing to exactly 256) of the four neighbours `[p00, p01, p10, p11]`
+/// (x then y) for fractions `fx, fy` in 0..256 (Q8): each product rounded half up, the
+/// rounding residue put on the largest weight (the first one on ties).
+pub fn bilinear_q8(fx: u32, fy: u32) -> [u16; 4] {
+    debug_assert!(fx < 256 && fy < 256);
+    let (gx, gy) = (256 - fx, 256 - fy);
+    let mut w = [gx * gy, fx * gy, gx * fy, fx * fy].map(|p| (p + 128) >> 8);
+    let big = (0..4).fold(0, |b, k| if w[k] > w[b] { k } else { b });
+    w[big] = w[big] + 256 - w.iter().sum::<u32>();
+    w.map(|v| v as u16)
+}

@@ -1,7 +1,8 @@
 //! The oracle: each output computed alone, straight from the definition, safe and plain.
-//! Slow on purpose; only tests and the benchmark's baseline call it.
+//! Slow on purpose; tests and the benchmark's baseline call it, and [`super::lanes`] for the
+//! cases with no vector form (a general warp is a gather).
 
-use super::{pyr_down_size, Taps, H_SHIFT, PYR_BIAS, PYR_SHIFT, PYR_TAPS, V_SHIFT};
+use super::{bilinear_q8, pyr_down_size, Span, Taps, WarpRow, H_SHIFT, PYR_BIAS, PYR_SHIFT, PYR_TAPS, V_SHIFT, WARP_COORD_BITS, WARP_FRAC_BITS};
 
 /// One pyramid level down: the [`PYR_TAPS`] filter in x and y centred at `2x + 0.5`,
 /// borders replicated, rounded half up. `src` is `width * height * channels` bytes, `dst` the
@@ -114,6 +115,58 @@ pub fn box5(src: &[u8], width: usize, height: usize, out: &mut [u16]) {
             } else {
                 0
             };
+        }
+    }
+}
+
+/// Warps `n = cover.len() - 1` outputs of one row span from the RGB source (`sw x sh`) and
+/// accumulates them into `row` with weight `w`: for output `i` at Q16 position `p`, rounded to Q8, with
+/// the 2x2 neighbourhood inside the source, sample `s_c` = the Q8 bilinear sum, then
+/// `acc[3i + c] += s_c * w`, `sq[3i + c] += ((s_c + 128) >> 8)^2 * w`, and the coverage
+/// difference row gets `cover[i] += w`, `cover[i + 1] -= w` (its prefix sum is the weight
+/// that covered each pixel). Outputs whose neighbourhood leaves the source are skipped.
+///
+/// # Panics
+/// When `src` is not `sw * sh * 3` bytes or `acc`/`sq` are not `3 n` long.
+pub fn warp_accumulate(src: &[u8], sw: usize, sh: usize, span: Span, w: u16, row: WarpRow) {
+    let WarpRow { acc, sq, cover } = row;
+    let n = cover.len() - 1;
+    assert_eq!(src.len(), sw * sh * 3, "source length");
+    assert!(acc.len() == 3 * n && sq.len() == 3 * n, "accumulator lengths");
+    let half = 1i64 << (WARP_COORD_BITS - WARP_FRAC_BITS - 1);
+    for i in 0..n {
+        let x = (span.x as i64 + i as i64 * span.dx as i64 + half) >> (WARP_COORD_BITS - WARP_FRAC_BITS);
+        let y = (span.y as i64 + i as i64 * span.dy as i64 + half) >> (WARP_COORD_BITS - WARP_FRAC_BITS);
+        let (ix, iy) = (x >> WARP_FRAC_BITS, y >> WARP_FRAC_BITS);
+        if ix < 0 || iy < 0 || ix + 1 >= sw as i64 || iy + 1 >= sh as i64 {
+            continue;
+        }
+        let k = bilinear_q8((x & 255) as u32, (y & 255) as u32);
+        let at = |dx: usize, dy: usize, c: usize| src[((iy as usize + dy) * sw + ix as usize + dx) * 3 + c] as u32;
+        for c in 0..3 {
+            let s = at(0, 0, c) * k[0] as u32 + at(1, 0, c) * k[1] as u32 + at(0, 1, c) * k[2] as u32 + at(1, 1, c) * k[3] as u32;
+            let g = (s + 128) >> WARP_FRAC_BITS;
+            acc[3 * i + c] += s * w as u32;
+            sq[3 * i + c] += g * g * w as u32;
+        }
+        cover[i] += w as i32;
+        cover[i + 1] -= w as i32;
+    }
+}
+
+/// Composite of one row: `out = (detail * m + blend * (256 - m) + 128) >> 8` per channel,
+/// written over `detail`, with the matte's 0..=255 stretched to `m` in 0..=256 by
+/// `m + (m >> 7)` (255 is all detail, 0 all blend).
+///
+/// # Panics
+/// When `detail` and `blend` are not three bytes per matte entry.
+pub fn composite(detail: &mut [u8], blend: &[u8], matte: &[u8]) {
+    assert!(detail.len() == 3 * matte.len() && blend.len() == detail.len(), "composite row lengths");
+    for (i, &m) in matte.iter().enumerate() {
+        let m = m as u32 + (m as u32 >> 7);
+        for c in 0..3 {
+            let (d, b) = (detail[3 * i + c] as u32, blend[3 * i + c] as u32);
+            detail[3 * i + c] = ((d * m + b * (256 - m) + 128) >> 8) as u8;
         }
     }
 }

@@ -128,3 +128,74 @@ proptest! {
         box5_both(&px[..w * h], w, h);
     }
 }
+
+/// Both warps on one span; coverage compared as prefix sums (the oracle writes a difference
+/// per pixel, the shift path one per run).
+fn warp_both(src: &[u8], sw: usize, sh: usize, span: super::Span, w: u16, n: usize) {
+    let run = |f: fn(&[u8], usize, usize, super::Span, u16, super::WarpRow)| {
+        let (mut acc, mut sq, mut cover) = (vec![7u32; 3 * n], vec![9u32; 3 * n], vec![0i32; n + 1]);
+        f(src, sw, sh, span, w, super::WarpRow { acc: &mut acc, sq: &mut sq, cover: &mut cover });
+        let cover: Vec<i32> = cover.iter().scan(0, |s, &d| { *s += d; Some(*s) }).collect();
+        (acc, sq, cover)
+    };
+    assert_eq!(run(scalar::warp_accumulate), run(lanes::warp_accumulate), "warp {sw}x{sh} {span:?} n {n}");
+}
+
+#[test]
+fn bilinear_weights_sum_to_one() {
+    for fx in 0..256 {
+        for fy in (0..256).step_by(7) {
+            let k = super::bilinear_q8(fx, fy);
+            assert_eq!(k.iter().map(|&v| v as u32).sum::<u32>(), 256, "{fx} {fy}");
+        }
+    }
+    assert_eq!(super::bilinear_q8(0, 0), [256, 0, 0, 0]);
+    assert_eq!(super::bilinear_q8(128, 128), [64; 4]);
+}
+
+#[test]
+fn warp_extremes_agree() {
+    // White (the bit budget's worst case: 65280 * the whole weight total), spans hanging off
+    // every edge, a 2x2 source, and the largest weight.
+    let white = vec![255u8; 9 * 5 * 3];
+    for x in [-20 << 16, -(1 << 15), 0, 3 << 16, 8 << 16, 100 << 16] {
+        for y in [-(1 << 16), 0, 2 << 16, (3 << 16) + 40000, 4 << 16] {
+            warp_both(&white, 9, 5, super::Span { x, y, dx: 1 << 16, dy: 0 }, u16::MAX, 12);
+            warp_both(&white, 9, 5, super::Span { x, y, dx: 70000, dy: -3000 }, u16::MAX, 12);
+        }
+    }
+    let (mut acc, mut sq, mut cover) = (vec![0u32; 3], vec![0u32; 3], vec![0i32; 2]);
+    lanes::warp_accumulate(&white, 9, 5, super::Span { x: 1 << 15, y: 1 << 15, dx: 1 << 16, dy: 0 }, u16::MAX, super::WarpRow { acc: &mut acc, sq: &mut sq, cover: &mut cover });
+    assert_eq!((acc[0], sq[0], cover[0]), (65280 * 65535, 65025 * 65535, 65535));
+    warp_both(&[1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12], 2, 2, super::Span { x: 1000, y: 30000, dx: 1 << 16, dy: 0 }, 300, 3);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    #[test]
+    fn warp_matches_oracle((w, h, px) in image(30), x in -(40i32 << 16)..(40 << 16), y in -(4i32 << 16)..(34 << 16),
+                           shift in any::<bool>(), dx in 30000i32..100000, dy in -20000i32..20000, weight in 1u16.., n in 1usize..70) {
+        let (dx, dy) = if shift { (1 << 16, 0) } else { (dx, dy) };
+        warp_both(&px, w, h, super::Span { x, y, dx, dy }, weight, n);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    #[test]
+    fn composite_matches_oracle(row in proptest::collection::vec((any::<u8>(), any::<u8>(), any::<u8>()), 0..80)) {
+        let matte: Vec<u8> = row.iter().map(|p| p.0).collect();
+        let detail: Vec<u8> = row.iter().flat_map(|p| [p.1, p.2, p.1 ^ p.2]).collect();
+        let blend: Vec<u8> = row.iter().flat_map(|p| [p.2, p.0, p.1]).collect();
+        agree::<u8>(detail.len(), |o| { o.copy_from_slice(&detail); scalar::composite(o, &blend, &matte) }, |o| { o.copy_from_slice(&detail); lanes::composite(o, &blend, &matte) }, "composite");
+    }
+}
+
+#[test]
+fn composite_ends_are_exact() {
+    let (mut d, b) = (vec![200u8, 10, 255, 0, 0, 0], vec![0u8, 255, 7, 255, 255, 255]);
+    lanes::composite(&mut d, &b, &[255, 0]);
+    assert_eq!(d, [200, 10, 255, 255, 255, 255]);
+}

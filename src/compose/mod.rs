@@ -1,0 +1,232 @@
+//! Composing at the detail resolution: the blend upsampled (Catmull-Rom), a matte that says
+//! where the picture is in focus, and `detail * m + blend * (1 - m)`.
+//!
+//! Two mattes:
+//! - [`MatteKind::Stack`] (default) reads the frames themselves: on the focal plane the
+//!   aligned frames agree, off it parallax makes them disagree. Each reference pixel's spread
+//!   across frames ([`crate::aperture::Blend::spread`]) is compared with the local variance of
+//!   the reference around it, so a textured in-focus pixel (small spread next to a large
+//!   variance) and an off-plane one (a spread as large as the variance: the texture moved) are
+//!   told apart whatever the contrast. That evidence is smoothed along the detail image's
+//!   edges by a guided filter (He, Sun and Tang 2013) solved at frame resolution and applied
+//!   at the detail's (the "fast guided filter", He and Sun 2015), so the matte's edges are the
+//!   detail image's edges.
+//! - [`MatteKind::Seed`], the original system's: a detail pixel is in focus when some blend
+//!   pixel of its 3x3 neighbourhood matches it within a threshold in every channel; then a
+//!   Gaussian blur (three box passes).
+
+use serde::Serialize;
+
+use crate::kernels;
+use crate::raster::{Gray, Rgb};
+
+/// Which matte.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MatteKind {
+    /// The original system's colour-difference test.
+    Seed,
+    /// Consistency across the aligned frames, smoothed along the detail's edges.
+    Stack,
+}
+
+/// Matte settings (both kinds; each reads its own).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Matte {
+    /// Which matte.
+    pub kind: MatteKind,
+    /// `stack`: spread / local variance at or below which a pixel is fully in focus.
+    pub in_focus_ratio: f32,
+    /// `stack`: ratio at or above which it is fully out of focus.
+    pub out_of_focus_ratio: f32,
+    /// `stack`: variance added to the local variance (grey levels squared): sensor noise,
+    /// so flat areas are not judged by noise alone.
+    pub noise_variance: f32,
+    /// `stack`: guided-filter radius, frame pixels.
+    pub radius: usize,
+    /// `stack`: guided-filter regulariser (guide in 0..1 units squared): edges of lower
+    /// contrast than its square root are smoothed over.
+    pub eps: f32,
+    /// `seed`: largest colour difference of an in-focus pixel, per channel.
+    pub threshold: u8,
+    /// `seed`: radius of each of the three box passes of the blur, detail pixels.
+    pub blur_radius: usize,
+}
+
+impl Default for Matte {
+    fn default() -> Self {
+        Matte { kind: MatteKind::Stack, in_focus_ratio: 0.15, out_of_focus_ratio: 0.4, noise_variance: 9.0, radius: 3, eps: 4e-3, threshold: 12, blur_radius: 2 }
+    }
+}
+
+/// Per-pixel mean over a `(2r + 1)^2` window clamped at the borders (separable running sums).
+pub fn box_mean(src: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
+    let pass = |src: &[f32], len: usize, stride: usize, lines: usize, step: usize| {
+        let mut out = vec![0f32; src.len()];
+        for l in 0..lines {
+            let at = |i: usize| src[l * step + i * stride];
+            let mut sum: f64 = (0..=r.min(len - 1)).map(at).map(f64::from).sum();
+            for i in 0..len {
+                let (lo, hi) = (i.saturating_sub(r), (i + r).min(len - 1));
+                out[l * step + i * stride] = (sum / (hi - lo + 1) as f64) as f32;
+                if i + r + 1 < len {
+                    sum += at(i + r + 1) as f64;
+                }
+                if i >= r {
+                    sum -= at(i - r) as f64;
+                }
+            }
+        }
+        out
+    };
+    if w == 0 || h == 0 {
+        return Vec::new();
+    }
+    let rows = pass(src, w, 1, h, w);
+    pass(&rows, h, w, w, 1)
+}
+
+fn to_unit(g: &Gray) -> Vec<f32> {
+    g.as_slice().iter().map(|&v| v as f32 / 255.0).collect()
+}
+
+/// The `stack` evidence at frame resolution: 1 in focus, 0 out, from each reference pixel's
+/// spread across frames against the reference's local variance.
+pub fn stack_evidence(reference: &Gray, spread: &[f32], m: &Matte) -> Vec<f32> {
+    let (w, h) = (reference.width(), reference.height());
+    let g: Vec<f32> = reference.as_slice().iter().map(|&v| v as f32).collect();
+    let g2: Vec<f32> = g.iter().map(|v| v * v).collect();
+    let (mean, mean2) = (box_mean(&g, w, h, 2), box_mean(&g2, w, h, 2));
+    let span = m.out_of_focus_ratio - m.in_focus_ratio;
+    spread
+        .iter()
+        .zip(mean.iter().zip(&mean2))
+        .map(|(&s, (&mu, &mu2))| {
+            let ratio = s / ((mu2 - mu * mu).max(0.0) + m.noise_variance);
+            ((m.out_of_focus_ratio - ratio) / span).clamp(0.0, 1.0)
+        })
+        .collect()
+}
+
+/// The `stack` matte at the detail resolution: `evidence` (frame resolution) smoothed by a
+/// guided filter with the reference as guide, its linear coefficients upsampled bilinearly
+/// and applied to the detail's grey, then stretched so that confident pixels are exactly 0 or 255.
+pub fn guided_matte(evidence: &[f32], reference: &Gray, detail: &Gray, m: &Matte) -> Gray {
+    let (w, h) = (reference.width(), reference.height());
+    let i = to_unit(reference);
+    let mean = |v: &[f32]| box_mean(v, w, h, m.radius);
+    let (mi, mp) = (mean(&i), mean(evidence));
+    let ii: Vec<f32> = i.iter().map(|v| v * v).collect();
+    let ip: Vec<f32> = i.iter().zip(evidence).map(|(a, b)| a * b).collect();
+    let (mii, mip) = (mean(&ii), mean(&ip));
+    let a: Vec<f32> = (0..w * h).map(|k| (mip[k] - mi[k] * mp[k]) / (mii[k] - mi[k] * mi[k] + m.eps)).collect();
+    let b: Vec<f32> = (0..w * h).map(|k| mp[k] - a[k] * mi[k]).collect();
+    let (a, b) = (mean(&a), mean(&b));
+    let (dw, dh) = (detail.width(), detail.height());
+    // Bilinear positions of detail pixels in the frame grid (pixel centres, DESIGN.md).
+    let axis = |n: usize, to: usize| -> Vec<(usize, usize, f32)> {
+        (0..to)
+            .map(|d| {
+                let s = ((d as f32 + 0.5) * n as f32 / to as f32 - 0.5).clamp(0.0, (n - 1) as f32);
+                let k = (s.floor() as usize).min(n.saturating_sub(2));
+                (k, (k + 1).min(n - 1), s - k as f32)
+            })
+            .collect()
+    };
+    let (xs, ys) = (axis(w, dw), axis(h, dh));
+    let mut out = Gray::new(dw, dh);
+    let (mut ra, mut rb) = (vec![0f32; w], vec![0f32; w]);
+    for (y, &(y0, y1, fy)) in ys.iter().enumerate() {
+        for x in 0..w {
+            ra[x] = a[y0 * w + x] * (1.0 - fy) + a[y1 * w + x] * fy;
+            rb[x] = b[y0 * w + x] * (1.0 - fy) + b[y1 * w + x] * fy;
+        }
+        let guide = detail.row(y);
+        for ((o, &(x0, x1, fx)), &g) in out.row_mut(y).iter_mut().zip(&xs).zip(guide) {
+            let av = ra[x0] * (1.0 - fx) + ra[x1] * fx;
+            let bv = rb[x0] * (1.0 - fx) + rb[x1] * fx;
+            let v = av * (g as f32 / 255.0) + bv;
+            // Stretch 0.2..0.8 to 0..1: the filter's soft edge keeps its place, confident
+            // pixels become exact (in focus, the composite is the detail itself).
+            *o = (((v - 0.2) / 0.6).clamp(0.0, 1.0) * 255.0).round() as u8;
+        }
+    }
+    out
+}
+
+/// The `seed` matte: 255 where some pixel of `blend`'s 3x3 neighbourhood matches `detail`
+/// within `threshold` in every channel, then blurred.
+pub fn seed_matte(detail: &Rgb, blend: &Rgb, m: &Matte) -> Gray {
+    let (w, h) = (detail.width(), detail.height());
+    let t = m.threshold;
+    let hard: Vec<f32> = (0..w * h)
+        .map(|k| {
+            let (x, y) = (k % w, k / w);
+            let d = detail.pixel(x, y);
+            let near = (y.saturating_sub(1)..(y + 2).min(h)).any(|v| (x.saturating_sub(1)..(x + 2).min(w)).any(|u| blend.pixel(u, v).iter().zip(&d).all(|(a, b)| a.abs_diff(*b) <= t)));
+            if near { 1.0 } else { 0.0 }
+        })
+        .collect();
+    let blurred = (0..3).fold(hard, |v, _| box_mean(&v, w, h, m.blur_radius));
+    Gray::from_vec(w, h, blurred.iter().map(|v| (v * 255.0).round() as u8).collect()).expect("matte has the detail's size")
+}
+
+/// `detail * m + blend * (1 - m)` in place, row by row.
+///
+/// # Panics
+/// When the three images differ in size.
+pub fn composite(detail: &mut Rgb, blend: &Rgb, matte: &Gray) {
+    assert_eq!((detail.width(), detail.height()), (blend.width(), blend.height()), "blend size");
+    assert_eq!((detail.width(), detail.height()), (matte.width(), matte.height()), "matte size");
+    for y in 0..detail.height() {
+        kernels::composite(detail.row_mut(y), blend.row(y), matte.row(y));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn box_mean_is_a_clamped_window_mean() {
+        let v: Vec<f32> = (0..12).map(|i| i as f32).collect();
+        let m = box_mean(&v, 4, 3, 1);
+        // Corner (0,0): mean of 0, 1, 4, 5.
+        assert!((m[0] - 2.5).abs() < 1e-6);
+        // Centre (1,1): mean of 0..=2, 4..=6, 8..=10.
+        assert!((m[5] - 5.0).abs() < 1e-6);
+        assert_eq!(box_mean(&[3.0], 1, 1, 5), vec![3.0]);
+    }
+
+    #[test]
+    fn stack_evidence_separates_agreeing_from_moving_texture() {
+        let reference = Gray::from_fn(16, 16, |x, y| [if (x / 2 + y / 2) % 2 == 0 { 40 } else { 200 }]);
+        let m = Matte::default();
+        // Texture with variance 6400: a spread of 100 agrees, a spread of 6400 moved.
+        let calm = stack_evidence(&reference, &vec![100.0; 256], &m);
+        let moved = stack_evidence(&reference, &vec![6400.0; 256], &m);
+        assert!(calm.iter().all(|&v| v == 1.0) && moved.iter().all(|&v| v == 0.0));
+    }
+
+    #[test]
+    fn guided_matte_follows_detail_edges() {
+        // Evidence says "left half in focus" at frame resolution; the detail's edge sits at
+        // x = 13 of 32 detail pixels (not on the frame grid): the matte cuts there.
+        let small = Gray::from_fn(16, 8, |x, _| [if x < 6 { 50 } else { 200 }]);
+        let detail = Gray::from_fn(32, 16, |x, _| [if x < 13 { 50 } else { 200 }]);
+        let evidence: Vec<f32> = (0..128).map(|k| if k % 16 < 6 { 1.0 } else { 0.0 }).collect();
+        let m = guided_matte(&evidence, &small, &detail, &Matte::default());
+        for y in 0..16 {
+            assert!(m.row(y)[..12].iter().all(|&v| v == 255) && m.row(y)[14..].iter().all(|&v| v == 0), "{:?}", m.row(y));
+        }
+    }
+
+    #[test]
+    fn seed_matte_marks_matching_pixels() {
+        let detail = Rgb::from_fn(20, 10, |x, _| [(x * 10) as u8; 3]);
+        let blend = Rgb::from_fn(20, 10, |x, _| if x < 10 { [(x * 10) as u8; 3] } else { [0; 3] });
+        let m = seed_matte(&detail, &blend, &Matte { kind: MatteKind::Seed, ..Matte::default() });
+        assert_eq!(m.pixel(2, 5)[0], 255);
+        assert_eq!(m.pixel(17, 5)[0], 0);
+    }
+}

@@ -1,0 +1,137 @@
+//! The `render --report` JSON: the registration's frame list, plus the aperture weights, the
+//! matte settings, quality measures and stage timings.
+
+use serde::Serialize;
+
+use crate::aperture::{Aperture, Weights};
+use crate::compose::Matte;
+use crate::register::{FrameReport, Region, Size};
+use crate::session::Session;
+
+/// A frame's place in the aperture.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ApertureFrame {
+    /// The frame file.
+    pub file: String,
+    /// Its aperture position (focal-plane parallax, detail pixels); null if not registered.
+    pub position: Option<[f64; 2]>,
+    /// Its share of the blend (0: left out).
+    pub weight: f64,
+}
+
+/// The aperture as the blend used it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ApertureReport {
+    /// The radius asked for (null: all frames).
+    pub radius: Option<f64>,
+    /// The shape's name.
+    pub shape: &'static str,
+    /// Radius the shape was stretched over, detail pixels.
+    pub extent: f64,
+    /// Weighted mean position: the aperture's centre as the blend sees it.
+    pub centre: [f64; 2],
+    /// Weighted RMS radius.
+    pub rms_radius: f64,
+    /// Frames with a weight above 0.
+    pub used: usize,
+    /// Every frame.
+    pub frames: Vec<ApertureFrame>,
+}
+
+impl ApertureReport {
+    /// The report of `weights` over the session's frames.
+    pub fn new(aperture: &Aperture, weights: &Weights, positions: &[Option<[f64; 2]>], session: &Session) -> Self {
+        let (centre, rms_radius) = weights.moments(positions);
+        ApertureReport {
+            radius: aperture.radius,
+            shape: aperture.shape.name(),
+            extent: weights.extent,
+            centre,
+            rms_radius,
+            used: weights.share.iter().filter(|&&w| w > 0.0).count(),
+            frames: session.frames().iter().zip(positions).zip(&weights.share).map(|((f, &position), &weight)| ApertureFrame { file: f.file.clone(), position, weight }).collect(),
+        }
+    }
+}
+
+/// An extra focal plane and its registration.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlaneReport {
+    /// The plane's region.
+    pub region: Region,
+    /// Its frames.
+    pub frames: Vec<FrameReport>,
+}
+
+/// Wall time per stage, milliseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Timings {
+    /// Decoding the detail and preparing the references.
+    pub load: f64,
+    /// Registration (with frame decoding).
+    pub register: f64,
+    /// Warp and accumulate (with frame decoding).
+    pub warp: f64,
+    /// Upsample, matte and composite.
+    pub compose: f64,
+    /// All of it.
+    pub total: f64,
+}
+
+/// The whole report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RenderReport {
+    /// Report format version.
+    pub version: u32,
+    /// Detail image size.
+    pub detail: Size,
+    /// The focus region.
+    pub focus: Region,
+    /// The focal plane's registration, one entry per frame (as `register --json`).
+    pub frames: Vec<FrameReport>,
+    /// Files left out because their registration failed.
+    pub left_out: Vec<String>,
+    /// More planes kept in focus.
+    pub planes: Vec<PlaneReport>,
+    /// The aperture.
+    pub aperture: ApertureReport,
+    /// The matte settings.
+    pub matte: Matte,
+    /// Share of the reference the matte's evidence puts in focus (0..1).
+    pub in_focus_share: f64,
+    /// Mean gradient of the blend's out-of-focus pixels (grey levels a pixel): what is left
+    /// of the background's structure (ghosting falls with more frames, blur with a larger
+    /// aperture).
+    pub background_gradient: f64,
+    /// Reference pixels no frame covered (filled from the detail).
+    pub uncovered_px: usize,
+    /// The focus stack's parallax scales, far (0: infinity) to near; null for one image.
+    pub focus_stack: Option<Vec<f64>>,
+    /// Stage timings.
+    pub timings_ms: Timings,
+}
+
+impl RenderReport {
+    /// Assembles the report; `measures` are (background gradient, in-focus share, uncovered).
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn new(detail: Size, regions: &[Region], mut reports: Vec<Vec<FrameReport>>, aperture: ApertureReport, matte: Matte, measures: (f64, f64, usize), focus_stack: Option<Vec<f64>>, timings_ms: Timings) -> Self {
+        let frames = reports.remove(0);
+        let left_out = frames.iter().filter(|f| f.status != "ok").map(|f| f.file.clone()).collect();
+        let planes = regions[1..].iter().zip(reports).map(|(&region, frames)| PlaneReport { region, frames }).collect();
+        RenderReport {
+            version: 1,
+            detail,
+            focus: regions[0],
+            frames,
+            left_out,
+            planes,
+            aperture,
+            matte,
+            in_focus_share: measures.1,
+            background_gradient: measures.0,
+            uncovered_px: measures.2,
+            focus_stack,
+            timings_ms,
+        }
+    }
+}
