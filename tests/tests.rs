@@ -6,6 +6,7 @@ mod it {
     pub mod data;
     pub mod kernels;
     pub mod register;
+    pub mod render;
     pub mod session;
     pub mod util;
     // These spawn the `aperture` binary. Under qemu-arm user emulation a test process cannot

@@ -21,6 +21,25 @@ pub use weights::{Aperture, ApertureError, Shape, Weights};
 use crate::kernels::{self, Span, WarpRow, WARP_COORD_BITS, WARP_FRAC_BITS, WARP_WEIGHT_TOTAL};
 use crate::raster::Rgb;
 
+impl Blend {
+    /// Per pixel, the weighted mean squared difference between the frames and `reference`
+    /// (mean of the channels): the spread across frames plus the squared difference of their
+    /// mean from the reference. On the focal plane both are small; off it, frames that agree
+    /// with each other but not with the reference (a highlight that moved away in every frame)
+    /// still show.
+    ///
+    /// # Panics
+    /// When `reference` is not the blend's size.
+    pub fn deviation(&self, reference: &Rgb) -> Vec<f32> {
+        assert_eq!((reference.width(), reference.height()), (self.image.width(), self.image.height()), "reference size");
+        self.spread
+            .iter()
+            .zip(self.image.as_slice().chunks_exact(3).zip(reference.as_slice().chunks_exact(3)))
+            .map(|(&s, (b, r))| s + b.iter().zip(r).map(|(&u, &v)| (u as f32 - v as f32).powi(2)).sum::<f32>() / 3.0)
+            .collect()
+    }
+}
+
 /// Outputs per linear piece of a projective row (the error of the linear step stays far
 /// below 1/100 pixel for the mild perspective of a hand-held frame).
 pub const PROJECTIVE_SPAN: usize = 16;

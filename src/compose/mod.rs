@@ -3,11 +3,12 @@
 //!
 //! Two mattes:
 //! - [`MatteKind::Stack`] (default) reads the frames themselves: on the focal plane the
-//!   aligned frames agree, off it parallax makes them disagree. Each reference pixel's spread
-//!   across frames ([`crate::aperture::Blend::spread`]) is compared with the local variance of
-//!   the reference around it, so a textured in-focus pixel (small spread next to a large
-//!   variance) and an off-plane one (a spread as large as the variance: the texture moved) are
-//!   told apart whatever the contrast. That evidence is smoothed along the detail image's
+//!   aligned frames agree with each other and with the detail, off it parallax makes them
+//!   disagree. Each reference pixel's deviation across frames
+//!   ([`crate::aperture::Blend::deviation`]) is compared with the local variance of the
+//!   reference around it, so a textured in-focus pixel (small deviation next to a large
+//!   variance) and an off-plane one (a deviation as large as the variance: the texture moved)
+//!   are told apart whatever the contrast. That evidence is smoothed along the detail image's
 //!   edges by a guided filter (He, Sun and Tang 2013) solved at frame resolution and applied
 //!   at the detail's (the "fast guided filter", He and Sun 2015), so the matte's edges are the
 //!   detail image's edges.
@@ -35,12 +36,14 @@ pub enum MatteKind {
 pub struct Matte {
     /// Which matte.
     pub kind: MatteKind,
-    /// `stack`: spread / local variance at or below which a pixel is fully in focus.
+    /// `stack`: deviation / local variance at or below which a pixel is fully in focus.
     pub in_focus_ratio: f32,
     /// `stack`: ratio at or above which it is fully out of focus.
     pub out_of_focus_ratio: f32,
-    /// `stack`: variance added to the local variance (grey levels squared): sensor noise,
-    /// so flat areas are not judged by noise alone.
+    /// `stack`: variance added to the local variance (grey levels squared): a floor for the
+    /// 8-bit quantization, so flat areas are not judged by rounding alone. (Where the frames'
+    /// noise exceeds the texture, a flat in-focus area takes the blend: it is flat, and the
+    /// blend is the less noisy of the two there.)
     pub noise_variance: f32,
     /// `stack`: guided-filter radius, frame pixels.
     pub radius: usize,
@@ -55,9 +58,12 @@ pub struct Matte {
 
 impl Default for Matte {
     fn default() -> Self {
-        Matte { kind: MatteKind::Stack, in_focus_ratio: 0.15, out_of_focus_ratio: 0.4, noise_variance: 9.0, radius: 3, eps: 4e-3, threshold: 12, blur_radius: 2 }
+        Matte { kind: MatteKind::Stack, in_focus_ratio: 0.5, out_of_focus_ratio: 0.9, noise_variance: 1.0, radius: 2, eps: 4e-3, threshold: 12, blur_radius: 2 }
     }
 }
+
+/// Window radius (frame pixels) of the `stack` statistics: 5x5.
+const STACK_RADIUS: usize = 2;
 
 /// Per-pixel mean over a `(2r + 1)^2` window clamped at the borders (separable running sums).
 pub fn box_mean(src: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
@@ -91,20 +97,21 @@ fn to_unit(g: &Gray) -> Vec<f32> {
 }
 
 /// The `stack` evidence at frame resolution: 1 in focus, 0 out, from each reference pixel's
-/// spread across frames against the reference's local variance.
-pub fn stack_evidence(reference: &Gray, spread: &[f32], m: &Matte) -> Vec<f32> {
+/// deviation across frames against the reference's local variance.
+pub fn stack_evidence(reference: &Gray, deviation: &[f32], m: &Matte) -> Vec<f32> {
     let (w, h) = (reference.width(), reference.height());
     let g: Vec<f32> = reference.as_slice().iter().map(|&v| v as f32).collect();
     let g2: Vec<f32> = g.iter().map(|v| v * v).collect();
-    let (mean, mean2) = (box_mean(&g, w, h, 2), box_mean(&g2, w, h, 2));
+    let (mean, mean2) = (box_mean(&g, w, h, STACK_RADIUS), box_mean(&g2, w, h, STACK_RADIUS));
+    let variance: Vec<f32> = mean.iter().zip(&mean2).map(|(&mu, &mu2)| (mu2 - mu * mu).max(0.0)).collect();
+    // Both averaged over the same window again: one pixel's deviation is noisy (an in-focus
+    // pixel's interpolation error depends on its sub-pixel phase in each frame).
+    let (deviation, variance) = (box_mean(deviation, w, h, STACK_RADIUS), box_mean(&variance, w, h, STACK_RADIUS));
     let span = m.out_of_focus_ratio - m.in_focus_ratio;
-    spread
+    deviation
         .iter()
-        .zip(mean.iter().zip(&mean2))
-        .map(|(&s, (&mu, &mu2))| {
-            let ratio = s / ((mu2 - mu * mu).max(0.0) + m.noise_variance);
-            ((m.out_of_focus_ratio - ratio) / span).clamp(0.0, 1.0)
-        })
+        .zip(&variance)
+        .map(|(&s, &v)| ((m.out_of_focus_ratio - s / (v + m.noise_variance)) / span).clamp(0.0, 1.0))
         .collect()
 }
 
@@ -202,7 +209,7 @@ mod tests {
     fn stack_evidence_separates_agreeing_from_moving_texture() {
         let reference = Gray::from_fn(16, 16, |x, y| [if (x / 2 + y / 2) % 2 == 0 { 40 } else { 200 }]);
         let m = Matte::default();
-        // Texture with variance 6400: a spread of 100 agrees, a spread of 6400 moved.
+        // Texture with variance 6400: a deviation of 100 agrees, one of 6400 moved.
         let calm = stack_evidence(&reference, &vec![100.0; 256], &m);
         let moved = stack_evidence(&reference, &vec![6400.0; 256], &m);
         assert!(calm.iter().all(|&v| v == 1.0) && moved.iter().all(|&v| v == 0.0));

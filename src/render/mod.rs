@@ -177,11 +177,11 @@ pub fn render(session: &Session, settings: &RenderSettings, progress: Progress) 
     let mut last = None;
     let mut measures = (0.0, 0.0, 0);
     for k in 0..images_wanted {
-        let (small, spread) = match settings.focus_stack {
-            Some(_) => (blends[k].image.clone(), blends[k].spread.clone()),
-            None => combine(&blends),
+        let (small, deviation) = match settings.focus_stack {
+            Some(_) => (blends[k].image.clone(), blends[k].deviation(&reference)),
+            None => combine(&blends, &reference),
         };
-        let evidence = compose::stack_evidence(&reference_gray, &spread, &settings.matte);
+        let evidence = compose::stack_evidence(&reference_gray, &deviation, &settings.matte);
         measures = (background_gradient(&small.to_gray(), &evidence), evidence.iter().map(|&v| v as f64).sum::<f64>() / evidence.len().max(1) as f64, blends.iter().map(|b| b.uncovered).max().unwrap_or(0));
         let blend = resize(&small, dw, dh, Filter::Bicubic);
         let matte = match settings.matte.kind {
@@ -213,26 +213,28 @@ pub fn render(session: &Session, settings: &RenderSettings, progress: Progress) 
 }
 
 /// One blend from the planes' blends: per pixel, each plane weighted by how well its frames
-/// agree there (`1 / (spread + 25)`: a plane that is sharp there dominates; where all
-/// disagree alike, they mix evenly), and the least spread, which the matte reads.
-fn combine(blends: &[Blend]) -> (Rgb, Vec<f32>) {
+/// agree with the reference there (`1 / (deviation + 25)`: a plane that is sharp there
+/// dominates; where all disagree alike, they mix evenly), and the least deviation, which the
+/// matte reads.
+fn combine(blends: &[Blend], reference: &Rgb) -> (Rgb, Vec<f32>) {
+    let deviations: Vec<Vec<f32>> = blends.iter().map(|b| b.deviation(reference)).collect();
     if let [one] = blends {
-        return (one.image.clone(), one.spread.clone());
+        return (one.image.clone(), deviations.into_iter().next().expect("one blend"));
     }
     let first = &blends[0].image;
     let n = first.width() * first.height();
     let mut image = first.clone();
-    let mut spread = vec![0f32; n];
-    for (i, s) in spread.iter_mut().enumerate() {
-        let w: Vec<f32> = blends.iter().map(|b| 1.0 / (b.spread[i] + 25.0)).collect();
+    let mut least = vec![0f32; n];
+    for (i, s) in least.iter_mut().enumerate() {
+        let w: Vec<f32> = deviations.iter().map(|d| 1.0 / (d[i] + 25.0)).collect();
         let total: f32 = w.iter().sum();
         for c in 0..3 {
             let v: f32 = blends.iter().zip(&w).map(|(b, w)| b.image.as_slice()[3 * i + c] as f32 * w).sum();
             image.as_mut_slice()[3 * i + c] = (v / total).round().clamp(0.0, 255.0) as u8;
         }
-        *s = blends.iter().map(|b| b.spread[i]).fold(f32::INFINITY, f32::min);
+        *s = deviations.iter().map(|d| d[i]).fold(f32::INFINITY, f32::min);
     }
-    (image, spread)
+    (image, least)
 }
 
 /// Mean gradient magnitude of `blend` (central differences) where the evidence says out of

@@ -9,7 +9,7 @@ use painted_aperture::register::{register, ModelChoice, Preset, Region, Report, 
 use painted_aperture::session::{FrameEntry, Mode, Session, SessionWriter};
 use painted_aperture::synthetic::Scene;
 
-use super::util::{chess, data};
+use super::util::{chess, data, write_scene};
 
 struct Synthetic {
     scene: Scene,
@@ -22,12 +22,8 @@ fn synthetic() -> &'static Synthetic {
     static S: OnceLock<Synthetic> = OnceLock::new();
     S.get_or_init(|| {
         let scene = Scene::standard(2);
-        let dir = tempfile::tempdir().unwrap();
-        let mut w = SessionWriter::create(dir.path(), Mode::Spots, Default::default(), &scene.detail(), None).unwrap();
-        for i in 0..scene.offsets.len() {
-            w.add_frame(&scene.frame(i), FrameEntry { spot: Some(i as u32), ..Default::default() }).unwrap();
-        }
-        Synthetic { session: w.finish().unwrap(), scene, _dir: dir }
+        let (session, dir) = write_scene(&scene);
+        Synthetic { session, scene, _dir: dir }
     })
 }
 

@@ -2,7 +2,8 @@
 
 use std::path::PathBuf;
 
-use painted_aperture::session::Session;
+use painted_aperture::session::{FrameEntry, Mode, Session, SessionWriter};
+use painted_aperture::synthetic::Scene;
 
 /// A file or folder under tests/data.
 pub fn data(rel: &str) -> PathBuf {
@@ -12,4 +13,14 @@ pub fn data(rel: &str) -> PathBuf {
 /// The bundled chess session.
 pub fn chess() -> Session {
     Session::load(&data("chess")).expect("bundled chess session loads")
+}
+
+/// `scene` written as a session in a temporary folder (kept as long as the `TempDir`).
+pub fn write_scene(scene: &Scene) -> (Session, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    let mut w = SessionWriter::create(dir.path(), Mode::Spots, Default::default(), &scene.detail(), None).unwrap();
+    for i in 0..scene.offsets.len() {
+        w.add_frame(&scene.frame(i), FrameEntry { spot: Some(i as u32), ..Default::default() }).unwrap();
+    }
+    (w.finish().unwrap(), dir)
 }
