@@ -17,7 +17,7 @@ mod report;
 
 use std::time::Instant;
 
-use glam::{DMat3, DVec2, DVec3};
+use glam::{DMat3, DVec3};
 
 pub use report::{ApertureFrame, ApertureReport, PlaneReport, RenderReport, Timings};
 
@@ -175,14 +175,14 @@ pub fn render(session: &Session, settings: &RenderSettings, progress: Progress) 
     let images_wanted = settings.focus_stack.unwrap_or(1);
     let mut images = Vec::with_capacity(images_wanted);
     let mut last = None;
-    let mut measures = (0.0, 0.0, 0);
+    let mut measures = (0.0, 0);
     for k in 0..images_wanted {
         let (small, deviation) = match settings.focus_stack {
             Some(_) => (blends[k].image.clone(), blends[k].deviation(&reference)),
             None => combine(&blends, &reference),
         };
         let evidence = compose::stack_evidence(&reference_gray, &deviation, &settings.matte);
-        measures = (background_gradient(&small.to_gray(), &evidence), evidence.iter().map(|&v| v as f64).sum::<f64>() / evidence.len().max(1) as f64, blends.iter().map(|b| b.uncovered).max().unwrap_or(0));
+        measures = (evidence.iter().map(|&v| v as f64).sum::<f64>() / evidence.len().max(1) as f64, blends.iter().map(|b| b.uncovered).max().unwrap_or(0));
         let blend = resize(&small, dw, dh, Filter::Bicubic);
         let matte = match settings.matte.kind {
             MatteKind::Stack => compose::guided_matte(&evidence, &reference_gray, &detail_gray, &settings.matte),
@@ -235,28 +235,4 @@ fn combine(blends: &[Blend], reference: &Rgb) -> (Rgb, Vec<f32>) {
         *s = deviations.iter().map(|d| d[i]).fold(f32::INFINITY, f32::min);
     }
     (image, least)
-}
-
-/// Mean gradient magnitude of `blend` (central differences) where the evidence says out of
-/// focus: what is left of the background's structure. Discrete frames leave ghost copies that
-/// raise it; a smaller aperture leaves a sharper background that raises it too.
-fn background_gradient(blend: &Gray, evidence: &[f32]) -> f64 {
-    let (w, h) = (blend.width(), blend.height());
-    let (mut sum, mut n) = (0.0, 0usize);
-    for y in 1..h.saturating_sub(1) {
-        for x in 1..w.saturating_sub(1) {
-            if evidence[y * w + x] < 0.5 {
-                let g = |u: usize, v: usize| blend.pixel(u, v)[0] as f64;
-                sum += ((g(x + 1, y) - g(x - 1, y)) / 2.0).hypot((g(x, y + 1) - g(x, y - 1)) / 2.0);
-                n += 1;
-            }
-        }
-    }
-    if n == 0 { 0.0 } else { sum / n as f64 }
-}
-
-/// The frame-to-detail map of a frame of `frame_size` at aperture position `p` (detail
-/// pixels) on a fronto-parallel plane: the plain scaling plus the parallax.
-pub fn plane_map(frame_size: (usize, usize), detail_size: (usize, usize), p: [f64; 2]) -> DMat3 {
-    DMat3::from_translation(DVec2::new(p[0], p[1])) * register::scaling(frame_size, detail_size)
 }

@@ -34,6 +34,9 @@ pub struct ApertureReport {
     pub rms_radius: f64,
     /// Frames with a weight above 0.
     pub used: usize,
+    /// Effective number of frames, `1 / sum(weight^2)`: ghosting (what is left of discrete
+    /// copies of the background) falls as its square root grows.
+    pub effective_frames: f64,
     /// Every frame.
     pub frames: Vec<ApertureFrame>,
 }
@@ -49,6 +52,7 @@ impl ApertureReport {
             centre,
             rms_radius,
             used: weights.share.iter().filter(|&&w| w > 0.0).count(),
+            effective_frames: 1.0 / weights.share.iter().map(|w| w * w).sum::<f64>(),
             frames: session.frames().iter().zip(positions).zip(&weights.share).map(|((f, &position), &weight)| ApertureFrame { file: f.file.clone(), position, weight }).collect(),
         }
     }
@@ -99,10 +103,6 @@ pub struct RenderReport {
     pub matte: Matte,
     /// Share of the reference the matte's evidence puts in focus (0..1).
     pub in_focus_share: f64,
-    /// Mean gradient of the blend's out-of-focus pixels (grey levels a pixel): what is left
-    /// of the background's structure (ghosting falls with more frames, blur with a larger
-    /// aperture).
-    pub background_gradient: f64,
     /// Reference pixels no frame covered (filled from the detail).
     pub uncovered_px: usize,
     /// The focus stack's parallax scales, far (0: infinity) to near; null for one image.
@@ -112,9 +112,9 @@ pub struct RenderReport {
 }
 
 impl RenderReport {
-    /// Assembles the report; `measures` are (background gradient, in-focus share, uncovered).
+    /// Assembles the report; `measures` are (in-focus share, uncovered pixels).
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn new(detail: Size, regions: &[Region], mut reports: Vec<Vec<FrameReport>>, aperture: ApertureReport, matte: Matte, measures: (f64, f64, usize), focus_stack: Option<Vec<f64>>, timings_ms: Timings) -> Self {
+    pub(super) fn new(detail: Size, regions: &[Region], mut reports: Vec<Vec<FrameReport>>, aperture: ApertureReport, matte: Matte, measures: (f64, usize), focus_stack: Option<Vec<f64>>, timings_ms: Timings) -> Self {
         let frames = reports.remove(0);
         let left_out = frames.iter().filter(|f| f.status != "ok").map(|f| f.file.clone()).collect();
         let planes = regions[1..].iter().zip(reports).map(|(&region, frames)| PlaneReport { region, frames }).collect();
@@ -127,9 +127,8 @@ impl RenderReport {
             planes,
             aperture,
             matte,
-            in_focus_share: measures.1,
-            background_gradient: measures.0,
-            uncovered_px: measures.2,
+            in_focus_share: measures.0,
+            uncovered_px: measures.1,
             focus_stack,
             timings_ms,
         }

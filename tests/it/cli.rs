@@ -31,7 +31,7 @@ fn assert_error(o: &Output, needles: &[&str]) {
 
 #[test]
 fn every_subcommand_has_help() {
-    for sub in [&["--help"][..], &["demo", "--help"], &["import", "--help"], &["register", "--help"], &["bench", "--help"], &["cameras", "--help"]] {
+    for sub in [&["--help"][..], &["demo", "--help"], &["import", "--help"], &["register", "--help"], &["render", "--help"], &["bench", "--help"], &["cameras", "--help"]] {
         let o = aperture(sub);
         assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("Usage"), "{sub:?}");
     }
@@ -183,4 +183,58 @@ fn register_writes_the_report_and_refuses_bad_regions() {
         let o = aperture(&args);
         assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", stderr(&o));
     }
+}
+
+#[test]
+fn render_writes_image_blend_matte_report_and_a_focus_stack() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |name: &str| dir.path().join(name).to_str().unwrap().to_owned();
+    let chess = data("chess");
+    let chess = chess.to_str().unwrap();
+    let o = aperture(&["render", chess, "--focus", "970,440,90,160", "--out", &p("out.jpg"), "--report", &p("r.json"), "--blend-out", &p("blend.png"), "--matte-out", &p("matte.png"), "--bokeh", "hexagon", "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(String::from_utf8_lossy(&o.stdout).trim(), p("out.jpg"));
+    for f in ["out.jpg", "blend.png", "matte.png"] {
+        assert_eq!(rio::dimensions(Path::new(&p(f))).unwrap(), (1400, 800), "{f}");
+    }
+    let v: serde_json::Value = serde_json::from_str(&fs::read_to_string(p("r.json")).unwrap()).unwrap();
+    assert_eq!((v["frames"].as_array().map(Vec::len), v["aperture"]["frames"].as_array().map(Vec::len)), (Some(24), Some(24)));
+    assert_eq!((v["aperture"]["shape"].as_str(), v["matte"]["kind"].as_str()), (Some("hexagon"), Some("stack")));
+    assert!(v["timings_ms"]["total"].as_f64().unwrap() > 0.0 && v["left_out"].as_array().unwrap().is_empty());
+    let o = aperture(&["render", chess, "--focus", "970,440,90,160", "--out", &p("s.png"), "--focus-stack", "3", "--matte", "seed", "--preset", "fast", "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let printed: Vec<String> = String::from_utf8_lossy(&o.stdout).lines().map(str::to_owned).collect();
+    assert_eq!(printed, [p("s-01.png"), p("s-02.png"), p("s-03.png")]);
+    assert!(printed.iter().all(|f| Path::new(f).exists()) && !Path::new(&p("s.png")).exists());
+}
+
+#[test]
+fn render_refuses_bad_input_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.png");
+    let chess = data("chess");
+    let chess = chess.to_str().unwrap();
+    let garbage = dir.path().join("mask.png");
+    fs::write(&garbage, b"not a png").unwrap();
+    // A session where nothing can be registered: flat frames.
+    let flat = dir.path().join("flat");
+    let mut w = painted_aperture::session::SessionWriter::create(&flat, painted_aperture::session::Mode::Import, Default::default(), &Rgb::from_fn(200, 100, |_, _| [90; 3]), None).unwrap();
+    for _ in 0..3 {
+        w.add_frame(&Rgb::from_fn(100, 50, |_, _| [90; 3]), Default::default()).unwrap();
+    }
+    w.finish().unwrap();
+    let render = |session: &str, extra: &[&str]| {
+        let mut args = vec!["render", session, "--out", out.to_str().unwrap(), "--quiet"];
+        args.extend_from_slice(extra);
+        aperture(&args)
+    };
+    assert_error(&render(chess, &["--focus", "1350,0,100,100"]), &["focus region", "outside", "1400x800"]);
+    assert_error(&render(chess, &["--focus", "970,440,90,160", "--plane", "0,790,10,20"]), &["focus region 0,790,10,20", "outside"]);
+    assert_error(&render(chess, &["--focus", "970,440,90,160", "--bokeh", "heart"]), &["bokeh \"heart\"", "disc, hexagon, star"]);
+    assert_error(&render(chess, &["--focus", "970,440,90,160", "--bokeh", garbage.to_str().unwrap()]), &["bokeh mask", "mask.png"]);
+    assert_error(&render(chess, &["--focus", "970,440,90,160", "--aperture", "0.01"]), &["no registered frame inside the aperture", "24 registered"]);
+    assert_error(&render(flat.to_str().unwrap(), &["--focus", "50,20,60,40"]), &["no registered frame", "0 registered"]);
+    assert_error(&render(chess, &["--focus", "970,440,90,160", "--focus-stack", "1"]), &["focus stack of 1"]);
+    assert_eq!(render(chess, &["--focus", "970,440,0,160"]).status.code(), Some(2));
+    assert!(!out.exists(), "an image was written");
 }

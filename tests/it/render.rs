@@ -8,7 +8,7 @@ use painted_aperture::aperture::{Aperture, Shape};
 use painted_aperture::compose::{Matte, MatteKind};
 use painted_aperture::raster::{Gray, Rgb};
 use painted_aperture::register::{ModelChoice, Preset, Region, Settings};
-use painted_aperture::render::{render, RenderSettings, Rendered};
+use painted_aperture::render::{render, RenderSettings};
 use painted_aperture::session::Session;
 use painted_aperture::synthetic::Scene;
 
@@ -80,10 +80,10 @@ fn ideal(s: &Synthetic, k: usize) -> Rgb {
             }
             let (x0, y0) = ((p.x as usize).min(fw - 2), (p.y as usize).min(fh - 2));
             let (ax, ay) = (p.x - x0 as f64, p.y - y0 as f64);
-            for c in 0..3 {
+            for (c, a) in acc.iter_mut().enumerate() {
                 let at = |u: usize, v: usize| f.pixel(u, v)[c] as f64;
                 let v = (at(x0, y0) * (1.0 - ax) + at(x0 + 1, y0) * ax) * (1.0 - ay) + (at(x0, y0 + 1) * (1.0 - ax) + at(x0 + 1, y0 + 1) * ax) * ay;
-                acc[c] += wi * v;
+                *a += wi * v;
             }
             total += wi;
         }
@@ -143,5 +143,142 @@ fn chess_refocuses_on_the_front_and_the_back_rows() {
         eprintln!("chess focus {focus:?}: its sharpness {kept:.3} of the detail's, the other region {blurred:.2}x blurrier");
         assert!((kept - 1.0).abs() <= 0.1, "focus region sharpness ratio {kept:.3}");
         assert!(blurred >= 2.0, "other region only {blurred:.2}x blurrier");
+    }
+}
+
+/// Pixels of plane `k` at least `margin` pixels from any other plane (no frame sees an
+/// occluder's edge there): a summed-area count of other labels over each window.
+fn interior(labels: &[u8], w: usize, k: usize, margin: usize) -> Vec<bool> {
+    let h = labels.len() / w;
+    let mut sat = vec![0u32; (w + 1) * (h + 1)];
+    for y in 0..h {
+        for x in 0..w {
+            sat[(y + 1) * (w + 1) + x + 1] = (labels[y * w + x] as usize != k) as u32 + sat[y * (w + 1) + x + 1] + sat[(y + 1) * (w + 1) + x] - sat[y * (w + 1) + x];
+        }
+    }
+    (0..w * h)
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            let (x0, y0, x1, y1) = (x.saturating_sub(margin), y.saturating_sub(margin), (x + margin + 1).min(w), (y + margin + 1).min(h));
+            sat[y1 * (w + 1) + x1] + sat[y0 * (w + 1) + x0] - sat[y0 * (w + 1) + x1] - sat[y1 * (w + 1) + x0] == 0
+        })
+        .collect()
+}
+
+/// Mean squared gradient of grey where `mask` holds.
+fn masked_sharpness(img: &Rgb, mask: &[bool]) -> f64 {
+    let g = img.to_gray();
+    let w = g.width();
+    let (mut sum, mut n) = (0.0, 0);
+    for y in 1..g.height() - 1 {
+        for x in 1..w - 1 {
+            if mask[y * w + x] {
+                let at = |u: usize, v: usize| g.pixel(u, v)[0] as f64;
+                sum += ((at(x + 1, y) - at(x - 1, y)) / 2.0).powi(2) + ((at(x, y + 1) - at(x, y - 1)) / 2.0).powi(2);
+                n += 1;
+            }
+        }
+    }
+    sum / n as f64
+}
+
+#[test]
+fn a_smaller_aperture_gives_a_sharper_background() {
+    // Focal-plane positions of the standard scene: rings at 3.2, 6.4 and 9.6 detail pixels.
+    let s = synthetic();
+    let focus = region(s.scene.plane_region(1, 120, 90).unwrap());
+    let background = interior(&s.scene.detail_labels(), s.scene.detail_size.0, 2, 24);
+    let mut last = 0.0;
+    for radius in [None, Some(7.0), Some(4.0)] {
+        let st = RenderSettings { aperture: Aperture { radius, shape: Shape::Disc }, ..settings(focus) };
+        let out = render(&s.session, &st, &mut |_, _, _| {}).unwrap();
+        let sharp = masked_sharpness(&out.images[0], &background);
+        eprintln!("aperture radius {radius:?}: {} frames, background sharpness {sharp:.2}", out.report.aperture.used);
+        assert!(sharp > last * 1.01, "radius {radius:?}: {sharp} after {last}");
+        last = sharp;
+    }
+}
+
+/// `n` aperture positions filling a disc of radius `r` evenly (Vogel's sunflower spiral).
+fn sunflower(n: usize, r: f64) -> Vec<[f64; 2]> {
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    (0..n).map(|k| {
+        let (rho, a) = (r * ((k as f64 + 0.5) / n as f64).sqrt(), golden * k as f64);
+        [rho * a.cos(), rho * a.sin()]
+    }).collect()
+}
+
+#[test]
+fn ghosting_falls_as_frames_go_from_8_to_64() {
+    // The same aperture, filled by ever more frames: discrete copies of the background give
+    // way to a smooth blur. The residual structure of N frames is measured against the blend
+    // of 2N on the background's interior; it falls, and so does the report's 1/sqrt(effective
+    // frames).
+    let mut scene = Scene::new(5, (400, 300), 2, &[]);
+    let background = interior(&scene.detail_labels(), 400, 2, 24);
+    let mut blends = Vec::new();
+    for n in [8, 16, 32, 64] {
+        scene.offsets = sunflower(n, 0.06);
+        let (session, _dir) = write_scene(&scene);
+        let focus = region(scene.plane_region(1, 60, 45).unwrap());
+        let out = render(&session, &settings(focus), &mut |_, _, _| {}).unwrap();
+        assert!(out.report.left_out.is_empty(), "{n} frames: {:?}", out.report.left_out);
+        let e = out.report.aperture.effective_frames;
+        assert!(e > 0.8 * n as f64 && e <= n as f64 + 1e-9, "{n} frames: effective {e}");
+        blends.push(out.blend);
+    }
+    let residual: Vec<f64> = blends.windows(2).map(|b| psnr(&b[0], &b[1], |i| background[i])).map(|db| 255.0 * 10f64.powf(-db / 20.0)).collect();
+    eprintln!("ghosting (RMS grey levels against twice the frames): 8: {:.3}, 16: {:.3}, 32: {:.3}", residual[0], residual[1], residual[2]);
+    assert!(residual.windows(2).all(|p| p[1] < p[0]), "{residual:?}");
+}
+
+#[test]
+fn two_planes_in_focus_at_once_and_a_focus_stack() {
+    let s = synthetic();
+    let (box_region, back_region) = (region(s.scene.plane_region(1, 120, 90).unwrap()), region(s.scene.plane_region(2, 120, 90).unwrap()));
+    let detail = s.session.load_detail().unwrap();
+    let labels = s.scene.detail_labels();
+    let one = render(&s.session, &settings(box_region), &mut |_, _, _| {}).unwrap();
+    let two = render(&s.session, &RenderSettings { planes: vec![back_region], ..settings(box_region) }, &mut |_, _, _| {}).unwrap();
+    assert_eq!(two.report.planes.len(), 1);
+    let labels = &labels;
+    // Planes' interiors: away from occluding edges, where the other plane's frames ghost.
+    let w = s.scene.detail_size.0;
+    let (inner_box, inner_back) = (interior(labels, w, 1, 24), interior(labels, w, 2, 24));
+    let on = |mask: &[bool]| { let m = mask.to_vec(); move |i: usize| m[i] };
+    let (box1, back1, box2, back2) = (psnr(&one.images[0], &detail, on(&inner_box)), psnr(&one.images[0], &detail, on(&inner_back)), psnr(&two.images[0], &detail, on(&inner_box)), psnr(&two.images[0], &detail, on(&inner_back)));
+    eprintln!("one plane: box {box1:.1} dB, background {back1:.1} dB; two planes: box {box2:.1} dB, background {back2:.1} dB");
+    assert!(box2 >= 42.0 && back2 >= 42.0 && back2 > back1 + 10.0, "box {box2:.1}, background {back2:.1} (one plane: {back1:.1})");
+    // A focus stack from infinity to half the focal distance: the box (the focal plane, at
+    // parallax scale 1) is sharpest in the middle image, the background (scale 1/2) earlier.
+    let stack = render(&s.session, &RenderSettings { focus_stack: Some(5), ..settings(box_region) }, &mut |_, _, _| {}).unwrap();
+    assert_eq!(stack.images.len(), 5);
+    assert_eq!(stack.report.focus_stack.as_deref(), Some(&[0.0, 0.5, 1.0, 1.5, 2.0][..]));
+    let db = |mask: &[bool]| -> Vec<f64> { (0..5).map(|a| psnr(&stack.images[a], &detail, |i| mask[i])).collect() };
+    let (box_db, back_db) = (db(&inner_box), db(&inner_back));
+    eprintln!("focus stack, box: {box_db:.1?} dB; background: {back_db:.1?} dB");
+    let best = |v: &[f64]| (0..v.len()).max_by(|&a, &b| v[a].total_cmp(&v[b])).unwrap();
+    assert_eq!((best(&box_db), best(&back_db)), (2, 1));
+    assert!(box_db[2] >= 42.0 && back_db[1] >= 42.0, "{box_db:?} {back_db:?}");
+}
+
+#[test]
+fn bokeh_shapes_weight_the_frames() {
+    let s = synthetic();
+    let focus = region(s.scene.plane_region(1, 120, 90).unwrap());
+    let dir = tempfile::tempdir().unwrap();
+    // A mask open on its left half only: only frames on the left get weight.
+    let mask = dir.path().join("half.png");
+    painted_aperture::raster::io::save(&Gray::from_fn(32, 32, |x, _| [if x < 16 { 255 } else { 0 }]), &mask).unwrap();
+    for name in ["hexagon", "star", mask.to_str().unwrap()] {
+        let st = RenderSettings { aperture: Aperture { radius: None, shape: Shape::parse(name).unwrap() }, ..settings(focus) };
+        let r = render(&s.session, &st, &mut |_, _, _| {}).unwrap().report;
+        let sum: f64 = r.aperture.frames.iter().map(|f| f.weight).sum();
+        assert!((sum - 1.0).abs() < 1e-9, "{name}: {sum}");
+        if name.ends_with(".png") {
+            assert!(r.aperture.frames.iter().all(|f| f.weight == 0.0 || f.position.unwrap()[0] < 1.0), "{:?}", r.aperture.frames);
+            assert!(r.aperture.centre[0] < -2.0, "{:?}", r.aperture.centre);
+        }
+        eprintln!("{name}: {} frames used, centre {:?}", r.aperture.used, r.aperture.centre);
     }
 }
