@@ -89,6 +89,12 @@ enum Command {
         /// Runs per preset (the median is reported; default 3 with --quick, else 7).
         #[arg(long)]
         repeat: Option<usize>,
+        /// Benchmark rendering instead: warp + blend 640x480 frames, compose to 2592x1968.
+        #[arg(long)]
+        render: bool,
+        /// With --render: only warp, N passes over the frames (an instruction-count probe).
+        #[arg(long, value_name = "N", requires = "render")]
+        warp_passes: Option<usize>,
     },
     /// List the cameras libcamera sees.
     Cameras,
@@ -261,7 +267,26 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             let ok = report.frames.iter().filter(|f| f.status == "ok").count();
             println!("{}: {ok} of {} frames registered in {:.1} ms", json.display(), report.frames.len(), report.total_ms);
         }
-        Command::Bench { quick, json, preset: presets, session, baseline, repeat } => {
+        Command::Bench { quick, json, session, repeat, render: true, warp_passes, .. } => {
+            let scene = render::bench::scene(quick);
+            let dir = session.unwrap_or_else(|| PathBuf::from(if quick { "target/bench-render-quick" } else { "target/bench-render" }));
+            let (s, made) = render::bench::session(&scene, &dir)?;
+            let r = render::bench::run(&scene, &s, repeat.unwrap_or(if quick { 3 } else { 7 }), warp_passes)?;
+            if warp_passes.is_none() {
+                let (fw, fh) = s.frame_size();
+                let (dw, dh) = render::bench::DETAIL;
+                println!("render, {} frames of {fw}x{fh} composed to {dw}x{dh}", r.frames);
+                println!("warp + blend {:.1} ms ({:.2} ms/frame), compose {:.1} ms, total {:.1} ms", r.warp_ms, r.warp_ms_per_frame, r.compose_ms, r.total_ms);
+                match r.peak_rss_mb {
+                    Some(mb) => println!("peak RSS of a full render {mb:.1} MB{}", if made { " (includes making the session: run again)" } else { "" }),
+                    None => println!("peak RSS: /proc/self/status not available"),
+                }
+            }
+            if let Some(path) = json {
+                write_json(&path, &r)?;
+            }
+        }
+        Command::Bench { quick, json, preset: presets, session, baseline, repeat, .. } => {
             let presets: Vec<Preset> = if presets.is_empty() { vec![Preset::Fast, Preset::Balanced, Preset::Accurate] } else { presets.into_iter().map(to_preset).collect() };
             let scene = bench::scene(quick);
             let dir = session.unwrap_or_else(|| PathBuf::from(if quick { "target/bench-session-quick" } else { "target/bench-session" }));

@@ -99,20 +99,17 @@ impl Accumulator {
         let h = to_frame.transpose().to_cols_array(); // row-major
         let affine = h[6] == 0.0 && h[7] == 0.0 && h[8] == 1.0;
         let w = self.width;
+        let mut diff = vec![0i32; w + 1];
         for y in 0..self.height {
-            let acc = &mut self.acc[y * w * 3..(y + 1) * w * 3];
-            let sq = &mut self.sq[y * w * 3..(y + 1) * w * 3];
-            let cover = &mut self.cover[y * (w + 1)..(y + 1) * (w + 1)];
             let at = |x: f64| {
                 let p = *to_frame * DVec3::new(x, y as f64, 1.0);
                 (p.x / p.z, p.y / p.z)
             };
-            let pieces: Vec<(usize, usize)> = if affine {
-                inside_run(at(0.0), (h[0], h[3]), w, fw, fh).into_iter().collect()
-            } else {
-                (0..w).step_by(PROJECTIVE_SPAN).map(|a| (a, (a + PROJECTIVE_SPAN).min(w))).collect()
-            };
-            for (a, b) in pieces {
+            // An affine row is one span (cut to where it can reach the frame); a projective
+            // row is pieces of PROJECTIVE_SPAN outputs.
+            let affine_run = if affine { inside_run(at(0.0), (h[0], h[3]), w, fw, fh) } else { None };
+            let pieces = (0..w).step_by(PROJECTIVE_SPAN).map(|a| (a, (a + PROJECTIVE_SPAN).min(w)));
+            for (a, b) in affine_run.into_iter().chain(pieces.filter(|_| !affine)) {
                 let (x0, y0) = at(a as f64);
                 let (dx, dy) = if affine {
                     (h[0], h[3])
@@ -126,9 +123,11 @@ impl Accumulator {
                     continue;
                 }
                 let span = Span { x: q16(x0), y: q16(y0), dx: q16(dx), dy: q16(dy) };
-                let mut diff = vec![0i32; b - a + 1];
-                kernels::warp_accumulate(frame.as_slice(), fw, fh, span, weight, WarpRow { acc: &mut acc[3 * a..3 * b], sq: &mut sq[3 * a..3 * b], cover: &mut diff });
-                for (c, d) in cover[a..=b].iter_mut().zip(&diff) {
+                let d = &mut diff[..=b - a];
+                d.fill(0);
+                let row = y * w * 3;
+                kernels::warp_accumulate(frame.as_slice(), fw, fh, span, weight, WarpRow { acc: &mut self.acc[row + 3 * a..row + 3 * b], sq: &mut self.sq[row + 3 * a..row + 3 * b], cover: d });
+                for (c, d) in self.cover[y * (w + 1) + a..=y * (w + 1) + b].iter_mut().zip(d.iter()) {
                     *c += d;
                 }
             }
@@ -163,11 +162,15 @@ impl Accumulator {
                 }
                 let px = &mut image.as_mut_slice()[3 * i..3 * i + 3];
                 let mut var = 0.0;
+                // One reciprocal instead of divisions. The mean is rounded half up:
+                // floor((a + 128 c) / (256 c)). In f64 that floor is exact: the quotient's
+                // denominator is below 2^24, so a non-integer quotient is at least 2^-24 from
+                // the next integer, far more than the two roundings (2^-44 at 255).
+                let inv = 1.0 / c as f64;
                 for ((v, &a), &s) in px.iter_mut().zip(&self.acc[3 * i..3 * i + 3]).zip(&self.sq[3 * i..3 * i + 3]) {
-                    // Rounded half up: (a / 256 + 1/2) / c.
-                    *v = ((a as u64 + (c as u64) * (1 << (WARP_FRAC_BITS - 1))) / ((c as u64) << WARP_FRAC_BITS)) as u8;
-                    let mean = a as f64 / one / c as f64;
-                    var += (s as f64 / c as f64 - mean * mean).max(0.0);
+                    *v = ((a as f64 + (c << (WARP_FRAC_BITS - 1)) as f64) * inv / one) as u8;
+                    let mean = a as f64 * inv / one;
+                    var += (s as f64 * inv - mean * mean).max(0.0);
                 }
                 spread[i] = (var / 3.0) as f32;
                 coverage[i] = (c as f64 / self.total.max(1) as f64) as f32;

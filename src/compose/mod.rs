@@ -19,7 +19,7 @@
 use serde::Serialize;
 
 use crate::kernels;
-use crate::raster::{Gray, Rgb};
+use crate::raster::{luma, Gray, Rgb};
 
 /// Which matte.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -115,20 +115,34 @@ pub fn stack_evidence(reference: &Gray, deviation: &[f32], m: &Matte) -> Vec<f32
         .collect()
 }
 
+/// Where the guided filter's output is stretched from (0.2..0.8 becomes 0..1): the soft
+/// edge keeps its place, confident pixels become exact (in focus, the composite is the detail
+/// itself).
+const STRETCH: (f32, f32) = (0.2, 0.6);
+
 /// The `stack` matte at the detail resolution: `evidence` (frame resolution) smoothed by a
 /// guided filter with the reference as guide, its linear coefficients upsampled bilinearly
 /// and applied to the detail's grey, then stretched so that confident pixels are exactly 0 or 255.
-pub fn guided_matte(evidence: &[f32], reference: &Gray, detail: &Gray, m: &Matte) -> Gray {
+///
+/// The coefficients are upsampled along x once per frame row (two rows are kept), so each
+/// detail row is a contiguous blend of two rows and one multiply-add on the grey.
+pub fn guided_matte(evidence: &[f32], reference: &Gray, detail: &Rgb, m: &Matte) -> Gray {
     let (w, h) = (reference.width(), reference.height());
-    let i = to_unit(reference);
-    let mean = |v: &[f32]| box_mean(v, w, h, m.radius);
-    let (mi, mp) = (mean(&i), mean(evidence));
-    let ii: Vec<f32> = i.iter().map(|v| v * v).collect();
-    let ip: Vec<f32> = i.iter().zip(evidence).map(|(a, b)| a * b).collect();
-    let (mii, mip) = (mean(&ii), mean(&ip));
-    let a: Vec<f32> = (0..w * h).map(|k| (mip[k] - mi[k] * mp[k]) / (mii[k] - mi[k] * mi[k] + m.eps)).collect();
-    let b: Vec<f32> = (0..w * h).map(|k| mp[k] - a[k] * mi[k]).collect();
-    let (a, b) = (mean(&a), mean(&b));
+    let (a, b) = {
+        let i = to_unit(reference);
+        let mean = |v: &[f32]| box_mean(v, w, h, m.radius);
+        let (mi, mp) = (mean(&i), mean(evidence));
+        let mii = mean(&i.iter().map(|v| v * v).collect::<Vec<_>>());
+        let mip = mean(&i.iter().zip(evidence).map(|(a, b)| a * b).collect::<Vec<_>>());
+        let a: Vec<f32> = (0..w * h).map(|k| (mip[k] - mi[k] * mp[k]) / (mii[k] - mi[k] * mi[k] + m.eps)).collect();
+        let b: Vec<f32> = (0..w * h).map(|k| mp[k] - a[k] * mi[k]).collect();
+        (mean(&a), mean(&b))
+    };
+    // Fold the guide's 1/255 and the stretch into the coefficients: the output is then
+    // `a' * grey + b'` in 0..255 directly.
+    let (lo, span) = STRETCH;
+    let a: Vec<f32> = a.iter().map(|v| v / span).collect();
+    let b: Vec<f32> = b.iter().map(|v| (v - lo) * 255.0 / span).collect();
     let (dw, dh) = (detail.width(), detail.height());
     // Bilinear positions of detail pixels in the frame grid (pixel centres, DESIGN.md).
     let axis = |n: usize, to: usize| -> Vec<(usize, usize, f32)> {
@@ -141,21 +155,35 @@ pub fn guided_matte(evidence: &[f32], reference: &Gray, detail: &Gray, m: &Matte
             .collect()
     };
     let (xs, ys) = (axis(w, dw), axis(h, dh));
-    let mut out = Gray::new(dw, dh);
-    let (mut ra, mut rb) = (vec![0f32; w], vec![0f32; w]);
-    for (y, &(y0, y1, fy)) in ys.iter().enumerate() {
-        for x in 0..w {
-            ra[x] = a[y0 * w + x] * (1.0 - fy) + a[y1 * w + x] * fy;
-            rb[x] = b[y0 * w + x] * (1.0 - fy) + b[y1 * w + x] * fy;
+    let along_x = |r: usize, out: &mut (usize, Vec<f32>, Vec<f32>)| {
+        let (ra, rb) = (&a[r * w..(r + 1) * w], &b[r * w..(r + 1) * w]);
+        for ((oa, ob), &(x0, x1, fx)) in out.1.iter_mut().zip(out.2.iter_mut()).zip(&xs) {
+            *oa = ra[x0] + (ra[x1] - ra[x0]) * fx;
+            *ob = rb[x0] + (rb[x1] - rb[x0]) * fx;
         }
-        let guide = detail.row(y);
-        for ((o, &(x0, x1, fx)), &g) in out.row_mut(y).iter_mut().zip(&xs).zip(guide) {
-            let av = ra[x0] * (1.0 - fx) + ra[x1] * fx;
-            let bv = rb[x0] * (1.0 - fx) + rb[x1] * fx;
-            let v = av * (g as f32 / 255.0) + bv;
-            // Stretch 0.2..0.8 to 0..1: the filter's soft edge keeps its place, confident
-            // pixels become exact (in focus, the composite is the detail itself).
-            *o = (((v - 0.2) / 0.6).clamp(0.0, 1.0) * 255.0).round() as u8;
+        out.0 = r;
+    };
+    let mut rows = [(usize::MAX, vec![0f32; dw], vec![0f32; dw]), (usize::MAX, vec![0f32; dw], vec![0f32; dw])];
+    let mut out = Gray::new(dw, dh);
+    let mut grey = vec![0f32; dw];
+    for (y, &(y0, y1, fy)) in ys.iter().enumerate() {
+        if rows[0].0 != y0 {
+            if rows[1].0 == y0 {
+                rows.swap(0, 1);
+            } else {
+                along_x(y0, &mut rows[0]);
+            }
+        }
+        if rows[1].0 != y1 {
+            along_x(y1, &mut rows[1]);
+        }
+        for (g, p) in grey.iter_mut().zip(detail.row(y).chunks_exact(3)) {
+            *g = luma(p[0], p[1], p[2]) as f32;
+        }
+        let [(_, a0, b0), (_, a1, b1)] = &rows;
+        for (((((o, &g), &a0), &a1), &b0), &b1) in out.row_mut(y).iter_mut().zip(&grey).zip(a0).zip(a1).zip(b0).zip(b1) {
+            let v = (a0 + (a1 - a0) * fy) * g + b0 + (b1 - b0) * fy;
+            *o = (v.clamp(0.0, 255.0) + 0.5) as u8;
         }
     }
     out
@@ -220,7 +248,7 @@ mod tests {
         // Evidence says "left half in focus" at frame resolution; the detail's edge sits at
         // x = 13 of 32 detail pixels (not on the frame grid): the matte cuts there.
         let small = Gray::from_fn(16, 8, |x, _| [if x < 6 { 50 } else { 200 }]);
-        let detail = Gray::from_fn(32, 16, |x, _| [if x < 13 { 50 } else { 200 }]);
+        let detail = Rgb::from_fn(32, 16, |x, _| [if x < 13 { 50 } else { 200 }; 3]);
         let evidence: Vec<f32> = (0..128).map(|k| if k % 16 < 6 { 1.0 } else { 0.0 }).collect();
         let m = guided_matte(&evidence, &small, &detail, &Matte::default());
         for y in 0..16 {

@@ -90,7 +90,7 @@ fn v_binomial(r0: &[u16], r1: &[u16], r2: &[u16], r3: &[u16], out: &mut [u8]) {
 /// Separable resampling by tap tables; bit-identical to [`super::scalar::resample`].
 ///
 /// The horizontal pass (a gather: each output reads its own window) fills one i32 Q8 row per
-/// source row the vertical taps touch; the vertical pass is a row-wide multiply-accumulate
+/// source row, in a ring as deep as the vertical window; the vertical pass is a row-wide multiply-accumulate
 /// into i32 (NEON `vmla.i32`), one source row per tap, then a clamp to 0..=255.
 ///
 /// # Panics
@@ -112,19 +112,24 @@ fn resample_n<const C: usize>(src: &[u8], xt: &Taps, yt: &Taps, dst: &mut [u8]) 
     if n == 0 || yt.is_empty() {
         return;
     }
-    // Only the source rows some output reads, in one block [lo, hi).
-    let lo = (0..yt.len()).map(|y| yt.get(y).0).min().unwrap_or(0);
-    let hi = (0..yt.len()).map(|y| yt.get(y).0 + yt.taps()).max().unwrap_or(0);
-    let mut hrows = vec![0i32; (hi - lo) * n];
-    for (row, out) in src.chunks_exact(sw * C).skip(lo).zip(hrows.chunks_exact_mut(n)) {
-        h_taps::<C>(row, xt, out);
-    }
+    // The horizontal pass of each source row, kept in a ring of as many rows as a window
+    // has taps (row r in slot r % taps): windows move down the source, so each row is computed
+    // once and memory is a few rows, not an image.
+    let taps = yt.taps();
+    let mut hrows = vec![0i32; taps * n];
+    let mut held = vec![usize::MAX; taps];
     let mut acc = vec![0i32; n];
     for (y, out) in dst.chunks_exact_mut(n).enumerate() {
         let (sy, ws) = yt.get(y);
+        for r in sy..sy + taps {
+            if held[r % taps] != r {
+                h_taps::<C>(&src[r * sw * C..(r + 1) * sw * C], xt, &mut hrows[(r % taps) * n..][..n]);
+                held[r % taps] = r;
+            }
+        }
         acc.fill(1 << (V_SHIFT - 1));
         for (j, &w) in ws.iter().enumerate() {
-            let r = sy + j - lo;
+            let r = (sy + j) % taps;
             v_mac(&mut acc, &hrows[r * n..][..n], w);
         }
         for (o, &a) in out.iter_mut().zip(&acc) {

@@ -13,6 +13,7 @@
 //! `a / Z` is the focal plane's map with its parallax scaled by `a` (exact for
 //! fronto-parallel planes), from `a = 0` (infinity) to `a = 2` (half the focal distance).
 
+pub mod bench;
 mod report;
 
 use std::time::Instant;
@@ -100,10 +101,12 @@ pub fn render(session: &Session, settings: &RenderSettings, progress: Progress) 
         return Err(RenderError::Stack(n));
     }
     let mut detail = session.load_detail()?;
-    let detail_gray = detail.to_gray();
     let reference = resize(&detail, fw, fh, Filter::Area);
     let reference_gray = reference.to_gray();
-    let references: Vec<Reference> = regions.iter().map(|&r| Reference::new(&detail_gray, (fw, fh), r, &settings.register)).collect();
+    let references: Vec<Reference> = {
+        let detail_gray = detail.to_gray();
+        regions.iter().map(|&r| Reference::new(&detail_gray, (fw, fh), r, &settings.register)).collect()
+    };
     let loaded = started.elapsed();
 
     // Pass 1: registration on every plane.
@@ -183,11 +186,11 @@ pub fn render(session: &Session, settings: &RenderSettings, progress: Progress) 
         };
         let evidence = compose::stack_evidence(&reference_gray, &deviation, &settings.matte);
         measures = (evidence.iter().map(|&v| v as f64).sum::<f64>() / evidence.len().max(1) as f64, blends.iter().map(|b| b.uncovered).max().unwrap_or(0));
+        // The matte before the blend is enlarged: the guided filter's working arrays are gone
+        // by then (peak memory).
+        let matte = (settings.matte.kind == MatteKind::Stack).then(|| compose::guided_matte(&evidence, &reference_gray, &detail, &settings.matte));
         let blend = resize(&small, dw, dh, Filter::Bicubic);
-        let matte = match settings.matte.kind {
-            MatteKind::Stack => compose::guided_matte(&evidence, &reference_gray, &detail_gray, &settings.matte),
-            MatteKind::Seed => compose::seed_matte(&detail, &blend, &settings.matte),
-        };
+        let matte = matte.unwrap_or_else(|| compose::seed_matte(&detail, &blend, &settings.matte));
         // The last image may take the detail itself (no copy of 3 bytes a detail pixel).
         let mut out = if k + 1 == images_wanted { std::mem::replace(&mut detail, Rgb::new(0, 0)) } else { detail.clone() };
         compose::composite(&mut out, &blend, &matte);
