@@ -3,7 +3,7 @@
 //! on the device). No `unsafe`: bounds checks are hoisted by slicing rows to their exact
 //! length before each loop.
 
-use super::{pyr_down_size, Taps, H_SHIFT, PYR_BIAS, PYR_SHIFT, V_SHIFT};
+use super::{pyr_down_size, Taps, DOT_LANES, DOT_ROUNDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, SAMPLE_BIAS, SAMPLE_MAX, SAMPLE_SHIFT, SD_MAX, V_SHIFT};
 
 /// One pyramid level down; bit-identical to [`super::scalar::pyr_down`].
 ///
@@ -290,5 +290,115 @@ pub fn box5(src: &[u8], width: usize, height: usize, out: &mut [u16]) {
         for k in 1..=2 * r {
             dst.iter_mut().zip(&rows[(y - r + k) * n..][..n]).for_each(|(o, &v)| *o += v);
         }
+    }
+}
+
+/// Bilinear samples of a shifted grid; bit-identical to [`super::scalar::bilinear_shift`].
+///
+/// Every sample shares one pair of Q8 weights, so each source row is blended horizontally
+/// once into u16 (NEON `vmla.i16`) and each output row is the vertical blend of two of those
+/// in u32 (`vmull.u16` / `vmlal.u16`, then a narrowing shift). A zero weight never reads its
+/// pixel, so a grid ending exactly on the last column or row stays inside the image, as the
+/// clamp of [`super::bilinear_point`] does.
+///
+/// # Panics
+/// When a position leaves the image or `out` is not `cols * rows` long.
+#[inline(never)]
+pub fn bilinear_shift(src: &[u8], width: usize, height: usize, (x, y): (i32, i32), cols: usize, out: &mut [i16]) {
+    assert_eq!(src.len(), width * height, "source length");
+    assert_eq!(out.len() % cols.max(1), 0, "output length");
+    if cols == 0 || out.is_empty() {
+        return;
+    }
+    let rows = out.len() / cols;
+    // The grid's last position, as in `bilinear_point`'s check.
+    let (xe, ye) = (x as i64 + ((cols - 1) << POS_BITS) as i64, y as i64 + ((rows - 1) << POS_BITS) as i64);
+    let inside = x >= 0 && y >= 0 && width >= 2 && height >= 2 && xe <= ((width - 1) << POS_BITS) as i64 && ye <= ((height - 1) << POS_BITS) as i64;
+    assert!(inside, "sample position outside the image");
+    let (xi, yi) = ((x >> POS_BITS) as usize, (y >> POS_BITS) as usize);
+    let (fx, fy) = ((x as u32 & ((1 << POS_BITS) - 1)) as u16, y as u32 & ((1 << POS_BITS) - 1));
+    let h_pass = |r: usize, out: &mut [u16]| h_blend(&src[r * width + xi..(r + 1) * width], fx, out);
+    let (mut upper, mut lower) = (vec![0u16; cols], vec![0u16; cols]);
+    h_pass(yi, &mut upper);
+    for (r, o) in out.chunks_exact_mut(cols).enumerate() {
+        if fy == 0 {
+            v_blend(&upper, &upper, 0, o);
+            if r + 1 < rows {
+                h_pass(yi + r + 1, &mut upper);
+            }
+        } else {
+            h_pass(yi + r + 1, &mut lower);
+            v_blend(&upper, &lower, fy, o);
+            std::mem::swap(&mut upper, &mut lower);
+        }
+    }
+}
+
+/// `row[i] * (256 - f) + row[i + 1] * f` in u16 (at most 255 * 256); `row[i + 1]` is read only
+/// when `f > 0`.
+#[inline(always)]
+fn h_blend(row: &[u8], f: u16, out: &mut [u16]) {
+    let n = out.len();
+    let (a, b) = (&row[..n], if f == 0 { &row[..n] } else { &row[1..=n] });
+    let w0 = (1 << POS_BITS) - f;
+    for i in 0..n {
+        out[i] = a[i] as u16 * w0 + b[i] as u16 * f;
+    }
+}
+
+#[inline(always)]
+fn v_blend(top: &[u16], bottom: &[u16], f: u32, out: &mut [i16]) {
+    let n = out.len();
+    let (top, bottom) = (&top[..n], &bottom[..n]);
+    let w0 = (1 << POS_BITS) - f;
+    for i in 0..n {
+        out[i] = ((top[i] as u32 * w0 + bottom[i] as u32 * f + SAMPLE_BIAS) >> SAMPLE_SHIFT) as i16;
+    }
+}
+
+/// Sums of products; bit-identical to [`super::scalar::dots`].
+///
+/// Products go into a row of [`DOT_LANES`] i32 accumulators, elementwise (NEON `vmlal.s16`);
+/// after [`DOT_ROUNDS`] products per lane, the most the bit budget in `kernels` allows, the
+/// row is added into the i64 total.
+///
+/// # Panics
+/// When a plane's length differs from `a`'s, or `out` is not `1 + planes.len()` long. Debug
+/// builds also check the budget's preconditions: `|a[i]| <= SAMPLE_MAX`, `|planes[j][i]| <=
+/// SD_MAX`.
+#[inline(never)]
+pub fn dots(a: &[i16], planes: &[&[i16]], out: &mut [i64]) {
+    assert_eq!(out.len(), 1 + planes.len(), "output length");
+    debug_assert!(a.iter().all(|&v| (v as i32).abs() <= SAMPLE_MAX), "dots: a sample exceeds SAMPLE_MAX");
+    let mut acc = [0i32; DOT_LANES];
+    out[0] = blocked_sum(a, a, &mut acc, |v, _| v as i32);
+    for (o, p) in out[1..].iter_mut().zip(planes) {
+        assert_eq!(p.len(), a.len(), "plane length");
+        debug_assert!(p.iter().all(|&v| (v as i32).abs() <= SD_MAX), "dots: a plane value exceeds SD_MAX");
+        *o = blocked_sum(a, p, &mut acc, |v, w| v as i32 * w as i32);
+    }
+}
+
+/// The sum of `f(a[i], b[i])`: blocks of `DOT_LANES * DOT_ROUNDS` terms accumulated
+/// elementwise into `acc` (each lane takes at most `DOT_ROUNDS` of them), then widened.
+#[inline(always)]
+fn blocked_sum(a: &[i16], b: &[i16], acc: &mut [i32; DOT_LANES], f: impl Fn(i16, i16) -> i32 + Copy) -> i64 {
+    let mut total = 0i64;
+    for (ba, bb) in a.chunks(DOT_LANES * DOT_ROUNDS).zip(b.chunks(DOT_LANES * DOT_ROUNDS)) {
+        acc.fill(0);
+        for (ca, cb) in ba.chunks(DOT_LANES).zip(bb.chunks(DOT_LANES)) {
+            mac(&mut acc[..ca.len()], ca, cb, f);
+        }
+        total += acc.iter().map(|&v| v as i64).sum::<i64>();
+    }
+    total
+}
+
+#[inline(always)]
+fn mac(acc: &mut [i32], a: &[i16], b: &[i16], f: impl Fn(i16, i16) -> i32) {
+    let n = acc.len();
+    let (a, b) = (&a[..n], &b[..n]);
+    for i in 0..n {
+        acc[i] += f(a[i], b[i]);
     }
 }

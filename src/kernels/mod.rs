@@ -12,7 +12,7 @@
 pub mod lanes;
 pub mod scalar;
 
-pub use lanes::{box5, harris, pyr_down, resample};
+pub use lanes::{bilinear_shift, box5, dots, harris, pyr_down, resample};
 
 /// Taps of the pyramid's smoothing filter, the binomial [1 3 3 1] / 8 in each direction.
 ///
@@ -117,6 +117,68 @@ pub const HARRIS_OUT_SHIFT: u32 = 12;
 const HARRIS_SUM_MAX: i64 = 25 * 255 * 255;
 const _: () = assert!(((HARRIS_SUM_MAX * HARRIS_SUM_MAX) >> HARRIS_OUT_SHIFT) < i32::MAX as i64);
 const _: () = assert!((((2 * HARRIS_SUM_MAX) * (2 * HARRIS_SUM_MAX)) >> (HARRIS_K_SHIFT + HARRIS_OUT_SHIFT)) < i32::MAX as i64);
+
+/// Fraction bits of a sample position (Q8, 1/256 pixel) and of the bilinear weights
+/// `256 - f` and `f` (each in `0..=256`).
+pub const POS_BITS: u32 = 8;
+/// Fraction bits of a sampled or template intensity: Q4, `0..=SAMPLE_MAX` in an i16.
+pub const SAMPLE_BITS: u32 = 4;
+/// Largest Q4 intensity, 255 << 4 = 4080 (12 bits).
+pub const SAMPLE_MAX: i32 = 255 << SAMPLE_BITS;
+/// Shift from the exact Q16 bilinear sum to Q4.
+pub const SAMPLE_SHIFT: u32 = 2 * POS_BITS - SAMPLE_BITS;
+/// Rounding bias of [`SAMPLE_SHIFT`] (round half up; the sum is never negative).
+pub const SAMPLE_BIAS: u32 = 1 << (SAMPLE_SHIFT - 1);
+// Bit budget of the bilinear sample: the horizontal blend of two u8 with Q8 weights summing
+// to 256 is at most 255 * 256 = 65280 (u16 lanes), the vertical blend of two of those at most
+// 255 * 2^16 (24 bits: u32 lanes with 8 bits to spare). Both are exact; only the final shift
+// rounds, so the result is within 1/32 of a level of the exact blend at the Q8 position.
+const _: () = assert!(255 << POS_BITS <= u16::MAX as u32);
+const _: () = assert!((255u64 << (2 * POS_BITS)) + SAMPLE_BIAS as u64 <= i32::MAX as u64);
+const _: () = assert!(((255 << (2 * POS_BITS)) + SAMPLE_BIAS) >> SAMPLE_SHIFT == SAMPLE_MAX as u32);
+
+/// Fraction bits of a steepest-descent value: Q6 of (central difference) x (warp Jacobian).
+pub const SD_BITS: u32 = 6;
+/// Bound on a steepest-descent value: the central difference is within +-255 and, in the
+/// centred coordinates of `align` (|u|, |v| <= 1 with u^2 + v^2 <= 1), each parameter's
+/// `|jx| + |jy|` is at most sqrt 2 (< 99/70; similarity's rotation and scale, while the
+/// homography's `u^2 + |uv|` is at most 1.21), so 255 * 99/70 * 64 = 23082 fits an i16.
+pub const SD_MAX: i32 = 255 * 99 * (1 << SD_BITS) / 70 + 1;
+const _: () = assert!(SD_MAX <= i16::MAX as i32);
+
+/// Lanes of [`dots`]'s row of i32 accumulators.
+pub const DOT_LANES: usize = 64;
+/// Products each i32 lane of [`dots`] takes before it is widened into its i64 total.
+/// Budget: an operand of the first row is a Q4 sample (|a| <= 4080, 12 bits), one of a plane
+/// at most [`SD_MAX`] (15 bits), so a product is under 2^27 and 16 of them under
+/// 1.51e9 < 2^31 - 1. The i64 totals are exact for any image: 4080 * 23082 * n < 2^63 for
+/// n < 9.7e10 pixels.
+pub const DOT_ROUNDS: usize = 16;
+const _: () = assert!((DOT_ROUNDS as i64) * (SAMPLE_MAX as i64) * (SD_MAX as i64) <= i32::MAX as i64);
+
+/// Bilinear sample of the u8 image `src` (`width x height`, at least 2x2) at the Q8 position
+/// `(x, y)`, as a Q4 intensity: the definition [`scalar::bilinear_shift`] and the general-warp
+/// path of `align` share (a per-pixel gather, which NEON cannot vectorize).
+///
+/// The integer part selects the top-left pixel, clamped to `width - 2` / `height - 2` so a
+/// position on the last row or column blends it with weight 256 instead of reading past it.
+/// The Q16 blend is exact; the shift to Q4 rounds half up.
+///
+/// # Panics
+/// When the position is outside `[0, (width - 1) * 256] x [0, (height - 1) * 256]` or
+/// `src` is shorter than `width * height` (debug builds check the image size).
+#[inline(always)]
+pub fn bilinear_point(src: &[u8], width: usize, height: usize, x: i32, y: i32) -> i16 {
+    debug_assert!(width >= 2 && height >= 2 && src.len() >= width * height);
+    assert!(x >= 0 && y >= 0 && x <= ((width - 1) << POS_BITS) as i32 && y <= ((height - 1) << POS_BITS) as i32, "sample position outside the image");
+    let one = 1u32 << POS_BITS;
+    let (xi, yi) = (((x >> POS_BITS) as usize).min(width - 2), ((y >> POS_BITS) as usize).min(height - 2));
+    let (fx, fy) = (x as u32 - ((xi as u32) << POS_BITS), y as u32 - ((yi as u32) << POS_BITS));
+    let px = |xx: usize, yy: usize| src[yy * width + xx] as u32;
+    let top = px(xi, yi) * (one - fx) + px(xi + 1, yi) * fx;
+    let bottom = px(xi, yi + 1) * (one - fx) + px(xi + 1, yi + 1) * fx;
+    ((top * (one - fy) + bottom * fy + SAMPLE_BIAS) >> SAMPLE_SHIFT) as i16
+}
 
 #[cfg(test)]
 mod tests;

@@ -1,7 +1,7 @@
 //! The oracle: each output computed alone, straight from the definition, safe and plain.
 //! Slow on purpose; only tests and the benchmark's baseline call it.
 
-use super::{pyr_down_size, Taps, H_SHIFT, PYR_BIAS, PYR_SHIFT, PYR_TAPS, V_SHIFT};
+use super::{bilinear_point, pyr_down_size, Taps, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, PYR_TAPS, V_SHIFT};
 
 /// One pyramid level down: the [`PYR_TAPS`] filter in x and y centred at `2x + 0.5`,
 /// borders replicated, rounded half up. `src` is `width * height * channels` bytes, `dst` the
@@ -114,5 +114,35 @@ pub fn box5(src: &[u8], width: usize, height: usize, out: &mut [u16]) {
                 0
             };
         }
+    }
+}
+
+/// Bilinear samples of a `cols x rows` grid shifted by a common offset: `out[r * cols + c]`
+/// is [`bilinear_point`] at the Q8 position `(x + c * 256, y + r * 256)`.
+///
+/// # Panics
+/// When a position leaves the image (see [`bilinear_point`]) or `out` is not
+/// `cols * rows` long.
+pub fn bilinear_shift(src: &[u8], width: usize, height: usize, (x, y): (i32, i32), cols: usize, out: &mut [i16]) {
+    assert_eq!(src.len(), width * height, "source length");
+    assert_eq!(out.len() % cols.max(1), 0, "output length");
+    for (r, row) in out.chunks_exact_mut(cols.max(1)).enumerate() {
+        for (c, o) in row.iter_mut().enumerate() {
+            *o = bilinear_point(src, width, height, x + ((c as i32) << POS_BITS), y + ((r as i32) << POS_BITS));
+        }
+    }
+}
+
+/// Sums of products: `out[0]` is the sum of `a`, `out[1 + j]` the sum of `a[i] * planes[j][i]`,
+/// all in i64 (exact).
+///
+/// # Panics
+/// When a plane's length differs from `a`'s, or `out` is not `1 + planes.len()` long.
+pub fn dots(a: &[i16], planes: &[&[i16]], out: &mut [i64]) {
+    assert_eq!(out.len(), 1 + planes.len(), "output length");
+    out[0] = a.iter().map(|&v| v as i64).sum();
+    for (o, p) in out[1..].iter_mut().zip(planes) {
+        assert_eq!(p.len(), a.len(), "plane length");
+        *o = a.iter().zip(p.iter()).map(|(&v, &w)| v as i64 * w as i64).sum();
     }
 }

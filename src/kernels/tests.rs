@@ -128,3 +128,95 @@ proptest! {
         box5_both(&px[..w * h], w, h);
     }
 }
+
+/// An image of `w x h` u8 and a shifted grid inside it: its Q8 top-left and its columns and
+/// rows. Positions reach the last column and row, where the clamp matters.
+fn shift_case(max: usize) -> impl Strategy<Value = (usize, usize, Vec<u8>, (i32, i32), usize, usize)> {
+    (2..max, 2..max).prop_flat_map(|(w, h)| {
+        let span = |n: usize| (1..=n).prop_flat_map(move |k| (Just(k), 0..=(((n - k) << super::POS_BITS) as i32)));
+        (Just(w), Just(h), proptest::collection::vec(any::<u8>(), w * h), span(w), span(h))
+            .prop_map(|(w, h, px, (cols, x), (rows, y))| (w, h, px, (x, y), cols, rows))
+    })
+}
+
+fn shift_both(src: &[u8], w: usize, h: usize, at: (i32, i32), cols: usize, rows: usize) {
+    let what = format!("bilinear_shift {w}x{h} at {at:?}, {cols}x{rows}");
+    agree::<i16>(cols * rows, |o| scalar::bilinear_shift(src, w, h, at, cols, o), |o| lanes::bilinear_shift(src, w, h, at, cols, o), &what);
+}
+
+#[test]
+fn bilinear_shift_extremes_agree() {
+    for (w, h) in [(2, 2), (3, 7), (40, 5)] {
+        let (white, checker) = (vec![255u8; w * h], (0..w * h).map(|i| if i % 2 == 0 { 255 } else { 0 }).collect::<Vec<u8>>());
+        for img in [&white, &checker] {
+            // Integer, half and odd fractions; grids touching the last column and row.
+            for (x, y) in [(0, 0), (128, 128), (255, 1), (1, 0), (0, 255)] {
+                // As many columns and rows as fit: the last lands on or next to the border.
+                let fit = |n: usize, at: i32| (((n - 1) << 8) - at as usize) / 256 + 1;
+                let (cols, rows) = (fit(w, x), fit(h, y));
+                shift_both(img, w, h, (x, y), cols, rows);
+            }
+        }
+    }
+    let mut out = vec![0; 4];
+    super::bilinear_shift(&[255; 9], 3, 3, (256, 256), 2, &mut out);
+    assert_eq!(out, vec![super::SAMPLE_MAX as i16; 4], "white stays white on the last row and column");
+}
+
+/// Plain f64 bilinear interpolation at (x, y): what `align` computed before it was fixed point.
+fn bilinear_f64(src: &[u8], w: usize, h: usize, x: f64, y: f64) -> f64 {
+    let (xi, yi) = ((x.floor() as usize).min(w - 2), (y.floor() as usize).min(h - 2));
+    let (fx, fy) = (x - xi as f64, y - yi as f64);
+    let p = |xx: usize, yy: usize| src[yy * w + xx] as f64;
+    let top = p(xi, yi) * (1.0 - fx) + p(xi + 1, yi) * fx;
+    let bottom = p(xi, yi + 1) * (1.0 - fx) + p(xi + 1, yi + 1) * fx;
+    top * (1.0 - fy) + bottom * fy
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    #[test]
+    fn bilinear_shift_matches_oracle((w, h, px, at, cols, rows) in shift_case(40)) {
+        shift_both(&px, w, h, at, cols, rows);
+    }
+
+    /// The fixed-point sample against exact f64 interpolation at an arbitrary position. The
+    /// position is rounded to Q8 (at most 1/512 px off in x and in y) and the bilinear blend
+    /// moves by at most D per pixel of position, D the largest difference of the four
+    /// neighbours, so the two differ by at most 2 D / 512; the Q4 rounding adds 1/32.
+    #[test]
+    fn bilinear_point_is_within_its_bound_of_f64((w, h, px) in (2usize..12, 2usize..12).prop_flat_map(|(w, h)| (Just(w), Just(h), proptest::collection::vec(any::<u8>(), w * h))), fx in 0.0..1.0f64, fy in 0.0..1.0f64) {
+        let (x, y) = (fx * (w - 1) as f64, fy * (h - 1) as f64);
+        let q = super::bilinear_point(&px, w, h, (x * 256.0).round() as i32, (y * 256.0).round() as i32);
+        let (xi, yi) = ((x.floor() as usize).min(w - 2), (y.floor() as usize).min(h - 2));
+        let n = [px[yi * w + xi], px[yi * w + xi + 1], px[(yi + 1) * w + xi], px[(yi + 1) * w + xi + 1]];
+        let d = (*n.iter().max().unwrap() - *n.iter().min().unwrap()) as f64;
+        let err = (q as f64 / 16.0 - bilinear_f64(&px, w, h, x, y)).abs();
+        prop_assert!(err <= 2.0 * d / 512.0 + 1.0 / 32.0 + 1e-9, "error {err} levels, neighbours {n:?}");
+    }
+
+    #[test]
+    fn dots_match_oracle((a, p, q) in (0usize..600).prop_flat_map(|n| {
+        let (sample, sd) = (super::SAMPLE_MAX as i16, super::SD_MAX as i16);
+        let vec = |m: i16| proptest::collection::vec(-m..=m, n);
+        (vec(sample), vec(sd), vec(sd))
+    })) {
+        let planes = [&a[..], &p[..], &q[..]];
+        agree::<i64>(4, |o| scalar::dots(&a, &planes, o), |o| lanes::dots(&a, &planes, o), &format!("dots of {}", a.len()));
+    }
+}
+
+#[test]
+fn dots_extremes_agree() {
+    // The bit budget's worst case: every product at its largest, one sign, over many blocks
+    // (with a short last block).
+    for n in [0, 1, 7, 8, 127, 128, 129, 1000] {
+        for sign in [1i16, -1] {
+            let a = vec![sign * super::SAMPLE_MAX as i16; n];
+            let p = vec![super::SD_MAX as i16; n];
+            let planes = [&p[..], &a[..]];
+            agree::<i64>(3, |o| scalar::dots(&a, &planes, o), |o| lanes::dots(&a, &planes, o), &format!("dots extremes {n}"));
+        }
+    }
+}
