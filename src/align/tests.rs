@@ -4,7 +4,7 @@ use glam::{DMat3, DVec2};
 
 use super::*;
 use crate::geometry::{corner_error, Transform};
-use crate::raster::{resize, Filter};
+use crate::raster::{resize, Filter, Gray};
 use crate::synthetic::Scene;
 
 struct Setup {
@@ -80,4 +80,86 @@ fn flat_and_outside_regions_are_errors() {
     // A region of vertical stripes fixes x only: singular for translation.
     let stripes = Pyramid::new(Gray::from_fn(320, 240, |x, _| [((x as f64 * 0.7).sin() * 80.0 + 128.0) as u8]), 1);
     assert_eq!(align(&stripes, &stripes, r, ModelClass::Translation, DMat3::IDENTITY, 0, &DirectAlign::default()), Err(AlignError::Singular(ModelClass::Translation)));
+}
+
+/// The step of the f64 implementation this module had before it was fixed point, at `wl`
+/// (level 0): f64 bilinear samples, f64 steepest-descent images, the normalised error image
+/// formed per pixel. The update (centred coordinates) and the residual.
+fn f64_step(t: &Gray, img: &Gray, region: [f64; 4], class: ModelClass, wl: DMat3) -> ([f64; 8], f64) {
+    let k = class.params();
+    let (x0, y0) = (region[0].ceil().max(1.0) as usize, region[1].ceil().max(1.0) as usize);
+    let (x1, y1) = ((region[2].floor() as usize).min(t.width() - 2), (region[3].floor() as usize).min(t.height() - 2));
+    let c = DVec2::new((x0 + x1) as f64 / 2.0, (y0 + y1) as f64 / 2.0);
+    let s = (DVec2::new((x1 - x0) as f64, (y1 - y0) as f64).length() / 2.0).max(1.0);
+    let px = |g: &Gray, x: usize, y: usize| g.pixel(x, y)[0] as f64;
+    let sample = |x: f64, y: f64| {
+        let inside = x >= 0.0 && y >= 0.0 && x <= (img.width() - 1) as f64 && y <= (img.height() - 1) as f64;
+        inside.then(|| {
+            let (xi, yi) = ((x as usize).min(img.width() - 2), (y as usize).min(img.height() - 2));
+            let (fx, fy) = (x - xi as f64, y - yi as f64);
+            let top = px(img, xi, yi) * (1.0 - fx) + px(img, xi + 1, yi) * fx;
+            let bottom = px(img, xi, yi + 1) * (1.0 - fx) + px(img, xi + 1, yi + 1) * fx;
+            top * (1.0 - fy) + bottom * fy
+        })
+    };
+    let (mut jx, mut jy) = ([0.0; 8], [0.0; 8]);
+    let mut pts = Vec::new(); // (template, steepest descent, sample)
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let q = wl * glam::DVec3::new(x as f64, y as f64, 1.0);
+            let Some(v) = sample(q.x / q.z, q.y / q.z) else { continue };
+            let (gx, gy) = ((px(t, x + 1, y) - px(t, x - 1, y)) * 0.5 * s, (px(t, x, y + 1) - px(t, x, y - 1)) * 0.5 * s);
+            jacobian(class, (x as f64 - c.x) / s, (y as f64 - c.y) / s, &mut jx, &mut jy);
+            pts.push((px(t, x, y), std::array::from_fn::<f64, 8, _>(|i| gx * jx[i] + gy * jy[i]), v));
+        }
+    }
+    let n = pts.len() as f64;
+    let mean_std = |f: fn(&(f64, [f64; 8], f64)) -> f64| {
+        let m = pts.iter().map(f).sum::<f64>() / n;
+        (m, (pts.iter().map(|p| (f(p) - m).powi(2)).sum::<f64>() / n).sqrt())
+    };
+    let ((mt, st), (mi, si)) = (mean_std(|p| p.0), mean_std(|p| p.2));
+    let (mut h, mut b, mut sse) = ([[0.0; 8]; 8], [0.0; 8], 0.0);
+    for (tv, sd, v) in &pts {
+        let e = (v - mi) * st / si - (tv - mt);
+        sse += e * e;
+        for r in 0..k {
+            b[r] += sd[r] * e;
+            for q in 0..k {
+                h[r][q] += sd[r] * sd[q];
+            }
+        }
+    }
+    (solve_spd(&h, &b, k).unwrap(), (sse / n).sqrt() / st)
+}
+
+/// The fixed-point Gauss-Newton step against the f64 one at the same warps, from the
+/// solution's neighbourhood out to a few pixels, as the largest difference of the motions of
+/// the region's corners. Bound: the samples differ from f64 interpolation by the Q8 position
+/// rounding (at most 1/512 px each way) and the Q4 rounding (1/32 level), which, through the
+/// Gauss-Newton solve, moves a step by a few thousandths of a pixel; 0.01 px leaves a margin
+/// and is still a tenth of the accuracy the registration tests ask for. Residuals (in template
+/// standard deviations) agree to 0.005.
+#[test]
+fn fixed_point_steps_are_within_their_bound_of_f64() {
+    let s = setup();
+    let (r, _) = region(&s, 1);
+    let frame = s.scene.frame(3).to_gray();
+    let t = s.template.level(0);
+    let rot = DMat3::from_angle(0.01);
+    for class in [ModelClass::Translation, ModelClass::Similarity, ModelClass::Homography] {
+        for (w, wl) in [DMat3::IDENTITY, DMat3::from_translation(DVec2::new(0.3, -0.7)), DMat3::from_translation(DVec2::new(-2.6, 1.2)) * rot].into_iter().enumerate() {
+            let tpl = level::Template::new(t, 0, r, class).unwrap();
+            let mut v = vec![0; tpl.len()];
+            let got = tpl.step(&frame, &wl, 1, &mut v, &mut Vec::new()).unwrap();
+            let (want, residual) = f64_step(t, &frame, r, class, wl);
+            let norm = tpl.norm();
+            let apply = |dp: &[f64]| norm.inverse() * increment(class, &dp[..class.params()]) * norm;
+            let (a, b) = (apply(&got.dp), apply(&want));
+            let diff = tpl.corners().iter().map(|&p| ((a * p).truncate() / (a * p).z - (b * p).truncate() / (b * p).z).length()).fold(0.0, f64::max);
+            eprintln!("{class:?} at warp {w}: steps differ by {diff:.5} px, residual {:.5} vs {residual:.5}", got.residual);
+            assert!(diff <= 0.01, "{class:?}: steps differ by {diff} px");
+            assert!((got.residual - residual).abs() <= 0.005, "{class:?}: residual {} vs {residual}", got.residual);
+        }
+    }
 }
