@@ -238,6 +238,12 @@ fn round_even(v: f64) -> f64 {
     (v + MAGIC) - MAGIC
 }
 
+/// The smallest step a level resolves, level pixels: half the Q8 position quantum. Samples
+/// are taken at positions rounded to 1/256 pixel, so steps below this only trade one rounding
+/// for another (the iteration would hop within the quantum until its cap); they end the level
+/// whatever the configured tolerance.
+const RESOLVED: f64 = 0.5 / (1 << POS_BITS) as f64;
+
 /// One level of [`super::align`]: Gauss-Newton steps from `warp` (level 0 coordinates); the
 /// new warp, the residual at the start and at the end, and the pixels used.
 pub(super) fn align_level(t: &Gray, img: &Gray, l: usize, region: [f64; 4], class: ModelClass, warp: DMat3, cfg: &DirectAlign) -> Result<(DMat3, f64, f64, usize), AlignError> {
@@ -262,7 +268,7 @@ pub(super) fn align_level(t: &Gray, img: &Gray, l: usize, region: [f64; 4], clas
         start.get_or_insert(last.0);
         // Largest motion of a region corner caused by this step.
         let moved = tpl.corners().iter().map(|&p| (step * p).truncate() / (step * p).z - p.truncate()).map(DVec2::length).fold(0.0, f64::max);
-        if moved < cfg.tolerance {
+        if moved < cfg.tolerance.max(RESOLVED) {
             break;
         }
     }

@@ -61,7 +61,8 @@ impl DirectAlign {
         self
     }
 
-    /// Stop a level when no corner of the region moves more than this, pixels of that level.
+    /// Stop a level when no corner of the region moves more than this, pixels of that level;
+    /// steps under 1/512 pixel (half the fixed-point position quantum) always stop it.
     /// Default: 0.001.
     #[must_use]
     pub fn tolerance(mut self, px: f64) -> Self {

@@ -118,6 +118,11 @@ const HARRIS_SUM_MAX: i64 = 25 * 255 * 255;
 const _: () = assert!(((HARRIS_SUM_MAX * HARRIS_SUM_MAX) >> HARRIS_OUT_SHIFT) < i32::MAX as i64);
 const _: () = assert!((((2 * HARRIS_SUM_MAX) * (2 * HARRIS_SUM_MAX)) >> (HARRIS_K_SHIFT + HARRIS_OUT_SHIFT)) < i32::MAX as i64);
 
+// Lucas-Kanade formats (`align`): positions Q8 in i32 (images up to 2^23 pixels wide),
+// intensities Q4 in i16, steepest-descent values Q6 in i16, sums i64. Nothing saturates or
+// wraps: a position outside the image panics (callers test first), a steepest-descent value
+// is within SD_MAX by construction (debug builds check), and every sum is exact.
+
 /// Fraction bits of a sample position (Q8, 1/256 pixel) and of the bilinear weights
 /// `256 - f` and `f` (each in `0..=256`).
 pub const POS_BITS: u32 = 8;
