@@ -12,7 +12,7 @@
 //! its own pyramid level with the pixel-centre convention of [`crate::raster::Pyramid`].
 //!
 //! # Fixed point
-//! The per-pixel work is integer ([`level`] has the details, `kernels` the bit budgets):
+//! The per-pixel work is integer (`level.rs` has the details, `kernels` the bit budgets):
 //! the warped frame is sampled bilinearly at Q8 positions into Q4 intensities
 //! ([`crate::kernels::bilinear_shift`] for a pure shift, the common case, else a per-pixel
 //! gather of [`crate::kernels::bilinear_point`]), the template's steepest-descent images are
@@ -22,12 +22,13 @@
 //! the sample, so its products with the steepest-descent images follow from those sums
 //! exactly, in i128, and the squared error from the correlation (`2 (1 - ZNCC)`).
 //!
-//! What stays f64 is per iteration or per level, not per pixel: the warp itself, the pixel
-//! positions of a general (non-shift) warp before they are rounded to Q8, the 8x8
-//! Gauss-Newton solve, the warp update and the convergence test. The rounding of positions to
-//! 1/256 pixel bounds the sampling error (see `kernels`) and shows as at most about 1/512
-//! pixel in the estimate; the accuracy tests of the integration suite and the golden report
-//! hold with it.
+//! What stays f64 is per iteration or per level: the warp, the 8x8 Gauss-Newton solve, the
+//! warp update and the convergence test; per pixel, only the positions of a general
+//! (non-shift) warp, computed in f64 and rounded to Q8 before the integer sampling (a pure
+//! shift needs one position). Rounding positions to 1/256 pixel bounds the sampling error
+//! (see `kernels`) and shows as at most about 1/512 pixel in the estimate, so a level also
+//! stops once its steps fall under that; the accuracy tests of the integration suite and the
+//! golden report hold with it.
 
 use glam::DMat3;
 

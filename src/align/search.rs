@@ -7,7 +7,7 @@ use crate::raster::Pyramid;
 
 /// Exhaustive search for the shift of `region` (reference level-0 pixels, `[x0, y0, x1, y1]`)
 /// that best matches the frame, on pyramid level `level`, over +-`radius` pixels of that level
-/// around `init`'s shift, by normalised cross-correlation. The start for [`align`] when no
+/// around `init`'s shift, by normalised cross-correlation. The start for [`super::align`] when no
 /// feature fit is there to give one: Lucas-Kanade only converges from within about a pixel of
 /// the answer at its coarsest level, and a low-texture region's coarse levels carry little.
 /// Returns `init` with its translation replaced (level-0 pixels), the best correlation, and
