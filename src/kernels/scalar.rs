@@ -2,7 +2,7 @@
 //! Slow on purpose; tests and the benchmark's baseline call it, and [`super::lanes`] for the
 //! cases with no vector form (a general warp is a gather).
 
-use super::{bilinear_q8, pyr_down_size, Span, Taps, WarpRow, H_SHIFT, PYR_BIAS, PYR_SHIFT, PYR_TAPS, V_SHIFT, WARP_COORD_BITS, WARP_FRAC_BITS};
+use super::{bilinear_point, bilinear_q8, pyr_down_size, Span, Taps, WarpRow, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, PYR_TAPS, V_SHIFT, WARP_COORD_BITS, WARP_FRAC_BITS};
 
 /// One pyramid level down: the [`PYR_TAPS`] filter in x and y centred at `2x + 0.5`,
 /// borders replicated, rounded half up. `src` is `width * height * channels` bytes, `dst` the
@@ -168,5 +168,35 @@ pub fn composite(detail: &mut [u8], blend: &[u8], matte: &[u8]) {
             let (d, b) = (detail[3 * i + c] as u32, blend[3 * i + c] as u32);
             detail[3 * i + c] = ((d * m + b * (256 - m) + 128) >> 8) as u8;
         }
+    }
+}
+
+/// Bilinear samples of a `cols x rows` grid shifted by a common offset: `out[r * cols + c]`
+/// is [`bilinear_point`] at the Q8 position `(x + c * 256, y + r * 256)`.
+///
+/// # Panics
+/// When a position leaves the image (see [`bilinear_point`]) or `out` is not
+/// `cols * rows` long.
+pub fn bilinear_shift(src: &[u8], width: usize, height: usize, (x, y): (i32, i32), cols: usize, out: &mut [i16]) {
+    assert_eq!(src.len(), width * height, "source length");
+    assert_eq!(out.len() % cols.max(1), 0, "output length");
+    for (r, row) in out.chunks_exact_mut(cols.max(1)).enumerate() {
+        for (c, o) in row.iter_mut().enumerate() {
+            *o = bilinear_point(src, width, height, x + ((c as i32) << POS_BITS), y + ((r as i32) << POS_BITS));
+        }
+    }
+}
+
+/// Sums of products: `out[0]` is the sum of `a`, `out[1 + j]` the sum of `a[i] * planes[j][i]`,
+/// all in i64 (exact).
+///
+/// # Panics
+/// When a plane's length differs from `a`'s, or `out` is not `1 + planes.len()` long.
+pub fn dots(a: &[i16], planes: &[&[i16]], out: &mut [i64]) {
+    assert_eq!(out.len(), 1 + planes.len(), "output length");
+    out[0] = a.iter().map(|&v| v as i64).sum();
+    for (o, p) in out[1..].iter_mut().zip(planes) {
+        assert_eq!(p.len(), a.len(), "plane length");
+        *o = a.iter().zip(p.iter()).map(|(&v, &w)| v as i64 * w as i64).sum();
     }
 }
