@@ -3,7 +3,7 @@
 //! on the device). No `unsafe`: bounds checks are hoisted by slicing rows to their exact
 //! length before each loop.
 
-use super::{pyr_down_size, Taps, H_SHIFT, PYR_BIAS, PYR_SHIFT, V_SHIFT};
+use super::{pyr_down_size, Descriptor, Taps, BRIEF_BITS, H_SHIFT, PYR_BIAS, PYR_SHIFT, V_SHIFT};
 
 /// One pyramid level down; bit-identical to [`super::scalar::pyr_down`].
 ///
@@ -290,5 +290,59 @@ pub fn box5(src: &[u8], width: usize, height: usize, out: &mut [u16]) {
         for k in 1..=2 * r {
             dst.iter_mut().zip(&rows[(y - r + k) * n..][..n]).for_each(|(o, &v)| *o += v);
         }
+    }
+}
+
+/// Bytes of a descriptor; a chunk of the transposed gather holds one bit of each.
+const BYTES: usize = BRIEF_BITS / 8;
+
+/// BRIEF bit tests; bit-identical to [`super::scalar::brief_bits`].
+///
+/// A gather, then a vertical pack. The gather reads the two sums of every test into `a` and
+/// `b`, transposed: slot `j * 32 + k` holds test `8k + j`, bit `j` of byte `k`. The pack then
+/// compares lanes of consecutive bytes at once (`a < b`, NEON `vcgt.u16` on 8 lanes, `vmovn`)
+/// and merges the 8 chunks into bits (`vand`, `vorr`); the bytes are the descriptor's
+/// little-endian words. The gather stays scalar loads: ARMv7 NEON has no gather instruction,
+/// so LLVM emits one `ldrh` per sum (`qemu/neon-check` counts the pack only). No branch
+/// depends on the data, unlike a test-and-set loop, which mispredicts half its bits.
+///
+/// # Panics
+/// When an offset leaves `sums`.
+#[inline(never)]
+pub fn brief_bits(sums: &[u16], centre: usize, pairs: &[[isize; 2]; BRIEF_BITS]) -> Descriptor {
+    let at = |o: isize| sums[(centre as isize + o) as usize];
+    let (mut a, mut b) = ([0u16; BRIEF_BITS], [0u16; BRIEF_BITS]);
+    for (k, tests) in pairs.chunks_exact(8).enumerate() {
+        for (j, &[p, q]) in tests.iter().enumerate() {
+            a[j * BYTES + k] = at(p);
+            b[j * BYTES + k] = at(q);
+        }
+    }
+    // Byte by byte with the 8 tests of a byte unrolled, so the loop over bytes is the
+    // vectorized one. (Looping over tests outside and bytes inside instead, LLVM kept half the
+    // bytes in scalar registers.)
+    let mut bytes = [0u8; BYTES];
+    for (k, o) in bytes.iter_mut().enumerate() {
+        let mut byte = 0u8;
+        for j in 0..8 {
+            byte |= ((a[j * BYTES + k] < b[j * BYTES + k]) as u8) << j;
+        }
+        *o = byte;
+    }
+    std::array::from_fn(|w| u64::from_le_bytes(std::array::from_fn(|i| bytes[8 * w + i])))
+}
+
+/// Hamming distances of `query` to each of `set`; bit-identical to
+/// [`super::scalar::hamming_many`]. XOR and popcount per 64-bit word, which LLVM vectorizes
+/// over pairs of descriptors (NEON `veor`, `vcnt.8`, then `vpaddl.u8/u16/u32`; on x86_64
+/// without POPCNT, SSE2 bit tricks).
+///
+/// # Panics
+/// When `out` and `set` differ in length.
+#[inline(never)]
+pub fn hamming_many(query: &Descriptor, set: &[Descriptor], out: &mut [u32]) {
+    assert_eq!(set.len(), out.len(), "output length");
+    for (d, o) in set.iter().zip(out) {
+        *o = query.iter().zip(d).map(|(x, y)| (x ^ y).count_ones()).sum();
     }
 }

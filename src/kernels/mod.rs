@@ -12,7 +12,7 @@
 pub mod lanes;
 pub mod scalar;
 
-pub use lanes::{box5, harris, pyr_down, resample};
+pub use lanes::{box5, brief_bits, hamming_many, harris, pyr_down, resample};
 
 /// Taps of the pyramid's smoothing filter, the binomial [1 3 3 1] / 8 in each direction.
 ///
@@ -117,6 +117,13 @@ pub const HARRIS_OUT_SHIFT: u32 = 12;
 const HARRIS_SUM_MAX: i64 = 25 * 255 * 255;
 const _: () = assert!(((HARRIS_SUM_MAX * HARRIS_SUM_MAX) >> HARRIS_OUT_SHIFT) < i32::MAX as i64);
 const _: () = assert!((((2 * HARRIS_SUM_MAX) * (2 * HARRIS_SUM_MAX)) >> (HARRIS_K_SHIFT + HARRIS_OUT_SHIFT)) < i32::MAX as i64);
+
+/// Bits of a binary descriptor (BRIEF-256).
+pub const BRIEF_BITS: usize = 256;
+/// 64-bit words of a descriptor.
+pub const BRIEF_WORDS: usize = BRIEF_BITS / 64;
+/// A binary descriptor: bit `i` is bit `i % 64` of word `i / 64`.
+pub type Descriptor = [u64; BRIEF_WORDS];
 
 #[cfg(test)]
 mod tests;

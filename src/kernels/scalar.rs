@@ -1,7 +1,7 @@
 //! The oracle: each output computed alone, straight from the definition, safe and plain.
 //! Slow on purpose; only tests and the benchmark's baseline call it.
 
-use super::{pyr_down_size, Taps, H_SHIFT, PYR_BIAS, PYR_SHIFT, PYR_TAPS, V_SHIFT};
+use super::{pyr_down_size, Descriptor, Taps, BRIEF_BITS, BRIEF_WORDS, H_SHIFT, PYR_BIAS, PYR_SHIFT, PYR_TAPS, V_SHIFT};
 
 /// One pyramid level down: the [`PYR_TAPS`] filter in x and y centred at `2x + 0.5`,
 /// borders replicated, rounded half up. `src` is `width * height * channels` bytes, `dst` the
@@ -114,5 +114,34 @@ pub fn box5(src: &[u8], width: usize, height: usize, out: &mut [u16]) {
                 0
             };
         }
+    }
+}
+
+/// BRIEF bit tests: bit `i` of the result (word `i / 64`, bit `i % 64`) is set when the box
+/// sum at `centre + pairs[i][0]` is less than the one at `centre + pairs[i][1]` (offsets
+/// into `sums`, row-major).
+///
+/// # Panics
+/// When an offset leaves `sums`.
+pub fn brief_bits(sums: &[u16], centre: usize, pairs: &[[isize; 2]; BRIEF_BITS]) -> Descriptor {
+    let at = |o: isize| sums[usize::try_from(centre as isize + o).expect("offset before the image")];
+    let mut d = [0u64; BRIEF_WORDS];
+    for (i, &[a, b]) in pairs.iter().enumerate() {
+        if at(a) < at(b) {
+            d[i / 64] |= 1 << (i % 64);
+        }
+    }
+    d
+}
+
+/// Hamming distances of `query` to each descriptor of `set` into `out`, counted bit by bit.
+///
+/// # Panics
+/// When `out` and `set` differ in length.
+pub fn hamming_many(query: &Descriptor, set: &[Descriptor], out: &mut [u32]) {
+    assert_eq!(set.len(), out.len(), "output length");
+    let bit = |d: &Descriptor, i: usize| (d[i / 64] >> (i % 64)) & 1;
+    for (d, o) in set.iter().zip(out) {
+        *o = (0..BRIEF_BITS).filter(|&i| bit(query, i) != bit(d, i)).count() as u32;
     }
 }

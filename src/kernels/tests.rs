@@ -3,7 +3,7 @@
 
 use proptest::prelude::*;
 
-use super::{lanes, pyr_down_size, scalar, Taps};
+use super::{lanes, pyr_down_size, scalar, Taps, BRIEF_BITS};
 use crate::raster::resize::taps;
 use crate::raster::Filter;
 
@@ -126,5 +126,63 @@ proptest! {
     #[test]
     fn box5_matches_oracle((w, h, px) in image(30)) {
         box5_both(&px[..w * h], w, h);
+    }
+}
+
+/// Offset pairs from absolute indices into the sums (relative to `centre`).
+fn pairs_at(idx: &[usize], centre: usize) -> [[isize; 2]; BRIEF_BITS] {
+    std::array::from_fn(|i| [idx[2 * i] as isize - centre as isize, idx[2 * i + 1] as isize - centre as isize])
+}
+
+#[test]
+fn brief_bits_number_the_tests_in_order() {
+    // Sums 0, 1, 2, ...: test i compares index i + 1 with 600 - i. Only the tests listed as
+    // `less` read a smaller sum first, so exactly their bits are set, on both paths.
+    let sums: Vec<u16> = (0..700).collect();
+    for less in [vec![], vec![0], vec![63, 64], vec![7, 8, 100, 255], (0..256).collect()] {
+        let idx: Vec<usize> = (0..BRIEF_BITS).flat_map(|i| if less.contains(&i) { [i + 1, 600 - i] } else { [600 - i, i + 1] }).collect();
+        let pairs = pairs_at(&idx, 300);
+        let want: [u64; 4] = std::array::from_fn(|w| less.iter().filter(|&&i| i / 64 == w).fold(0, |m, &i| m | 1 << (i % 64)));
+        assert_eq!(scalar::brief_bits(&sums, 300, &pairs), want, "bits {less:?}");
+        assert_eq!(lanes::brief_bits(&sums, 300, &pairs), want, "bits {less:?}");
+    }
+    // Equal sums are not less; the extremes of u16 compare correctly.
+    let flat = vec![u16::MAX; 9];
+    let pairs = [[-4, 4]; BRIEF_BITS];
+    assert_eq!(lanes::brief_bits(&flat, 4, &pairs), [0; 4]);
+    let ends = [0, 0, 0, 0, 0, 0, 0, 0, u16::MAX];
+    assert_eq!(lanes::brief_bits(&ends, 4, &pairs), [u64::MAX; 4]);
+    assert_eq!(scalar::brief_bits(&ends, 4, &pairs), [u64::MAX; 4]);
+}
+
+#[test]
+fn hamming_many_extremes() {
+    let set = [[0; 4], [u64::MAX; 4], [1, 0, 0, 1 << 63], [0, u64::MAX, 0, 0x5555_5555_5555_5555]];
+    for query in [[0; 4], [u64::MAX; 4], [0xF0F0, 3, 0, u64::MAX]] {
+        agree::<u32>(set.len(), |o| scalar::hamming_many(&query, &set, o), |o| lanes::hamming_many(&query, &set, o), &format!("hamming {query:x?}"));
+    }
+    let mut d = [0; 4];
+    lanes::hamming_many(&[0; 4], &set, &mut d);
+    assert_eq!(d, [0, 256, 2, 96]);
+    lanes::hamming_many(&[0; 4], &[], &mut []);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+
+    #[test]
+    fn brief_bits_match_oracle(sums in proptest::collection::vec(any::<u16>(), 1..400), seeds in proptest::collection::vec(any::<usize>(), 2 * BRIEF_BITS + 1)) {
+        // Few distinct values too (ties), by reducing some sums modulo 4.
+        let sums: Vec<u16> = sums.iter().enumerate().map(|(i, &s)| if i % 3 == 0 { s % 4 } else { s }).collect();
+        let n = sums.len();
+        let idx: Vec<usize> = seeds[1..].iter().map(|&s| s % n).collect();
+        let centre = seeds[0] % n;
+        let pairs = pairs_at(&idx, centre);
+        prop_assert_eq!(scalar::brief_bits(&sums, centre, &pairs), lanes::brief_bits(&sums, centre, &pairs));
+    }
+
+    #[test]
+    fn hamming_many_matches_oracle(query in any::<[u64; 4]>(), set in proptest::collection::vec(any::<[u64; 4]>(), 0..40)) {
+        agree::<u32>(set.len(), |o| scalar::hamming_many(&query, &set, o), |o| lanes::hamming_many(&query, &set, o), "hamming_many");
     }
 }
