@@ -9,10 +9,10 @@ use glam::DVec2;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::kernels::BRIEF_BITS;
 use crate::raster::Gray;
 
-/// 256 bits.
-pub type Descriptor = [u64; 4];
+pub use crate::kernels::Descriptor;
 
 /// Box half-width (5x5 boxes).
 const BOX: i32 = crate::kernels::BOX5_RADIUS as i32;
@@ -24,7 +24,7 @@ pub const PATCH_RADIUS: usize = (REACH + BOX + 1) as usize;
 /// Orientation bins of steered descriptors (11.25 degrees each).
 pub const ANGLE_BINS: usize = 32;
 
-type Pattern = [[(i32, i32); 2]; 256];
+type Pattern = [[(i32, i32); 2]; BRIEF_BITS];
 
 /// Pairs of (dx, dy) offsets, one pair per bit, inside the disc of radius `REACH` (so every
 /// rotation of the pattern stays inside the patch).
@@ -119,11 +119,11 @@ pub fn describe(img: &Gray, boxes: &BoxSums, points: &[DVec2], oriented: bool) -
     let r = PATCH_RADIUS as f64 - 1.0;
     let (w, h) = (img.width() as f64, img.height() as f64);
     // Each pattern's offsets as signed row-major indices for this image width, computed once
-    // per pattern used: a bit is then two loads and a compare.
+    // per pattern used: a bit is then two loads and a compare ([`crate::kernels::brief_bits`]).
     let stride = boxes.w as isize;
     let to_index = |p: &Pattern| p.map(|[a, b]| [a.1 as isize * stride + a.0 as isize, b.1 as isize * stride + b.0 as isize]);
     let plain = to_index(pattern());
-    let mut steered_index: Vec<Option<[[isize; 2]; 256]>> = vec![None; if oriented { ANGLE_BINS } else { 0 }];
+    let mut steered_index: Vec<Option<[[isize; 2]; BRIEF_BITS]>> = vec![None; if oriented { ANGLE_BINS } else { 0 }];
     points
         .iter()
         .map(|p| {
@@ -138,26 +138,20 @@ pub fn describe(img: &Gray, boxes: &BoxSums, points: &[DVec2], oriented: bool) -
             } else {
                 &plain
             };
-            let centre = y as isize * stride + x as isize;
-            let mut d = [0u64; 4];
-            for (i, &[a, b]) in offsets.iter().enumerate() {
-                if boxes.sums[(centre + a) as usize] < boxes.sums[(centre + b) as usize] {
-                    d[i / 64] |= 1 << (i % 64);
-                }
-            }
-            Some(d)
+            Some(crate::kernels::brief_bits(&boxes.sums, y as usize * boxes.w + x as usize, offsets))
         })
         .collect()
-}
-
-/// Bits that differ (NEON: `vcnt.8` and pairwise adds).
-pub fn hamming(a: &Descriptor, b: &Descriptor) -> u32 {
-    a.iter().zip(b).map(|(x, y)| (x ^ y).count_ones()).sum()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn hamming(a: &Descriptor, b: &Descriptor) -> u32 {
+        let mut d = [0];
+        crate::kernels::hamming_many(a, std::slice::from_ref(b), &mut d);
+        d[0]
+    }
 
     #[test]
     fn descriptors_follow_the_texture() {

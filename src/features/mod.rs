@@ -12,7 +12,7 @@ mod brief;
 mod detect;
 mod matching;
 
-pub use brief::{describe, hamming, BoxSums, Descriptor, PATCH_RADIUS};
+pub use brief::{describe, BoxSums, Descriptor, PATCH_RADIUS};
 pub use detect::{detect, Detector};
 pub use matching::{match_features, Match, Matcher};
 
