@@ -71,24 +71,14 @@ pub fn detect(img: &Gray, region: [usize; 4], cfg: &Detector) -> Vec<(DVec2, i32
 
     let (gw, gh) = ((x1 - x0).div_ceil(cfg.cell), (y1 - y0).div_ceil(cfg.cell));
     let mut cells: Vec<Vec<(i32, usize, usize)>> = vec![Vec::new(); gw * gh];
+    let mut peaks = vec![false; x1 - x0];
     for y in y0..y1 {
-        let (up, mid, down) = (row(y - 1), row(y), row(y + 1));
-        for x in x0..x1 {
-            let i = x - cx0;
-            let v = mid[i];
-            // Strict maximum over the 8 neighbours; on a tie the first in raster order wins.
-            let peak = v >= cfg.min_response
-                && v > up[i - 1]
-                && v > up[i]
-                && v > up[i + 1]
-                && v > mid[i - 1]
-                && v >= mid[i + 1]
-                && v >= down[i - 1]
-                && v >= down[i]
-                && v >= down[i + 1];
-            if peak {
-                cells[(y - y0) / cfg.cell * gw + (x - x0) / cfg.cell].push((v, x, y));
-            }
+        peak_row(row(y - 1), row(y), row(y + 1), x0 - cx0, cfg.min_response, &mut peaks);
+        // Peaks are rare (about 1 pixel in 70): this branch is predictable, a test per pixel
+        // with short-circuits is not.
+        for (x, _) in (x0..x1).zip(&peaks).filter(|(_, &p)| p) {
+            let v = row(y)[x - cx0];
+            cells[(y - y0) / cfg.cell * gw + (x - x0) / cfg.cell].push((v, x, y));
         }
     }
     let mut out = Vec::new();
@@ -101,6 +91,19 @@ pub fn detect(img: &Gray, region: [usize; 4], cfg: &Detector) -> Vec<(DVec2, i32
         }
     }
     out
+}
+
+/// Marks the peaks of row `mid` from column `from` on, one per entry of `out`: at least
+/// `min` and a strict maximum over the 8 neighbours, a tie going to the first in raster order.
+/// Every comparison is evaluated (`&`, not `&&`), so the loop has no data-dependent branch and
+/// vectorizes.
+fn peak_row(up: &[i32], mid: &[i32], down: &[i32], from: usize, min: i32, out: &mut [bool]) {
+    let n = out.len();
+    let (u, m, d) = (&up[from - 1..from + n + 1], &mid[from - 1..from + n + 1], &down[from - 1..from + n + 1]);
+    for (i, o) in out.iter_mut().enumerate() {
+        let v = m[i + 1];
+        *o = (v >= min) & (v > u[i]) & (v > u[i + 1]) & (v > u[i + 2]) & (v > m[i]) & (v >= m[i + 2]) & (v >= d[i]) & (v >= d[i + 1]) & (v >= d[i + 2]);
+    }
 }
 
 /// Vertex of the parabola through (-1, a), (0, b), (1, c), within half a pixel.
