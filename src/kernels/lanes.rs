@@ -160,16 +160,17 @@ fn v_mac(acc: &mut [u32], row: &[u16], w: u16) {
 
 /// Harris response; bit-identical to [`super::scalar::harris`].
 ///
-/// Row passes: central differences into i16 gradient rows, their products into a ring of
-/// five i32 rows (the window's height; rows clamped at the borders), a vertical 5-row sum, a
-/// horizontal 5-tap sum over a replicate-padded row, then the response in i64 lanes. Memory
-/// is a few rows, not images.
+/// Row passes: central differences into i16 gradient rows and their products into a ring of
+/// five i32 rows (the window's height; rows clamped at the borders). The window's vertical
+/// sums are running sums (per output row, the row leaving the window is subtracted and the
+/// one entering added: two row passes instead of five), padded by replication, and one fused
+/// pass sums them horizontally and computes the response. Memory is a few rows, not images.
 ///
 /// # Panics
 /// When a buffer's length does not match `width * height`.
 #[inline(never)]
 pub fn harris(src: &[u8], width: usize, height: usize, out: &mut [i32]) {
-    use super::{HARRIS_K_SHIFT, HARRIS_OUT_SHIFT, HARRIS_RADIUS};
+    use super::HARRIS_RADIUS;
     assert_eq!(src.len(), width * height, "source length");
     assert_eq!(out.len(), width * height, "output length");
     let (w, h) = (width, height);
@@ -178,54 +179,65 @@ pub fn harris(src: &[u8], width: usize, height: usize, out: &mut [i32]) {
     }
     let r = HARRIS_RADIUS;
     let taps = 2 * r + 1;
-    let row = |y: usize| &src[y * w..][..w];
-    // ring[slot] holds the products of source row `held[slot]`; rows of one window are
-    // consecutive, so `row % taps` never collides inside it.
+    let clamp = |y: isize| y.clamp(0, h as isize - 1) as usize;
+    // ring[slot] holds the products of source row `held[slot]`, slot = row % taps. A row
+    // enters the ring only after the row `taps` before it (same slot) has left the sums.
     let mut ring = vec![[vec![0i32; w], vec![0i32; w], vec![0i32; w]]; taps];
     let mut held = vec![usize::MAX; taps];
     let (mut gx, mut gy) = (vec![0i16; w], vec![0i16; w]);
+    // Vertical sums of the window of output row y, with `r` replicated entries each side,
+    // and their horizontal sums.
     let mut vs = [vec![0i32; w + 2 * r], vec![0i32; w + 2 * r], vec![0i32; w + 2 * r]];
     let mut hs = [vec![0i32; w], vec![0i32; w], vec![0i32; w]];
     for y in 0..h {
-        for k in 0..taps {
-            let sy = (y + k).saturating_sub(r).min(h - 1);
-            let slot = sy % taps;
-            if held[slot] == sy {
-                continue;
+        // The window is rows clamp(y - r ..= y + r): all of them enter at y = 0, then one
+        // leaves and one enters per row.
+        let entering = if y == 0 { 0..taps } else { taps - 1..taps };
+        if y > 0 {
+            let leaving = clamp(y as isize - r as isize - 1) % taps;
+            for (v, p) in vs.iter_mut().zip(&ring[leaving]) {
+                sub_from(&mut v[r..r + w], p);
             }
-            held[slot] = sy;
-            let (up, mid, down) = (row(sy.saturating_sub(1)), row(sy), row((sy + 1).min(h - 1)));
-            if w > 1 {
-                gx[0] = mid[1] as i16 - mid[0] as i16;
-                gx[w - 1] = mid[w - 1] as i16 - mid[w - 2] as i16;
-                for ((g, &a), &b) in gx[1..w - 1].iter_mut().zip(&mid[2..]).zip(&mid[..w - 2]) {
-                    *g = a as i16 - b as i16;
-                }
-            } else {
-                gx[0] = 0;
-            }
-            for ((g, &a), &b) in gy.iter_mut().zip(down).zip(up) {
-                *g = a as i16 - b as i16;
-            }
-            let [xx, yy, xy] = &mut ring[slot];
-            products(&gx, &gy, xx, yy, xy);
         }
-        for (c, (v, hsum)) in vs.iter_mut().zip(hs.iter_mut()).enumerate() {
-            let body = &mut v[r..r + w];
-            body.fill(0);
-            for k in 0..taps {
-                let sy = (y + k).saturating_sub(r).min(h - 1);
-                add_into(body, &ring[sy % taps][c]);
+        for k in entering {
+            let sy = clamp((y + k) as isize - r as isize);
+            let slot = sy % taps;
+            if held[slot] != sy {
+                held[slot] = sy;
+                let row = |y: usize| &src[y * w..][..w];
+                gradients(row(sy.saturating_sub(1)), row(sy), row((sy + 1).min(h - 1)), &mut gx, &mut gy);
+                let [xx, yy, xy] = &mut ring[slot];
+                products(&gx, &gy, xx, yy, xy);
             }
+            for (v, p) in vs.iter_mut().zip(&ring[slot]) {
+                add_into(&mut v[r..r + w], p);
+            }
+        }
+        for (v, hsum) in vs.iter_mut().zip(hs.iter_mut()) {
             let (first, last) = (v[r], v[r + w - 1]);
             v[..r].fill(first);
             v[r + w..].fill(last);
-            hsum.copy_from_slice(&v[..w]);
-            for k in 1..taps {
-                add_into(hsum, &v[k..k + w]);
-            }
+            window_sum(v, hsum);
         }
-        response(&hs[0], &hs[1], &hs[2], &mut out[y * w..][..w], HARRIS_K_SHIFT, HARRIS_OUT_SHIFT);
+        response(&hs[0], &hs[1], &hs[2], &mut out[y * w..][..w]);
+    }
+}
+
+/// Central differences of row `mid` (replicated at the ends) and between rows `down` and `up`.
+#[inline(always)]
+fn gradients(up: &[u8], mid: &[u8], down: &[u8], gx: &mut [i16], gy: &mut [i16]) {
+    let w = gx.len();
+    if w > 1 {
+        gx[0] = mid[1] as i16 - mid[0] as i16;
+        gx[w - 1] = mid[w - 1] as i16 - mid[w - 2] as i16;
+        for ((g, &a), &b) in gx[1..w - 1].iter_mut().zip(&mid[2..]).zip(&mid[..w - 2]) {
+            *g = a as i16 - b as i16;
+        }
+    } else {
+        gx[0] = 0;
+    }
+    for ((g, &a), &b) in gy.iter_mut().zip(down).zip(up) {
+        *g = a as i16 - b as i16;
     }
 }
 
@@ -250,13 +262,39 @@ fn add_into(acc: &mut [i32], row: &[i32]) {
 }
 
 #[inline(always)]
-fn response(sxx: &[i32], syy: &[i32], sxy: &[i32], out: &mut [i32], k_shift: u32, out_shift: u32) {
+fn sub_from(acc: &mut [i32], row: &[i32]) {
+    let row = &row[..acc.len()];
+    for (a, &b) in acc.iter_mut().zip(row) {
+        *a -= b;
+    }
+}
+
+/// Sums of 5 consecutive entries of the padded row `v` (a pass of its own: fused with the
+/// response, LLVM vectorized neither on ARM).
+#[inline(always)]
+fn window_sum(v: &[i32], out: &mut [i32]) {
+    const _: () = assert!(super::HARRIS_RADIUS == 2, "window_sum adds 5 taps");
+    let n = out.len();
+    let v = &v[..n + 4];
+    // Written out: as an iterator sum over the taps, LLVM did not vectorize it for ARM.
+    for i in 0..n {
+        out[i] = v[i] + v[i + 1] + v[i + 2] + v[i + 3] + v[i + 4];
+    }
+}
+
+/// The response from the window sums. The sums of squares are non-negative and `|sxy|` is
+/// below 2^21, so every product is an unsigned 32 x 32 -> 64-bit multiply (NEON `vmull.u32`;
+/// SSE2 `pmuludq`, where a signed i64 multiply stays scalar) with the same value as the signed
+/// one; the differences are then taken in i64.
+#[inline(always)]
+fn response(sxx: &[i32], syy: &[i32], sxy: &[i32], out: &mut [i32]) {
+    use super::{HARRIS_K_SHIFT, HARRIS_OUT_SHIFT};
     let n = out.len();
     let (sxx, syy, sxy) = (&sxx[..n], &syy[..n], &sxy[..n]);
     for i in 0..n {
-        let (a, b, c) = (sxx[i] as i64, syy[i] as i64, sxy[i] as i64);
+        let (a, b, c) = (sxx[i] as u32 as u64, syy[i] as u32 as u64, sxy[i].unsigned_abs() as u64);
         let t = a + b;
-        out[i] = ((a * b - c * c - ((t * t) >> k_shift)) >> out_shift) as i32;
+        out[i] = (((a * b) as i64 - (c * c) as i64 - ((t * t) >> HARRIS_K_SHIFT) as i64) >> HARRIS_OUT_SHIFT) as i32;
     }
 }
 
