@@ -96,13 +96,15 @@ pub fn detect(img: &Gray, region: [usize; 4], cfg: &Detector) -> Vec<(DVec2, i32
 /// Marks the peaks of row `mid` from column `from` on, one per entry of `out`: at least
 /// `min` and a strict maximum over the 8 neighbours, a tie going to the first in raster order.
 /// Every comparison is evaluated (`&`, not `&&`), so the loop has no data-dependent branch and
-/// vectorizes.
+/// vectorizes (NEON `vcgt.s32`/`vcge.s32`, `vand`).
 fn peak_row(up: &[i32], mid: &[i32], down: &[i32], from: usize, min: i32, out: &mut [bool]) {
     let n = out.len();
     let (u, m, d) = (&up[from - 1..from + n + 1], &mid[from - 1..from + n + 1], &down[from - 1..from + n + 1]);
-    for (i, o) in out.iter_mut().enumerate() {
+    // An index loop: written over `out.iter_mut().enumerate()`, LLVM did not vectorize it
+    // for ARM.
+    for i in 0..n {
         let v = m[i + 1];
-        *o = (v >= min) & (v > u[i]) & (v > u[i + 1]) & (v > u[i + 2]) & (v > m[i]) & (v >= m[i + 2]) & (v >= d[i]) & (v >= d[i + 1]) & (v >= d[i + 2]);
+        out[i] = (v >= min) & (v > u[i]) & (v > u[i + 1]) & (v > u[i + 2]) & (v > m[i]) & (v >= m[i + 2]) & (v >= d[i]) & (v >= d[i + 1]) & (v >= d[i + 2]);
     }
 }
 
