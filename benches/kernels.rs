@@ -40,5 +40,28 @@ fn resize(cr: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, pyramid, resize);
+fn features(cr: &mut Criterion) {
+    // Box sums of a frame-sized image, 200 features' worth of bit tests with a pseudo-random
+    // pattern inside the 31x31 patch (the real one is private to `features`).
+    let (w, h) = (640, 480);
+    let sums: Vec<u16> = image(w, h, 2).chunks_exact(2).map(|p| u16::from_le_bytes([p[0], p[1]]) % 6376).collect();
+    let off = |i: usize| ((i * 2654435761) >> 7) as isize % 31 - 15;
+    let pairs: [[isize; 2]; 256] = std::array::from_fn(|i| [off(4 * i) * w as isize + off(4 * i + 1), off(4 * i + 2) * w as isize + off(4 * i + 3)]);
+    let centres: Vec<usize> = (0..200).map(|i| (40 + i % 20 * 25) + (40 + i / 20 * 40) * w).collect();
+    let mut g = cr.benchmark_group("brief_bits 200 features");
+    g.throughput(Throughput::Elements(centres.len() as u64));
+    g.bench_function("lanes", |b| b.iter(|| centres.iter().map(|&c| lanes::brief_bits(&sums, c, &pairs)[0]).fold(0, |a, d| a ^ d)));
+    g.bench_function("scalar", |b| b.iter(|| centres.iter().map(|&c| scalar::brief_bits(&sums, c, &pairs)[0]).fold(0, |a, d| a ^ d)));
+    g.finish();
+    // One descriptor against 1000 (a large frame's features).
+    let set: Vec<[u64; 4]> = (0..1000u64).map(|i| std::array::from_fn(|k| (i * 4 + k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15))).collect();
+    let mut out = vec![0; set.len()];
+    let mut g = cr.benchmark_group("hamming_many 1x1000");
+    g.throughput(Throughput::Elements(set.len() as u64));
+    g.bench_function("lanes", |b| b.iter(|| lanes::hamming_many(&set[7], &set, &mut out)));
+    g.bench_function("scalar", |b| b.iter(|| scalar::hamming_many(&set[7], &set, &mut out)));
+    g.finish();
+}
+
+criterion_group!(benches, pyramid, resize, features);
 criterion_main!(benches);
