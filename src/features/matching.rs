@@ -147,6 +147,9 @@ impl Buckets {
 }
 
 /// Matches, best (smallest distance) first; ties by reference index.
+///
+/// # Panics
+/// When a frame feature's position is not finite.
 pub fn match_features(reference: &[Feature], frame: &[Feature], cfg: &Matcher) -> Vec<Match> {
     let g2 = cfg.gate * cfg.gate;
     let buckets = Buckets::new(frame, cfg.gate.abs());
