@@ -3,7 +3,7 @@
 //! on the device). No `unsafe`: bounds checks are hoisted by slicing rows to their exact
 //! length before each loop.
 
-use super::{bilinear_q8, pyr_down_size, scalar, Span, Taps, WarpRow, DOT_LANES, DOT_ROUNDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, SAMPLE_BIAS, SAMPLE_MAX, SAMPLE_SHIFT, SD_MAX, V_SHIFT, WARP_COORD_BITS, WARP_FRAC_BITS};
+use super::{bilinear_q8, pyr_down_size, scalar, Descriptor, Span, Taps, WarpRow, BRIEF_BITS, DOT_LANES, DOT_ROUNDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, SAMPLE_BIAS, SAMPLE_MAX, SAMPLE_SHIFT, SD_MAX, V_SHIFT, WARP_COORD_BITS, WARP_FRAC_BITS};
 
 /// One pyramid level down; bit-identical to [`super::scalar::pyr_down`].
 ///
@@ -165,16 +165,17 @@ fn v_mac(acc: &mut [i32], row: &[i32], w: i16) {
 
 /// Harris response; bit-identical to [`super::scalar::harris`].
 ///
-/// Row passes: central differences into i16 gradient rows, their products into a ring of
-/// five i32 rows (the window's height; rows clamped at the borders), a vertical 5-row sum, a
-/// horizontal 5-tap sum over a replicate-padded row, then the response in i64 lanes. Memory
-/// is a few rows, not images.
+/// Row passes: central differences into i16 gradient rows and their products into a ring of
+/// five i32 rows (the window's height; rows clamped at the borders). The window's vertical
+/// sums are running sums (per output row, the row leaving the window is subtracted and the
+/// one entering added: two row passes instead of five), padded by replication, and one fused
+/// pass sums them horizontally and computes the response. Memory is a few rows, not images.
 ///
 /// # Panics
 /// When a buffer's length does not match `width * height`.
 #[inline(never)]
 pub fn harris(src: &[u8], width: usize, height: usize, out: &mut [i32]) {
-    use super::{HARRIS_K_SHIFT, HARRIS_OUT_SHIFT, HARRIS_RADIUS};
+    use super::HARRIS_RADIUS;
     assert_eq!(src.len(), width * height, "source length");
     assert_eq!(out.len(), width * height, "output length");
     let (w, h) = (width, height);
@@ -183,54 +184,65 @@ pub fn harris(src: &[u8], width: usize, height: usize, out: &mut [i32]) {
     }
     let r = HARRIS_RADIUS;
     let taps = 2 * r + 1;
-    let row = |y: usize| &src[y * w..][..w];
-    // ring[slot] holds the products of source row `held[slot]`; rows of one window are
-    // consecutive, so `row % taps` never collides inside it.
+    let clamp = |y: isize| y.clamp(0, h as isize - 1) as usize;
+    // ring[slot] holds the products of source row `held[slot]`, slot = row % taps. A row
+    // enters the ring only after the row `taps` before it (same slot) has left the sums.
     let mut ring = vec![[vec![0i32; w], vec![0i32; w], vec![0i32; w]]; taps];
     let mut held = vec![usize::MAX; taps];
     let (mut gx, mut gy) = (vec![0i16; w], vec![0i16; w]);
+    // Vertical sums of the window of output row y, with `r` replicated entries each side,
+    // and their horizontal sums.
     let mut vs = [vec![0i32; w + 2 * r], vec![0i32; w + 2 * r], vec![0i32; w + 2 * r]];
     let mut hs = [vec![0i32; w], vec![0i32; w], vec![0i32; w]];
     for y in 0..h {
-        for k in 0..taps {
-            let sy = (y + k).saturating_sub(r).min(h - 1);
-            let slot = sy % taps;
-            if held[slot] == sy {
-                continue;
+        // The window is rows clamp(y - r ..= y + r): all of them enter at y = 0, then one
+        // leaves and one enters per row.
+        let entering = if y == 0 { 0..taps } else { taps - 1..taps };
+        if y > 0 {
+            let leaving = clamp(y as isize - r as isize - 1) % taps;
+            for (v, p) in vs.iter_mut().zip(&ring[leaving]) {
+                sub_from(&mut v[r..r + w], p);
             }
-            held[slot] = sy;
-            let (up, mid, down) = (row(sy.saturating_sub(1)), row(sy), row((sy + 1).min(h - 1)));
-            if w > 1 {
-                gx[0] = mid[1] as i16 - mid[0] as i16;
-                gx[w - 1] = mid[w - 1] as i16 - mid[w - 2] as i16;
-                for ((g, &a), &b) in gx[1..w - 1].iter_mut().zip(&mid[2..]).zip(&mid[..w - 2]) {
-                    *g = a as i16 - b as i16;
-                }
-            } else {
-                gx[0] = 0;
-            }
-            for ((g, &a), &b) in gy.iter_mut().zip(down).zip(up) {
-                *g = a as i16 - b as i16;
-            }
-            let [xx, yy, xy] = &mut ring[slot];
-            products(&gx, &gy, xx, yy, xy);
         }
-        for (c, (v, hsum)) in vs.iter_mut().zip(hs.iter_mut()).enumerate() {
-            let body = &mut v[r..r + w];
-            body.fill(0);
-            for k in 0..taps {
-                let sy = (y + k).saturating_sub(r).min(h - 1);
-                add_into(body, &ring[sy % taps][c]);
+        for k in entering {
+            let sy = clamp((y + k) as isize - r as isize);
+            let slot = sy % taps;
+            if held[slot] != sy {
+                held[slot] = sy;
+                let row = |y: usize| &src[y * w..][..w];
+                gradients(row(sy.saturating_sub(1)), row(sy), row((sy + 1).min(h - 1)), &mut gx, &mut gy);
+                let [xx, yy, xy] = &mut ring[slot];
+                products(&gx, &gy, xx, yy, xy);
             }
+            for (v, p) in vs.iter_mut().zip(&ring[slot]) {
+                add_into(&mut v[r..r + w], p);
+            }
+        }
+        for (v, hsum) in vs.iter_mut().zip(hs.iter_mut()) {
             let (first, last) = (v[r], v[r + w - 1]);
             v[..r].fill(first);
             v[r + w..].fill(last);
-            hsum.copy_from_slice(&v[..w]);
-            for k in 1..taps {
-                add_into(hsum, &v[k..k + w]);
-            }
+            window_sum(v, hsum);
         }
-        response(&hs[0], &hs[1], &hs[2], &mut out[y * w..][..w], HARRIS_K_SHIFT, HARRIS_OUT_SHIFT);
+        response(&hs[0], &hs[1], &hs[2], &mut out[y * w..][..w]);
+    }
+}
+
+/// Central differences of row `mid` (replicated at the ends) and between rows `down` and `up`.
+#[inline(always)]
+fn gradients(up: &[u8], mid: &[u8], down: &[u8], gx: &mut [i16], gy: &mut [i16]) {
+    let w = gx.len();
+    if w > 1 {
+        gx[0] = mid[1] as i16 - mid[0] as i16;
+        gx[w - 1] = mid[w - 1] as i16 - mid[w - 2] as i16;
+        for ((g, &a), &b) in gx[1..w - 1].iter_mut().zip(&mid[2..]).zip(&mid[..w - 2]) {
+            *g = a as i16 - b as i16;
+        }
+    } else {
+        gx[0] = 0;
+    }
+    for ((g, &a), &b) in gy.iter_mut().zip(down).zip(up) {
+        *g = a as i16 - b as i16;
     }
 }
 
@@ -255,13 +267,39 @@ fn add_into(acc: &mut [i32], row: &[i32]) {
 }
 
 #[inline(always)]
-fn response(sxx: &[i32], syy: &[i32], sxy: &[i32], out: &mut [i32], k_shift: u32, out_shift: u32) {
+fn sub_from(acc: &mut [i32], row: &[i32]) {
+    let row = &row[..acc.len()];
+    for (a, &b) in acc.iter_mut().zip(row) {
+        *a -= b;
+    }
+}
+
+/// Sums of 5 consecutive entries of the padded row `v` (a pass of its own: fused with the
+/// response, LLVM vectorized neither on ARM).
+#[inline(always)]
+fn window_sum(v: &[i32], out: &mut [i32]) {
+    const _: () = assert!(super::HARRIS_RADIUS == 2, "window_sum adds 5 taps");
+    let n = out.len();
+    let v = &v[..n + 4];
+    // Written out: as an iterator sum over the taps, LLVM did not vectorize it for ARM.
+    for i in 0..n {
+        out[i] = v[i] + v[i + 1] + v[i + 2] + v[i + 3] + v[i + 4];
+    }
+}
+
+/// The response from the window sums. The sums of squares are non-negative and `|sxy|` is
+/// below 2^21, so every product is an unsigned 32 x 32 -> 64-bit multiply (NEON `vmull.u32`;
+/// SSE2 `pmuludq`, where a signed i64 multiply stays scalar) with the same value as the signed
+/// one; the differences are then taken in i64.
+#[inline(always)]
+fn response(sxx: &[i32], syy: &[i32], sxy: &[i32], out: &mut [i32]) {
+    use super::{HARRIS_K_SHIFT, HARRIS_OUT_SHIFT};
     let n = out.len();
     let (sxx, syy, sxy) = (&sxx[..n], &syy[..n], &sxy[..n]);
     for i in 0..n {
-        let (a, b, c) = (sxx[i] as i64, syy[i] as i64, sxy[i] as i64);
+        let (a, b, c) = (sxx[i] as u32 as u64, syy[i] as u32 as u64, sxy[i].unsigned_abs() as u64);
         let t = a + b;
-        out[i] = ((a * b - c * c - ((t * t) >> k_shift)) >> out_shift) as i32;
+        out[i] = (((a * b) as i64 - (c * c) as i64 - ((t * t) >> HARRIS_K_SHIFT) as i64) >> HARRIS_OUT_SHIFT) as i32;
     }
 }
 
@@ -477,5 +515,60 @@ fn mac(acc: &mut [i32], a: &[i16], b: &[i16], f: impl Fn(i16, i16) -> i32) {
     let (a, b) = (&a[..n], &b[..n]);
     for i in 0..n {
         acc[i] += f(a[i], b[i]);
+    }
+}
+
+
+/// Bytes of a descriptor; a chunk of the transposed gather holds one bit of each.
+const BYTES: usize = BRIEF_BITS / 8;
+
+/// BRIEF bit tests; bit-identical to [`super::scalar::brief_bits`].
+///
+/// A gather, then a vertical pack. The gather reads the two sums of every test into `a` and
+/// `b`, transposed: slot `j * 32 + k` holds test `8k + j`, bit `j` of byte `k`. The pack then
+/// compares lanes of consecutive bytes at once (`a < b`, NEON `vcgt.u16` on 8 lanes, `vmovn`)
+/// and merges the 8 chunks into bits (`vand`, `vorr`); the bytes are the descriptor's
+/// little-endian words. The gather stays scalar loads: ARMv7 NEON has no gather instruction,
+/// so LLVM emits one `ldrh` per sum (`qemu/neon-check` counts the pack only). No branch
+/// depends on the data, unlike a test-and-set loop, which mispredicts half its bits.
+///
+/// # Panics
+/// When an offset leaves `sums`.
+#[inline(never)]
+pub fn brief_bits(sums: &[u16], centre: usize, pairs: &[[isize; 2]; BRIEF_BITS]) -> Descriptor {
+    let at = |o: isize| sums[(centre as isize + o) as usize];
+    let (mut a, mut b) = ([0u16; BRIEF_BITS], [0u16; BRIEF_BITS]);
+    for (k, tests) in pairs.chunks_exact(8).enumerate() {
+        for (j, &[p, q]) in tests.iter().enumerate() {
+            a[j * BYTES + k] = at(p);
+            b[j * BYTES + k] = at(q);
+        }
+    }
+    // Byte by byte with the 8 tests of a byte unrolled, so the loop over bytes is the
+    // vectorized one. (Looping over tests outside and bytes inside instead, LLVM kept half the
+    // bytes in scalar registers.)
+    let mut bytes = [0u8; BYTES];
+    for (k, o) in bytes.iter_mut().enumerate() {
+        let mut byte = 0u8;
+        for j in 0..8 {
+            byte |= ((a[j * BYTES + k] < b[j * BYTES + k]) as u8) << j;
+        }
+        *o = byte;
+    }
+    std::array::from_fn(|w| u64::from_le_bytes(std::array::from_fn(|i| bytes[8 * w + i])))
+}
+
+/// Hamming distances of `query` to each of `set`; bit-identical to
+/// [`super::scalar::hamming_many`]. XOR and popcount per 64-bit word, which LLVM vectorizes
+/// over pairs of descriptors (NEON `veor`, `vcnt.8`, then `vpaddl.u8/u16/u32`; on x86_64
+/// without POPCNT, SSE2 bit tricks).
+///
+/// # Panics
+/// When `out` and `set` differ in length.
+#[inline(never)]
+pub fn hamming_many(query: &Descriptor, set: &[Descriptor], out: &mut [u32]) {
+    assert_eq!(set.len(), out.len(), "output length");
+    for (d, o) in set.iter().zip(out) {
+        *o = query.iter().zip(d).map(|(x, y)| (x ^ y).count_ones()).sum();
     }
 }

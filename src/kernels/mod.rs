@@ -12,7 +12,7 @@
 pub mod lanes;
 pub mod scalar;
 
-pub use lanes::{bilinear_shift, box5, composite, dots, harris, pyr_down, resample, warp_accumulate};
+pub use lanes::{bilinear_shift, box5, brief_bits, composite, dots, hamming_many, harris, pyr_down, resample, warp_accumulate};
 
 /// Taps of the pyramid's smoothing filter, the binomial [1 3 3 1] / 8 in each direction.
 ///
@@ -246,6 +246,14 @@ pub fn bilinear_point(src: &[u8], width: usize, height: usize, x: i32, y: i32) -
     let bottom = px(xi, yi + 1) * (one - fx) + px(xi + 1, yi + 1) * fx;
     ((top * (one - fy) + bottom * fy + SAMPLE_BIAS) >> SAMPLE_SHIFT) as i16
 }
+
+
+/// Bits of a binary descriptor (BRIEF-256).
+pub const BRIEF_BITS: usize = 256;
+/// 64-bit words of a descriptor.
+pub const BRIEF_WORDS: usize = BRIEF_BITS / 64;
+/// A binary descriptor: bit `i` is bit `i % 64` of word `i / 64`.
+pub type Descriptor = [u64; BRIEF_WORDS];
 
 #[cfg(test)]
 mod tests;

@@ -2,7 +2,7 @@
 //! Slow on purpose; tests and the benchmark's baseline call it, and [`super::lanes`] for the
 //! cases with no vector form (a general warp is a gather).
 
-use super::{bilinear_point, bilinear_q8, pyr_down_size, Span, Taps, WarpRow, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, PYR_TAPS, V_SHIFT, WARP_COORD_BITS, WARP_FRAC_BITS};
+use super::{bilinear_point, bilinear_q8, pyr_down_size, Descriptor, Span, Taps, WarpRow, BRIEF_BITS, BRIEF_WORDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, PYR_TAPS, V_SHIFT, WARP_COORD_BITS, WARP_FRAC_BITS};
 
 /// One pyramid level down: the [`PYR_TAPS`] filter in x and y centred at `2x + 0.5`,
 /// borders replicated, rounded half up. `src` is `width * height * channels` bytes, `dst` the
@@ -198,5 +198,35 @@ pub fn dots(a: &[i16], planes: &[&[i16]], out: &mut [i64]) {
     for (o, p) in out[1..].iter_mut().zip(planes) {
         assert_eq!(p.len(), a.len(), "plane length");
         *o = a.iter().zip(p.iter()).map(|(&v, &w)| v as i64 * w as i64).sum();
+    }
+}
+
+
+/// BRIEF bit tests: bit `i` of the result (word `i / 64`, bit `i % 64`) is set when the box
+/// sum at `centre + pairs[i][0]` is less than the one at `centre + pairs[i][1]` (offsets
+/// into `sums`, row-major).
+///
+/// # Panics
+/// When an offset leaves `sums`.
+pub fn brief_bits(sums: &[u16], centre: usize, pairs: &[[isize; 2]; BRIEF_BITS]) -> Descriptor {
+    let at = |o: isize| sums[usize::try_from(centre as isize + o).expect("offset before the image")];
+    let mut d = [0u64; BRIEF_WORDS];
+    for (i, &[a, b]) in pairs.iter().enumerate() {
+        if at(a) < at(b) {
+            d[i / 64] |= 1 << (i % 64);
+        }
+    }
+    d
+}
+
+/// Hamming distances of `query` to each descriptor of `set` into `out`, counted bit by bit.
+///
+/// # Panics
+/// When `out` and `set` differ in length.
+pub fn hamming_many(query: &Descriptor, set: &[Descriptor], out: &mut [u32]) {
+    assert_eq!(set.len(), out.len(), "output length");
+    let bit = |d: &Descriptor, i: usize| (d[i / 64] >> (i % 64)) & 1;
+    for (d, o) in set.iter().zip(out) {
+        *o = (0..BRIEF_BITS).filter(|&i| bit(query, i) != bit(d, i)).count() as u32;
     }
 }
