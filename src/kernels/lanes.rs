@@ -340,21 +340,22 @@ pub fn box5(src: &[u8], width: usize, height: usize, out: &mut [u16]) {
 ///
 /// A shift (the camera translates, so most frames) has one set of bilinear weights for the
 /// whole span and consecutive source pixels: the outputs inside the source are one run, done
-/// as row-wide u16 multiply-adds on the interleaved bytes and u16 x u16 -> u32
-/// multiply-accumulates (NEON `vmla.i16`, `vmlal.u16`), the coverage as the run's two ends.
-/// Any other span is a gather, which NEON cannot do: it goes to the oracle.
+/// pixel by pixel over the interleaved bytes (NEON `vld3.8` deinterleaves them), u16
+/// multiply-adds, u16 x u16 -> u32 multiply-accumulates into the planar sums, and the
+/// coverage as the run's two ends. Any other span is a gather, which NEON cannot do: it goes
+/// to the oracle.
 ///
 /// # Panics
 /// As the oracle.
 #[inline(never)]
 pub fn warp_accumulate(src: &[u8], sw: usize, sh: usize, span: Span, w: u16, row: WarpRow) {
-    let WarpRow { acc, sq, cover } = row;
     if !span.is_shift() {
-        return scalar::warp_accumulate(src, sw, sh, span, w, WarpRow { acc, sq, cover });
+        return scalar::warp_accumulate(src, sw, sh, span, w, row);
     }
+    let WarpRow { acc, sq, cover } = row;
     let n = cover.len() - 1;
     assert_eq!(src.len(), sw * sh * 3, "source length");
-    assert!(acc.len() == 3 * n && sq.len() == 3 * n, "accumulator lengths");
+    assert!(acc.iter().all(|a| a.len() == n) && sq.len() == n, "accumulator lengths");
     let q8 = |v: i32| (v as i64 + (1 << (WARP_COORD_BITS - WARP_FRAC_BITS - 1))) >> (WARP_COORD_BITS - WARP_FRAC_BITS);
     let (x, y) = (q8(span.x), q8(span.y));
     let (ix, iy) = (x >> WARP_FRAC_BITS, y >> WARP_FRAC_BITS);
@@ -371,22 +372,53 @@ pub fn warp_accumulate(src: &[u8], sw: usize, sh: usize, span: Span, w: u16, row
     let first = (iy as usize * sw + (ix + lo as i64) as usize) * 3;
     let top = &src[first..first + m + 3];
     let bottom = &src[first + sw * 3..first + sw * 3 + m + 3];
-    shift_mac(top, bottom, k, w, &mut acc[3 * lo..3 * hi], &mut sq[3 * lo..3 * hi]);
+    let [r, g, b] = acc;
+    warp_shift((top, bottom), k, w, &mut r[lo..hi], &mut g[lo..hi], &mut b[lo..hi], &mut sq[lo..hi]);
     cover[lo] += w as i32;
     cover[hi] -= w as i32;
 }
 
-#[inline(always)]
-fn shift_mac(top: &[u8], bottom: &[u8], k: [u16; 4], w: u16, acc: &mut [u32], sq: &mut [u32]) {
-    let m = acc.len();
-    let (t0, t1, b0, b1) = (&top[..m], &top[3..m + 3], &bottom[..m], &bottom[3..m + 3]);
-    let sq = &mut sq[..m];
-    for j in 0..m {
-        // Weights sum to 256, so the sum is at most 65280: u16 arithmetic is exact.
-        let s = t0[j] as u16 * k[0] + t1[j] as u16 * k[1] + b0[j] as u16 * k[2] + b1[j] as u16 * k[3];
-        let g = (s + 128) >> WARP_FRAC_BITS;
-        acc[j] += s as u32 * w as u32;
-        sq[j] += (g * g) as u32 * w as u32;
+/// The four-neighbour sum of a shift over interleaved bytes. Its own function: given one row
+/// and the same row three bytes on, LLVM loads the pair through core registers; as separate
+/// arguments they are four plain `vld1.8` streams.
+#[inline(never)]
+fn bilinear_rows([t0, t1, b0, b1]: [&[u8]; 4], k: [u16; 4], out: &mut [u16]) {
+    let n = out.len();
+    let (t0, t1, b0, b1) = (&t0[..n], &t1[..n], &b0[..n], &b1[..n]);
+    for j in 0..n {
+        // Weights sum to 256, so each sum is at most 65280: u16 arithmetic is exact.
+        out[j] = t0[j] as u16 * k[0] + t1[j] as u16 * k[1] + b0[j] as u16 * k[2] + b1[j] as u16 * k[3];
+    }
+}
+
+/// The vector loops of a shift, in two passes that each vectorize: the bilinear sum over
+/// the interleaved bytes (contiguous u16 lanes), then the deinterleaving multiply-accumulate
+/// into the planes (`vld3.16`). One function, so each output row is a separate `&mut`
+/// argument: LLVM then knows they do not overlap.
+#[inline(never)]
+fn warp_shift((top, bottom): (&[u8], &[u8]), k: [u16; 4], w: u16, r: &mut [u32], g: &mut [u32], b: &mut [u32], sq: &mut [u32]) {
+    let m = r.len();
+    let (g, b, sq) = (&mut g[..m], &mut b[..m], &mut sq[..m]);
+    let w = w as u32;
+    // Blocks of BLOCK outputs: the sums wait in a stack buffer between the passes.
+    const BLOCK: usize = 128;
+    let mut buf = [0u16; 3 * BLOCK];
+    for start in (0..m).step_by(BLOCK) {
+        let n = BLOCK.min(m - start);
+        let (t, u) = (&top[3 * start..3 * (start + n) + 3], &bottom[3 * start..3 * (start + n) + 3]);
+        let (t0, t1, b0, b1) = (&t[..3 * n], &t[3..3 * n + 3], &u[..3 * n], &u[3..3 * n + 3]);
+        let s = &mut buf[..3 * n];
+        bilinear_rows([t0, t1, b0, b1], k, s);
+        let px = &s.as_chunks::<3>().0[..n];
+        let (r, g, b, sq) = (&mut r[start..start + n], &mut g[start..start + n], &mut b[start..start + n], &mut sq[start..start + n]);
+        for i in 0..n {
+            let [sr, sg, sb] = px[i];
+            let g8 = (sg + 128) >> WARP_FRAC_BITS;
+            r[i] += sr as u32 * w;
+            g[i] += sg as u32 * w;
+            b[i] += sb as u32 * w;
+            sq[i] += (g8 * g8) as u32 * w;
+        }
     }
 }
 

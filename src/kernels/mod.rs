@@ -159,13 +159,15 @@ impl Span {
     }
 }
 
-/// The accumulator rows of one warp span (`n` outputs): the Q8 sample sums and the
-/// squared-sample sums (`3 n` each, RGB interleaved) and the coverage difference row (`n + 1`).
+/// The accumulator rows of one warp span (`n` outputs): the Q8 sample sums of each channel
+/// (planar: red, green, blue), the squared-sample sums of green (the spread across frames is
+/// read from one channel: half the memory traffic of all three), `n` each, and the coverage
+/// difference row (`n + 1`).
 #[derive(Debug)]
 pub struct WarpRow<'a> {
-    /// Sample times weight.
-    pub acc: &'a mut [u32],
-    /// Squared 8-bit sample times weight.
+    /// Sample times weight, per channel.
+    pub acc: [&'a mut [u32]; 3],
+    /// Squared 8-bit green sample times weight.
     pub sq: &'a mut [u32],
     /// Coverage differences.
     pub cover: &'a mut [i32],

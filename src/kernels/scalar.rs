@@ -120,19 +120,19 @@ pub fn box5(src: &[u8], width: usize, height: usize, out: &mut [u16]) {
 }
 
 /// Warps `n = cover.len() - 1` outputs of one row span from the RGB source (`sw x sh`) and
-/// accumulates them into `row` with weight `w`: for output `i` at Q16 position `p`, rounded to Q8, with
-/// the 2x2 neighbourhood inside the source, sample `s_c` = the Q8 bilinear sum, then
-/// `acc[3i + c] += s_c * w`, `sq[3i + c] += ((s_c + 128) >> 8)^2 * w`, and the coverage
+/// accumulates them into `row` with weight `w`: for output `i` at Q16 position `p`, rounded to
+/// Q8, with the 2x2 neighbourhood inside the source, sample `s_c` = the Q8 bilinear sum, then
+/// `acc[c][i] += s_c * w`, `sq[i] += ((s_green + 128) >> 8)^2 * w`, and the coverage
 /// difference row gets `cover[i] += w`, `cover[i + 1] -= w` (its prefix sum is the weight
 /// that covered each pixel). Outputs whose neighbourhood leaves the source are skipped.
 ///
 /// # Panics
-/// When `src` is not `sw * sh * 3` bytes or `acc`/`sq` are not `3 n` long.
+/// When `src` is not `sw * sh * 3` bytes or the accumulator rows are not `n` long.
 pub fn warp_accumulate(src: &[u8], sw: usize, sh: usize, span: Span, w: u16, row: WarpRow) {
     let WarpRow { acc, sq, cover } = row;
     let n = cover.len() - 1;
     assert_eq!(src.len(), sw * sh * 3, "source length");
-    assert!(acc.len() == 3 * n && sq.len() == 3 * n, "accumulator lengths");
+    assert!(acc.iter().all(|a| a.len() == n) && sq.len() == n, "accumulator lengths");
     let half = 1i64 << (WARP_COORD_BITS - WARP_FRAC_BITS - 1);
     for i in 0..n {
         let x = (span.x as i64 + i as i64 * span.dx as i64 + half) >> (WARP_COORD_BITS - WARP_FRAC_BITS);
@@ -143,11 +143,13 @@ pub fn warp_accumulate(src: &[u8], sw: usize, sh: usize, span: Span, w: u16, row
         }
         let k = bilinear_q8((x & 255) as u32, (y & 255) as u32);
         let at = |dx: usize, dy: usize, c: usize| src[((iy as usize + dy) * sw + ix as usize + dx) * 3 + c] as u32;
-        for c in 0..3 {
+        for (c, a) in acc.iter_mut().enumerate() {
             let s = at(0, 0, c) * k[0] as u32 + at(1, 0, c) * k[1] as u32 + at(0, 1, c) * k[2] as u32 + at(1, 1, c) * k[3] as u32;
-            let g = (s + 128) >> WARP_FRAC_BITS;
-            acc[3 * i + c] += s * w as u32;
-            sq[3 * i + c] += g * g * w as u32;
+            a[i] += s * w as u32;
+            if c == 1 {
+                let g = (s + 128) >> WARP_FRAC_BITS;
+                sq[i] += g * g * w as u32;
+            }
         }
         cover[i] += w as i32;
         cover[i + 1] -= w as i32;

@@ -76,8 +76,9 @@ pub fn peak_rss_mb() -> Option<f64> {
     Some(kb / 1024.0)
 }
 
-/// Runs the benchmark; `passes` warps only (no compose, no RSS run), that many times over the
-/// frames: the instruction-count probe of qemu/bench-render.
+/// Runs the benchmark; `passes` warps only (no compose, no RSS run): the frames added that many
+/// times into one accumulation, the instruction-count probe of qemu/bench-render (the
+/// difference of two such runs is pure warp + accumulate).
 pub fn run(scene: &Scene, session: &Session, repeat: usize, passes: Option<usize>) -> Result<RenderBench, RenderError> {
     let (fw, fh) = session.frame_size();
     let focus = {
@@ -101,19 +102,26 @@ pub fn run(scene: &Scene, session: &Session, repeat: usize, passes: Option<usize
     let to_detail = scaling(scene.detail_size, DETAIL);
     let to_ref = scaling(DETAIL, (fw, fh));
     let positions: Vec<Option<[f64; 2]>> = (0..frames.len()).map(|i| Some(scene.aperture_position(i, 1))).collect();
-    let weights = Aperture::default().weights(&positions)?.quantized(WARP_WEIGHT_TOTAL);
+    // The probe adds the frames `passes` times into one accumulator: its weights share the
+    // budget.
+    let weights = Aperture::default().weights(&positions)?.quantized(WARP_WEIGHT_TOTAL / passes.unwrap_or(1).max(1) as u16);
     let maps: Vec<DMat3> = (0..frames.len()).map(|i| (to_ref * to_detail * DMat3::from_cols_array(&scene.frame_to_detail(i, 1)).transpose()).inverse()).collect();
-    let blend = || {
-        let mut acc = Accumulator::new(fw, fh);
+    let add_all = |acc: &mut Accumulator| {
         for ((f, m), &w) in frames.iter().zip(&maps).zip(&weights) {
             acc.add(f, m, w);
         }
+    };
+    let blend = || {
+        let mut acc = Accumulator::new(fw, fh);
+        add_all(&mut acc);
         acc.finish(&reference)
     };
     if let Some(n) = passes {
+        let mut acc = Accumulator::new(fw, fh);
         for _ in 0..n {
-            std::hint::black_box(blend());
+            add_all(&mut acc);
         }
+        std::hint::black_box(acc.finish(&reference));
         return Ok(RenderBench { frames: frames.len(), warp_ms: 0.0, warp_ms_per_frame: 0.0, compose_ms: 0.0, total_ms: 0.0, peak_rss_mb });
     }
     let matte = Matte::default();
