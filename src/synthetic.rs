@@ -70,7 +70,7 @@ impl Scene {
     /// A scene with the standard planes, the given detail size and scale, and rings of
     /// `(radius, frame count)`.
     pub fn new(seed: u64, detail_size: (usize, usize), scale: usize, rings: &[(f64, usize)]) -> Scene {
-        assert!(scale >= 1 && detail_size.0 % scale == 0 && detail_size.1 % scale == 0, "detail size must be a multiple of scale");
+        assert!(scale >= 1 && detail_size.0.is_multiple_of(scale) && detail_size.1.is_multiple_of(scale), "detail size must be a multiple of scale");
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let focal = detail_size.0 as f64;
         let frame_focal = focal / scale as f64;

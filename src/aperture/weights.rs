@@ -117,7 +117,7 @@ impl Shape {
 /// Point in the five-pointed star (even-odd rule over its ten corners).
 fn in_star(u: f64, v: f64) -> bool {
     let corner = |k: usize| {
-        let r = if k % 2 == 0 { 1.0 } else { 0.4 };
+        let r = if k.is_multiple_of(2) { 1.0 } else { 0.4 };
         // Point 0 straight up (y down, so -1).
         let a = std::f64::consts::PI * k as f64 / 5.0 - std::f64::consts::FRAC_PI_2;
         (r * a.cos(), r * a.sin())

@@ -31,7 +31,7 @@ fn extremes_agree() {
     // All 0, all 255 (largest sums: the bit budget's worst case), and a checkerboard.
     for w in [1, 2, 3, 17, 33] {
         for h in [1, 2, 5] {
-            for f in [|_| 0u8, |_| 255, |i: usize| if i % 2 == 0 { 255 } else { 0 }] {
+            for f in [|_| 0u8, |_| 255, |i: usize| if i.is_multiple_of(2) { 255 } else { 0 }] {
                 let g: Vec<u8> = (0..w * h).map(f).collect();
                 let rgb: Vec<u8> = (0..w * h * 3).map(f).collect();
                 pyr_both::<1>(&g, w, h);

@@ -106,7 +106,7 @@ pub fn to_rgb(format: PixelFormat, width: usize, height: usize, planes: &[Plane<
     let w3 = width * 3;
     match format {
         PixelFormat::Yuyv => {
-            if width % 2 != 0 {
+            if !width.is_multiple_of(2) {
                 return Err(RasterError::Layout { format, reason: "width must be even", width, height });
             }
             let p = one_plane(format, planes, width, height)?;
@@ -155,7 +155,7 @@ pub fn to_rgb(format: PixelFormat, width: usize, height: usize, planes: &[Plane<
 
 fn nv12_planes<'p, 'a>(planes: &'p [Plane<'a>], width: usize, height: usize) -> Result<(&'p Plane<'a>, &'p Plane<'a>), RasterError> {
     let format = PixelFormat::Nv12;
-    if width % 2 != 0 || height % 2 != 0 {
+    if !width.is_multiple_of(2) || !height.is_multiple_of(2) {
         return Err(RasterError::Layout { format, reason: "width and height must be even", width, height });
     }
     match planes {
@@ -174,7 +174,7 @@ pub fn to_gray(format: PixelFormat, width: usize, height: usize, planes: &[Plane
     let mut out = Gray::new(width, height);
     match format {
         PixelFormat::Yuyv => {
-            if width % 2 != 0 {
+            if !width.is_multiple_of(2) {
                 return Err(RasterError::Layout { format, reason: "width must be even", width, height });
             }
             let p = one_plane(format, planes, width, height)?;
