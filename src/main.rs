@@ -53,15 +53,8 @@ enum Command {
         /// Focus region X,Y,W,H in detail-image pixels.
         #[arg(long)]
         focus: Region,
-        /// Model to fit; `auto` keeps the simplest the matches support (GRIC).
-        #[arg(long, value_enum, default_value_t = ModelArg::Auto)]
-        model: ModelArg,
-        /// Speed against accuracy.
-        #[arg(long, value_enum, default_value_t = PresetArg::Balanced)]
-        preset: PresetArg,
-        /// Seed of the random sampling (one seed, one answer).
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
+        #[command(flatten)]
+        fit: FitArgs,
         /// Where to write the report.
         #[arg(long)]
         json: PathBuf,
@@ -100,6 +93,26 @@ enum Command {
     Cameras,
 }
 
+/// How frames are registered (`register` and `render`).
+#[derive(clap::Args)]
+struct FitArgs {
+    /// Model to fit; `auto` keeps the simplest the matches support (GRIC).
+    #[arg(long, value_enum, default_value_t = ModelArg::Auto)]
+    model: ModelArg,
+    /// Registration speed against accuracy.
+    #[arg(long, value_enum, default_value_t = PresetArg::Balanced)]
+    preset: PresetArg,
+    /// Seed of the random sampling (one seed, one answer).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+impl FitArgs {
+    fn settings(&self) -> register::Settings {
+        register::Settings::preset(to_preset(self.preset), to_model(self.model), self.seed)
+    }
+}
+
 #[derive(clap::Args)]
 struct RenderArgs {
     /// The session folder.
@@ -123,15 +136,8 @@ struct RenderArgs {
     /// How the in-focus parts are found.
     #[arg(long, value_enum, default_value_t = MatteArg::Stack)]
     matte: MatteArg,
-    /// Model to fit; `auto` keeps the simplest the matches support (GRIC).
-    #[arg(long, value_enum, default_value_t = ModelArg::Auto)]
-    model: ModelArg,
-    /// Registration speed against accuracy.
-    #[arg(long, value_enum, default_value_t = PresetArg::Balanced)]
-    preset: PresetArg,
-    /// Seed of the random sampling (one seed, one answer).
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    #[command(flatten)]
+    fit: FitArgs,
     /// Write N images refocused from far to near instead (OUT-01, OUT-02, ...).
     #[arg(long, value_name = "N")]
     focus_stack: Option<usize>,
@@ -189,7 +195,7 @@ fn render_cmd(a: RenderArgs) -> Result<(), Box<dyn std::error::Error>> {
         planes: a.plane,
         aperture: aperture::Aperture { radius: a.aperture, shape: aperture::Shape::parse(&a.bokeh)? },
         matte: compose::Matte { kind: match a.matte { MatteArg::Seed => compose::MatteKind::Seed, MatteArg::Stack => compose::MatteKind::Stack }, ..Default::default() },
-        register: register::Settings::preset(to_preset(a.preset), to_model(a.model), a.seed),
+        register: a.fit.settings(),
         focus_stack: a.focus_stack,
     };
     let s = session::Session::load(&a.session)?;
@@ -260,9 +266,9 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             let (dw, dh) = s.detail_size();
             println!("{}: detail {dw}x{dh}, {} frames of {w}x{h}", out.display(), s.len());
         }
-        Command::Register { session, focus, model, preset, seed, json } => {
+        Command::Register { session, focus, fit, json } => {
             let s = session::Session::load(&session)?;
-            let report = register::register(&s, focus, &register::Settings::preset(to_preset(preset), to_model(model), seed), |_, _| {})?;
+            let report = register::register(&s, focus, &fit.settings(), |_, _| {})?;
             write_json(&json, &report)?;
             let ok = report.frames.iter().filter(|f| f.status == "ok").count();
             println!("{}: {ok} of {} frames registered in {:.1} ms", json.display(), report.frames.len(), report.total_ms);

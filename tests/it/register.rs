@@ -9,22 +9,12 @@ use painted_aperture::register::{register, ModelChoice, Preset, Region, Report, 
 use painted_aperture::session::{FrameEntry, Mode, Session, SessionWriter};
 use painted_aperture::synthetic::Scene;
 
-use super::util::{chess, data, write_scene};
-
-struct Synthetic {
-    scene: Scene,
-    session: Session,
-    _dir: tempfile::TempDir,
-}
+use super::util::{chess, data, Synthetic};
 
 /// The standard synthetic scene written as a session once per test process.
 fn synthetic() -> &'static Synthetic {
     static S: OnceLock<Synthetic> = OnceLock::new();
-    S.get_or_init(|| {
-        let scene = Scene::standard(2);
-        let (session, dir) = write_scene(&scene);
-        Synthetic { session, scene, _dir: dir }
-    })
+    S.get_or_init(|| Synthetic::new(Scene::standard(2)))
 }
 
 fn errors(report: &Report, truth: impl Fn(usize) -> DMat3, rect: [f64; 4]) -> Vec<f64> {

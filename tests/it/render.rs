@@ -9,25 +9,14 @@ use painted_aperture::compose::{Matte, MatteKind};
 use painted_aperture::raster::{Gray, Rgb};
 use painted_aperture::register::{ModelChoice, Preset, Region, Settings};
 use painted_aperture::render::{render, RenderSettings};
-use painted_aperture::session::Session;
 use painted_aperture::synthetic::Scene;
 
-use super::util::{chess, write_scene};
-
-struct Synthetic {
-    scene: Scene,
-    session: Session,
-    _dir: tempfile::TempDir,
-}
+use super::util::{chess, write_scene, Synthetic};
 
 /// The standard synthetic scene (three planes, 36 frames on three rings) as a session.
 fn synthetic() -> &'static Synthetic {
     static S: OnceLock<Synthetic> = OnceLock::new();
-    S.get_or_init(|| {
-        let scene = Scene::standard(3);
-        let (session, dir) = write_scene(&scene);
-        Synthetic { scene, session, _dir: dir }
-    })
+    S.get_or_init(|| Synthetic::new(Scene::standard(3)))
 }
 
 fn settings(focus: Region) -> RenderSettings {
@@ -118,16 +107,9 @@ fn synthetic_composite_matches_the_ideal_aperture_and_the_detail() {
 
 /// Mean squared gradient (central differences of grey) inside `r`.
 fn sharpness(img: &Rgb, r: Region) -> f64 {
-    let g = img.to_gray();
-    let (mut sum, mut n) = (0.0, 0);
-    for y in r.y as usize + 1..(r.y + r.h) as usize - 1 {
-        for x in r.x as usize + 1..(r.x + r.w) as usize - 1 {
-            let at = |u: usize, v: usize| g.pixel(u, v)[0] as f64;
-            sum += ((at(x + 1, y) - at(x - 1, y)) / 2.0).powi(2) + ((at(x, y + 1) - at(x, y - 1)) / 2.0).powi(2);
-            n += 1;
-        }
-    }
-    sum / n as f64
+    let w = img.width();
+    let inside = |i: usize| (r.x as usize..(r.x + r.w) as usize).contains(&(i % w)) && (r.y as usize..(r.y + r.h) as usize).contains(&(i / w));
+    masked_sharpness(img, &(0..w * img.height()).map(inside).collect::<Vec<_>>())
 }
 
 #[test]

@@ -24,3 +24,20 @@ pub fn write_scene(scene: &Scene) -> (Session, tempfile::TempDir) {
     }
     (w.finish().unwrap(), dir)
 }
+
+/// A synthetic scene and its session on disk.
+pub struct Synthetic {
+    /// The scene (the truth).
+    pub scene: Scene,
+    /// Its session.
+    pub session: Session,
+    _dir: tempfile::TempDir,
+}
+
+impl Synthetic {
+    /// Writes `scene` as a session.
+    pub fn new(scene: Scene) -> Self {
+        let (session, dir) = write_scene(&scene);
+        Synthetic { scene, session, _dir: dir }
+    }
+}
