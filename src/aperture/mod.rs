@@ -68,8 +68,6 @@ pub struct Blend {
     /// Per pixel, the weighted variance of green across frames, in grey levels squared (0
     /// where no frame covered the pixel).
     pub spread: Vec<f32>,
-    /// Share of each pixel's weight in the whole aperture (0..1): 1 where every frame saw it.
-    pub coverage: Vec<f32>,
     /// Pixels no frame covered.
     pub uncovered: usize,
 }
@@ -133,11 +131,6 @@ impl Accumulator {
         }
     }
 
-    /// Weight added so far.
-    pub fn total(&self) -> u32 {
-        self.total
-    }
-
     /// The blend; pixels no frame covered take `fallback`'s (the reference itself).
     ///
     /// # Panics
@@ -147,7 +140,6 @@ impl Accumulator {
         let (w, n) = (self.width, self.width * self.height);
         let mut image = fallback.clone();
         let mut spread = vec![0f32; n];
-        let mut coverage = vec![0f32; n];
         let mut uncovered = 0;
         let one = (1u64 << WARP_FRAC_BITS) as f64;
         for y in 0..self.height {
@@ -170,10 +162,9 @@ impl Accumulator {
                 }
                 let mean = self.acc[1][i] as f64 * inv / one;
                 spread[i] = (self.sq[i] as f64 * inv - mean * mean).max(0.0) as f32;
-                coverage[i] = (c as f64 / self.total.max(1) as f64) as f32;
             }
         }
-        Blend { image, spread, coverage, uncovered }
+        Blend { image, spread, uncovered }
     }
 }
 
@@ -232,9 +223,10 @@ mod tests {
         a.add(&white, &DMat3::IDENTITY, 30000);
         a.add(&white, &DMat3::from_translation(glam::DVec2::new(5.0, 0.0)), 30000);
         let b = a.finish(&Rgb::new(30, 8));
-        // The shifted frame covers reference x 0..=23 (x + 5 <= 28), the other 0..=28.
+        // The shifted frame covers reference x 0..=23 (x + 5 <= 28), the other 0..=28: white
+        // throughout, and only the last column (no 2x2 neighbourhood) falls back to black.
         assert!((0..29).all(|x| b.image.pixel(x, 3) == [255; 3]));
-        assert_eq!((b.coverage[3 * 30 + 2], b.coverage[3 * 30 + 26]), (1.0, 0.5));
+        assert_eq!((b.image.pixel(29, 3), b.uncovered), ([0; 3], 8 + 29));
         let mut c = Accumulator::new(30, 8);
         c.add(&white, &DMat3::IDENTITY, 100);
         c.add(&Rgb::new(30, 8), &DMat3::IDENTITY, 100);

@@ -161,7 +161,7 @@ impl Span {
 
 /// The accumulator rows of one warp span (`n` outputs): the Q8 sample sums of each channel
 /// (planar: red, green, blue), the squared-sample sums of green (the spread across frames is
-/// read from one channel: half the memory traffic of all three), `n` each, and the coverage
+/// read from one channel: a third of the traffic of all three), `n` each, and the coverage
 /// difference row (`n + 1`).
 #[derive(Debug)]
 pub struct WarpRow<'a> {
