@@ -105,9 +105,16 @@ impl Accumulator {
             };
             // An affine row is one span (cut to where it can reach the frame); a projective
             // row is pieces of PROJECTIVE_SPAN outputs.
-            let affine_run = if affine { inside_run(at(0.0), (h[0], h[3]), w, fw, fh) } else { None };
-            let pieces = (0..w).step_by(PROJECTIVE_SPAN).map(|a| (a, (a + PROJECTIVE_SPAN).min(w)));
-            for (a, b) in affine_run.into_iter().chain(pieces.filter(|_| !affine)) {
+            let (start, end, step) = if affine {
+                match inside_run(at(0.0), (h[0], h[3]), w, fw, fh) {
+                    Some((a, b)) => (a, b, b - a),
+                    None => continue,
+                }
+            } else {
+                (0, w, PROJECTIVE_SPAN)
+            };
+            for a in (start..end).step_by(step) {
+                let b = (a + step).min(end);
                 let (x0, y0) = at(a as f64);
                 let (dx, dy) = if affine {
                     (h[0], h[3])
