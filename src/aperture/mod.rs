@@ -58,6 +58,8 @@ pub struct Accumulator {
     cover: Vec<i32>,
     /// Weight added so far (the bit budget caps it at [`WARP_WEIGHT_TOTAL`]).
     total: u32,
+    /// The warp kernel's work row.
+    samples: Vec<u16>,
 }
 
 /// The blend of an accumulation.
@@ -72,15 +74,21 @@ pub struct Blend {
     pub uncovered: usize,
 }
 
+/// `v` in Q16, rounded half away from zero (as `f64::round`), for `|v|` below 2^15 (the
+/// caller checks). By truncation and a comparison: ARMv7 has no rounding instruction, and
+/// `round` is a libm call, four per row.
 fn q16(v: f64) -> i32 {
-    (v * (1 << WARP_COORD_BITS) as f64).round() as i32
+    let t = v * (1 << WARP_COORD_BITS) as f64;
+    let i = t as i32;
+    let f = t - i as f64;
+    i + (f >= 0.5) as i32 - (f <= -0.5) as i32
 }
 
 impl Accumulator {
     /// An empty accumulation of `width x height` reference pixels.
     pub fn new(width: usize, height: usize) -> Self {
         let plane = || vec![0; width * height];
-        Accumulator { width, height, acc: [plane(), plane(), plane()], sq: plane(), cover: vec![0; (width + 1) * height], total: 0 }
+        Accumulator { width, height, acc: [plane(), plane(), plane()], sq: plane(), cover: vec![0; (width + 1) * height], total: 0, samples: vec![0; 3 * width] }
     }
 
     /// Adds `frame` warped by `to_frame` (reference pixels to frame pixels) with `weight`.
@@ -133,7 +141,7 @@ impl Accumulator {
                 // Coverage differences add up, so the kernel writes straight into the row's
                 // (pieces of a projective row share their boundary entry).
                 let cover = &mut self.cover[y * (w + 1) + a..=y * (w + 1) + b];
-                kernels::warp_accumulate(frame.as_slice(), fw, fh, span, weight, WarpRow { acc: [&mut r[lo..hi], &mut g[lo..hi], &mut bl[lo..hi]], sq: &mut self.sq[lo..hi], cover });
+                kernels::warp_accumulate(frame.as_slice(), fw, fh, span, weight, WarpRow { acc: [&mut r[lo..hi], &mut g[lo..hi], &mut bl[lo..hi]], sq: &mut self.sq[lo..hi], cover, samples: &mut self.samples });
             }
         }
     }
@@ -176,10 +184,12 @@ impl Accumulator {
 }
 
 /// The outputs `[a, b)` of an affine row whose source position `p0 + i * d` keeps the 2x2
-/// neighbourhood inside a `fw x fh` frame, widened by a pixel each way (the kernel makes the
-/// exact cut); `None` when there are none.
+/// neighbourhood inside a `fw x fh` frame, widened by two pixels each way (the kernel makes
+/// the exact cut); `None` when there are none. The ends are truncated with a saturating
+/// `as i32` instead of `floor`/`ceil` (libm calls on the device): truncation is within a
+/// pixel of either, and the widening covers it.
 fn inside_run((x0, y0): (f64, f64), (dx, dy): (f64, f64), w: usize, fw: usize, fh: usize) -> Option<(usize, usize)> {
-    let (mut lo, mut hi) = (0.0f64, w as f64);
+    let (mut lo, mut hi) = (0i32, i32::try_from(w).unwrap_or(i32::MAX));
     for (p, d, len) in [(x0, dx, fw as f64), (y0, dy, fh as f64)] {
         // -1 <= p + i d <= len, in outputs i.
         if d.abs() < 1e-12 {
@@ -188,12 +198,12 @@ fn inside_run((x0, y0): (f64, f64), (dx, dy): (f64, f64), w: usize, fw: usize, f
             }
         } else {
             let (t0, t1) = ((-1.0 - p) / d, (len - p) / d);
-            lo = lo.max(t0.min(t1).floor() - 1.0);
-            hi = hi.min(t0.max(t1).ceil() + 1.0);
+            let (first, last) = if t0 < t1 { (t0, t1) } else { (t1, t0) };
+            lo = lo.max((first as i32).saturating_sub(2));
+            hi = hi.min((last as i32).saturating_add(2));
         }
     }
-    let (a, b) = (lo.max(0.0) as usize, hi.clamp(0.0, w as f64) as usize);
-    (a < b).then_some((a, b))
+    (lo < hi).then_some((lo as usize, hi as usize))
 }
 
 #[cfg(test)]

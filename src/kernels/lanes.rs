@@ -340,19 +340,19 @@ pub fn box5(src: &[u8], width: usize, height: usize, out: &mut [u16]) {
 ///
 /// A shift (the camera translates, so most frames) has one set of bilinear weights for the
 /// whole span and consecutive source pixels: the outputs inside the source are one run, done
-/// pixel by pixel over the interleaved bytes (NEON `vld3.8` deinterleaves them), u16
-/// multiply-adds, u16 x u16 -> u32 multiply-accumulates into the planar sums, and the
-/// coverage as the run's two ends. Any other span is a gather, which NEON cannot do: it goes
-/// to the oracle.
+/// in two vector passes that meet in `row.samples` ([`bilinear_rows`], then
+/// [`accumulate_rows`]; fused, with u32 sums in the loop, LLVM goes four lanes wide and
+/// widens each byte on its own), and the coverage as the run's two ends. Any other span is a
+/// gather, which NEON cannot do: it goes to the oracle.
 ///
 /// # Panics
-/// As the oracle.
+/// As the oracle, and when `row.samples` is shorter than three entries an output.
 #[inline(never)]
 pub fn warp_accumulate(src: &[u8], sw: usize, sh: usize, span: Span, w: u16, row: WarpRow) {
     if !span.is_shift() {
         return scalar::warp_accumulate(src, sw, sh, span, w, row);
     }
-    let WarpRow { acc, sq, cover } = row;
+    let WarpRow { acc, sq, cover, samples } = row;
     let n = cover.len() - 1;
     assert_eq!(src.len(), sw * sh * 3, "source length");
     assert!(acc.iter().all(|a| a.len() == n) && sq.len() == n, "accumulator lengths");
@@ -370,55 +370,62 @@ pub fn warp_accumulate(src: &[u8], sw: usize, sh: usize, span: Span, w: u16, row
     let k = bilinear_q8((x & 255) as u32, (y & 255) as u32);
     let m = 3 * (hi - lo);
     let first = (iy as usize * sw + (ix + lo as i64) as usize) * 3;
-    let top = &src[first..first + m + 3];
-    let bottom = &src[first + sw * 3..first + sw * 3 + m + 3];
+    let (top, bottom) = (&src[first..first + m + 3], &src[first + sw * 3..first + sw * 3 + m + 3]);
+    let s = &mut samples[..m];
+    bilinear_rows([&top[..m], &top[3..], &bottom[..m], &bottom[3..]], k, s);
     let [r, g, b] = acc;
-    warp_shift((top, bottom), k, w, &mut r[lo..hi], &mut g[lo..hi], &mut b[lo..hi], &mut sq[lo..hi]);
+    accumulate_rows(s, w, &mut r[lo..hi], &mut g[lo..hi], &mut b[lo..hi], &mut sq[lo..hi]);
     cover[lo] += w as i32;
     cover[hi] -= w as i32;
 }
 
-/// The four-neighbour sum of a shift over interleaved bytes. Its own function: given one row
-/// and the same row three bytes on, LLVM loads the pair through core registers; as separate
-/// arguments they are four plain `vld1.8` streams.
+/// Bytes a lane of [`bilinear_rows`] takes. On 32-bit ARM, LLVM lowers an eight-byte load
+/// that is widened right away through core registers and the stack; taken as byte pairs, the
+/// same sums load sixteen bytes into a q register (`vld1.8`) and widen its halves
+/// (`vmovl.u8`). On x86 the pairs become byte gathers (`pinsrb`), and single bytes vectorize.
+#[cfg(target_arch = "arm")]
+const BILINEAR_LANE: usize = 2;
+#[cfg(not(target_arch = "arm"))]
+const BILINEAR_LANE: usize = 1;
+
+/// The four-neighbour sums of a shift over the interleaved bytes: `out[j] = t0[j] k[0] +
+/// t1[j] k[1] + b0[j] k[2] + b1[j] k[3]`, in [`BILINEAR_LANE`]-byte lanes and then the odd
+/// byte left over.
 #[inline(never)]
 fn bilinear_rows([t0, t1, b0, b1]: [&[u8]; 4], k: [u16; 4], out: &mut [u16]) {
-    let n = out.len();
-    let (t0, t1, b0, b1) = (&t0[..n], &t1[..n], &b0[..n], &b1[..n]);
-    for j in 0..n {
-        // Weights sum to 256, so each sum is at most 65280: u16 arithmetic is exact.
-        out[j] = t0[j] as u16 * k[0] + t1[j] as u16 * k[1] + b0[j] as u16 * k[2] + b1[j] as u16 * k[3];
+    // Weights sum to 256, so each sum is at most 65280: u16 arithmetic is exact.
+    let sum = |a: u8, b: u8, c: u8, d: u8| a as u16 * k[0] + b as u16 * k[1] + c as u16 * k[2] + d as u16 * k[3];
+    let (lanes, rest) = out.as_chunks_mut::<BILINEAR_LANE>();
+    let n = lanes.len();
+    let [a, b, c, d] = [t0, t1, b0, b1].map(|row| &row.as_chunks::<BILINEAR_LANE>().0[..n]);
+    for i in 0..n {
+        for j in 0..BILINEAR_LANE {
+            lanes[i][j] = sum(a[i][j], b[i][j], c[i][j], d[i][j]);
+        }
+    }
+    let done = n * BILINEAR_LANE;
+    for (j, o) in rest.iter_mut().enumerate() {
+        *o = sum(t0[done + j], t1[done + j], b0[done + j], b1[done + j]);
     }
 }
 
-/// The vector loops of a shift, in two passes that each vectorize: the bilinear sum over
-/// the interleaved bytes (contiguous u16 lanes), then the deinterleaving multiply-accumulate
-/// into the planes (`vld3.16`). One function, so each output row is a separate `&mut`
-/// argument: LLVM then knows they do not overlap.
+/// The deinterleaving multiply-accumulate of a shift's samples into the planes (`vld3.16`,
+/// `vmla.i32`), with the square of the green sample rounded to 8 bits. Each plane a separate
+/// `&mut` argument: LLVM then knows they do not overlap (in an array it does not, and checks
+/// at run time).
 #[inline(never)]
-fn warp_shift((top, bottom): (&[u8], &[u8]), k: [u16; 4], w: u16, r: &mut [u32], g: &mut [u32], b: &mut [u32], sq: &mut [u32]) {
-    let m = r.len();
-    let (g, b, sq) = (&mut g[..m], &mut b[..m], &mut sq[..m]);
+fn accumulate_rows(samples: &[u16], w: u16, r: &mut [u32], g: &mut [u32], b: &mut [u32], sq: &mut [u32]) {
+    let px = samples.as_chunks::<3>().0;
+    let n = px.len();
+    let (r, g, b, sq) = (&mut r[..n], &mut g[..n], &mut b[..n], &mut sq[..n]);
     let w = w as u32;
-    // Blocks of BLOCK outputs: the sums wait in a stack buffer between the passes.
-    const BLOCK: usize = 128;
-    let mut buf = [0u16; 3 * BLOCK];
-    for start in (0..m).step_by(BLOCK) {
-        let n = BLOCK.min(m - start);
-        let (t, u) = (&top[3 * start..3 * (start + n) + 3], &bottom[3 * start..3 * (start + n) + 3]);
-        let (t0, t1, b0, b1) = (&t[..3 * n], &t[3..3 * n + 3], &u[..3 * n], &u[3..3 * n + 3]);
-        let s = &mut buf[..3 * n];
-        bilinear_rows([t0, t1, b0, b1], k, s);
-        let px = &s.as_chunks::<3>().0[..n];
-        let (r, g, b, sq) = (&mut r[start..start + n], &mut g[start..start + n], &mut b[start..start + n], &mut sq[start..start + n]);
-        for i in 0..n {
-            let [sr, sg, sb] = px[i];
-            let g8 = (sg + 128) >> WARP_FRAC_BITS;
-            r[i] += sr as u32 * w;
-            g[i] += sg as u32 * w;
-            b[i] += sb as u32 * w;
-            sq[i] += (g8 * g8) as u32 * w;
-        }
+    for i in 0..n {
+        let [sr, sg, sb] = px[i];
+        let g8 = (sg + 128) >> WARP_FRAC_BITS;
+        r[i] += sr as u32 * w;
+        g[i] += sg as u32 * w;
+        b[i] += sb as u32 * w;
+        sq[i] += (g8 * g8) as u32 * w;
     }
 }
 

@@ -162,7 +162,7 @@ impl Span {
 /// The accumulator rows of one warp span (`n` outputs): the Q8 sample sums of each channel
 /// (planar: red, green, blue), the squared-sample sums of green (the spread across frames is
 /// read from one channel: a third of the traffic of all three), `n` each, and the coverage
-/// difference row (`n + 1`).
+/// difference row (`n + 1`); and a work row.
 #[derive(Debug)]
 pub struct WarpRow<'a> {
     /// Sample times weight, per channel.
@@ -171,6 +171,10 @@ pub struct WarpRow<'a> {
     pub sq: &'a mut [u32],
     /// Coverage differences.
     pub cover: &'a mut [i32],
+    /// Work space of at least `3 n` entries, any content: the vector kernel's samples between
+    /// its two passes (the caller keeps it, so no row pays for a fresh buffer). The oracle
+    /// does not use it.
+    pub samples: &'a mut [u16],
 }
 
 /// Bilinear weights (Q8, summing to exactly 256) of the four neighbours `[p00, p01, p10, p11]`

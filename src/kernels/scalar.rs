@@ -129,7 +129,7 @@ pub fn box5(src: &[u8], width: usize, height: usize, out: &mut [u16]) {
 /// # Panics
 /// When `src` is not `sw * sh * 3` bytes or the accumulator rows are not `n` long.
 pub fn warp_accumulate(src: &[u8], sw: usize, sh: usize, span: Span, w: u16, row: WarpRow) {
-    let WarpRow { mut acc, sq, cover } = row;
+    let WarpRow { mut acc, sq, cover, .. } = row;
     let n = cover.len() - 1;
     assert_eq!(src.len(), sw * sh * 3, "source length");
     assert!(acc.iter().all(|a| a.len() == n) && sq.len() == n, "accumulator lengths");

@@ -135,7 +135,7 @@ fn warp_both(src: &[u8], sw: usize, sh: usize, span: super::Span, w: u16, n: usi
     let run = |f: fn(&[u8], usize, usize, super::Span, u16, super::WarpRow)| {
         let (mut acc, mut sq, mut cover) = ([vec![7u32; n], vec![8u32; n], vec![9u32; n]], vec![9u32; n], vec![0i32; n + 1]);
         let [r, g, b] = &mut acc;
-        f(src, sw, sh, span, w, super::WarpRow { acc: [r, g, b], sq: &mut sq, cover: &mut cover });
+        f(src, sw, sh, span, w, super::WarpRow { acc: [r, g, b], sq: &mut sq, cover: &mut cover, samples: &mut vec![5; 3 * n] });
         let cover: Vec<i32> = cover.iter().scan(0, |s, &d| { *s += d; Some(*s) }).collect();
         (acc, sq, cover)
     };
@@ -166,7 +166,7 @@ fn warp_extremes_agree() {
         }
     }
     let (mut r, mut g, mut b, mut sq, mut cover) = ([0u32], [0u32], [0u32], [0u32], [0i32; 2]);
-    lanes::warp_accumulate(&white, 9, 5, super::Span { x: 1 << 15, y: 1 << 15, dx: 1 << 16, dy: 0 }, u16::MAX, super::WarpRow { acc: [&mut r, &mut g, &mut b], sq: &mut sq, cover: &mut cover });
+    lanes::warp_accumulate(&white, 9, 5, super::Span { x: 1 << 15, y: 1 << 15, dx: 1 << 16, dy: 0 }, u16::MAX, super::WarpRow { acc: [&mut r, &mut g, &mut b], sq: &mut sq, cover: &mut cover, samples: &mut [0; 3] });
     assert_eq!((r[0], b[0], sq[0], cover[0]), (65280 * 65535, 65280 * 65535, 65025 * 65535, 65535));
     warp_both(&[1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12], 2, 2, super::Span { x: 1000, y: 30000, dx: 1 << 16, dy: 0 }, 300, 3);
 }
