@@ -214,7 +214,7 @@ fn render_cmd(a: RenderArgs) -> Result<(), Box<dyn std::error::Error>> {
         println!("{}", path.display());
     }
     if let Some(p) = &a.blend_out {
-        rio::save(&out.blend, p)?;
+        rio::save(&out.enlarged_blend(), p)?;
     }
     if let Some(p) = &a.matte_out {
         rio::save(&out.matte, p)?;

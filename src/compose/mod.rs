@@ -19,7 +19,7 @@
 use serde::Serialize;
 
 use crate::kernels;
-use crate::raster::{luma, Gray, Rgb};
+use crate::raster::{luma, resize, resize_rows, Filter, Gray, Rgb};
 
 /// Which matte.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -189,10 +189,19 @@ pub fn guided_matte(evidence: &[f32], reference: &Gray, detail: &Rgb, m: &Matte)
     out
 }
 
-/// The `seed` matte: 255 where some pixel of `blend`'s 3x3 neighbourhood matches `detail`
-/// within `threshold` in every channel, then blurred.
+/// The filter that enlarges the blend to the detail's size.
+const ENLARGE: Filter = Filter::Bicubic;
+
+/// The blend enlarged to `width x height`, as [`composite`] uses it.
+pub fn enlarge(blend: &Rgb, width: usize, height: usize) -> Rgb {
+    resize(blend, width, height, ENLARGE)
+}
+
+/// The `seed` matte: 255 where some pixel of the enlarged `blend`'s 3x3 neighbourhood
+/// matches `detail` within `threshold` in every channel, then blurred.
 pub fn seed_matte(detail: &Rgb, blend: &Rgb, m: &Matte) -> Gray {
     let (w, h) = (detail.width(), detail.height());
+    let blend = enlarge(blend, w, h);
     let t = m.threshold;
     let hard: Vec<f32> = (0..w * h)
         .map(|k| {
@@ -206,16 +215,16 @@ pub fn seed_matte(detail: &Rgb, blend: &Rgb, m: &Matte) -> Gray {
     Gray::from_vec(w, h, blurred.iter().map(|v| (v * 255.0).round() as u8).collect()).expect("matte has the detail's size")
 }
 
-/// `detail * m + blend * (1 - m)` in place, row by row.
+/// `detail * m + enlarged blend * (1 - m)` in place: the blend is enlarged to the detail's
+/// size ([`enlarge`]'s filter) a row at a time, each row composited as it comes, so no
+/// detail-sized blend is held (15 MB at 5 megapixels).
 ///
 /// # Panics
-/// When the three images differ in size.
+/// When the matte's size is not the detail's.
 pub fn composite(detail: &mut Rgb, blend: &Rgb, matte: &Gray) {
-    assert_eq!((detail.width(), detail.height()), (blend.width(), blend.height()), "blend size");
-    assert_eq!((detail.width(), detail.height()), (matte.width(), matte.height()), "matte size");
-    for y in 0..detail.height() {
-        kernels::composite(detail.row_mut(y), blend.row(y), matte.row(y));
-    }
+    let (w, h) = (detail.width(), detail.height());
+    assert_eq!((w, h), (matte.width(), matte.height()), "matte size");
+    resize_rows(blend, w, h, ENLARGE, |y, row| kernels::composite(detail.row_mut(y), row, matte.row(y)));
 }
 
 #[cfg(test)]

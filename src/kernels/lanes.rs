@@ -96,18 +96,28 @@ fn v_binomial(r0: &[u16], r1: &[u16], r2: &[u16], r3: &[u16], out: &mut [u8]) {
 /// # Panics
 /// When a buffer's length does not match the tables, or `channels` is not 1 or 3.
 pub fn resample(src: &[u8], xt: &Taps, yt: &Taps, channels: usize, dst: &mut [u8]) {
+    let n = xt.len() * channels;
+    assert_eq!(dst.len(), n * yt.len(), "destination length");
+    resample_rows(src, xt, yt, channels, &mut |y, row| dst[y * n..(y + 1) * n].copy_from_slice(row));
+}
+
+/// [`resample`] a row at a time: `each(y, row)` takes output row `y`, top to bottom, and no
+/// output image is made (a consumer such as the composite uses each row as it comes).
+///
+/// # Panics
+/// When the source's length does not match the tables, or `channels` is not 1 or 3.
+pub fn resample_rows(src: &[u8], xt: &Taps, yt: &Taps, channels: usize, each: &mut dyn FnMut(usize, &[u8])) {
     match channels {
-        1 => resample_n::<1>(src, xt, yt, dst),
-        3 => resample_n::<3>(src, xt, yt, dst),
+        1 => resample_n::<1>(src, xt, yt, each),
+        3 => resample_n::<3>(src, xt, yt, each),
         _ => panic!("resample: {channels} channels (1 or 3 supported)"),
     }
 }
 
 #[inline(never)]
-fn resample_n<const C: usize>(src: &[u8], xt: &Taps, yt: &Taps, dst: &mut [u8]) {
+fn resample_n<const C: usize>(src: &[u8], xt: &Taps, yt: &Taps, each: &mut dyn FnMut(usize, &[u8])) {
     let (sw, sh, ow) = (xt.src_len(), yt.src_len(), xt.len());
     assert_eq!(src.len(), sw * sh * C, "source length");
-    assert_eq!(dst.len(), ow * yt.len() * C, "destination length");
     let n = ow * C;
     if n == 0 || yt.is_empty() {
         return;
@@ -119,7 +129,8 @@ fn resample_n<const C: usize>(src: &[u8], xt: &Taps, yt: &Taps, dst: &mut [u8]) 
     let mut hrows = vec![0i32; taps * n];
     let mut held = vec![usize::MAX; taps];
     let mut acc = vec![0i32; n];
-    for (y, out) in dst.chunks_exact_mut(n).enumerate() {
+    let mut out = vec![0u8; n];
+    for y in 0..yt.len() {
         let (sy, ws) = yt.get(y);
         for r in sy..sy + taps {
             if held[r % taps] != r {
@@ -135,6 +146,7 @@ fn resample_n<const C: usize>(src: &[u8], xt: &Taps, yt: &Taps, dst: &mut [u8]) 
         for (o, &a) in out.iter_mut().zip(&acc) {
             *o = (a >> V_SHIFT).clamp(0, 255) as u8;
         }
+        each(y, &out);
     }
 }
 

@@ -12,7 +12,7 @@
 pub mod lanes;
 pub mod scalar;
 
-pub use lanes::{bilinear_shift, box5, brief_bits, composite, dots, hamming_many, harris, pyr_down, resample, warp_accumulate};
+pub use lanes::{bilinear_shift, box5, brief_bits, composite, dots, hamming_many, harris, pyr_down, resample, resample_rows, warp_accumulate};
 
 /// Taps of the pyramid's smoothing filter, the binomial [1 3 3 1] / 8 in each direction.
 ///

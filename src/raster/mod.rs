@@ -12,7 +12,7 @@ pub mod resize;
 
 pub use format::{Plane, PixelFormat};
 pub use pyramid::Pyramid;
-pub use resize::{resize, Filter};
+pub use resize::{resize, resize_rows, Filter};
 
 /// Errors of the raster subsystem.
 #[derive(Debug, thiserror::Error)]

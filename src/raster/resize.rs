@@ -39,11 +39,18 @@ pub enum Filter {
 /// # Panics
 /// When `img` is empty but the target is not (there is nothing to sample).
 pub fn resize<const C: usize>(img: &Raster<C>, width: usize, height: usize, filter: Filter) -> Raster<C> {
-    let xt = taps(filter, img.width(), width);
-    let yt = taps(filter, img.height(), height);
     let mut out = Raster::new(width, height);
-    kernels::resample(img.as_slice(), &xt, &yt, C, out.as_mut_slice());
+    kernels::resample(img.as_slice(), &taps(filter, img.width(), width), &taps(filter, img.height(), height), C, out.as_mut_slice());
     out
+}
+
+/// [`resize`] a row at a time: `each(y, row)` takes output row `y` (interleaved channels),
+/// top to bottom, and no output image is made.
+///
+/// # Panics
+/// As [`resize`].
+pub fn resize_rows<const C: usize>(img: &Raster<C>, width: usize, height: usize, filter: Filter, mut each: impl FnMut(usize, &[u8])) {
+    kernels::resample_rows(img.as_slice(), &taps(filter, img.width(), width), &taps(filter, img.height(), height), C, &mut each);
 }
 
 /// The tap table that resamples `src_len` samples to `dst_len` with `filter`.

@@ -135,8 +135,7 @@ pub fn run(scene: &Scene, session: &Session, repeat: usize, passes: Option<usize
         let t = Instant::now();
         let evidence = compose::stack_evidence(&reference_gray, &deviation, &matte);
         let m = compose::guided_matte(&evidence, &reference_gray, &detail, &matte);
-        let up = resize(&b.image, DETAIL.0, DETAIL.1, Filter::Bicubic);
-        compose::composite(&mut out, &up, &m);
+        compose::composite(&mut out, &b.image, &m);
         compose.push(t.elapsed().as_secs_f64() * 1e3);
         std::hint::black_box(out);
     }

@@ -69,12 +69,21 @@ pub enum RenderError {
 pub struct Rendered {
     /// The composites: one, or the focus stack from far to near.
     pub images: Vec<Rgb>,
-    /// The (last) blend at the detail resolution.
+    /// The (last) blend at the frames' resolution ([`Rendered::enlarged_blend`] for the
+    /// detail's).
     pub blend: Rgb,
     /// The (last) matte at the detail resolution.
     pub matte: Gray,
     /// The report.
     pub report: RenderReport,
+}
+
+impl Rendered {
+    /// The blend enlarged to the detail's resolution, as it went into the composite.
+    pub fn enlarged_blend(&self) -> Rgb {
+        let first = &self.images[0];
+        compose::enlarge(&self.blend, first.width(), first.height())
+    }
 }
 
 /// Progress of a render: stage name, done, total.
@@ -186,17 +195,16 @@ pub fn render(session: &Session, settings: &RenderSettings, progress: Progress) 
         };
         let evidence = compose::stack_evidence(&reference_gray, &deviation, &settings.matte);
         measures = (evidence.iter().map(|&v| v as f64).sum::<f64>() / evidence.len().max(1) as f64, blends.iter().map(|b| b.uncovered).max().unwrap_or(0));
-        // The matte before the blend is enlarged: the guided filter's working arrays are gone
-        // by then (peak memory).
-        let matte = (settings.matte.kind == MatteKind::Stack).then(|| compose::guided_matte(&evidence, &reference_gray, &detail, &settings.matte));
-        let blend = resize(&small, dw, dh, Filter::Bicubic);
-        let matte = matte.unwrap_or_else(|| compose::seed_matte(&detail, &blend, &settings.matte));
+        let matte = match settings.matte.kind {
+            MatteKind::Stack => compose::guided_matte(&evidence, &reference_gray, &detail, &settings.matte),
+            MatteKind::Seed => compose::seed_matte(&detail, &small, &settings.matte),
+        };
         // The last image may take the detail itself (no copy of 3 bytes a detail pixel).
         let mut out = if k + 1 == images_wanted { std::mem::replace(&mut detail, Rgb::new(0, 0)) } else { detail.clone() };
-        compose::composite(&mut out, &blend, &matte);
+        compose::composite(&mut out, &small, &matte);
         images.push(out);
         progress("compose", k + 1, images_wanted);
-        last = Some((blend, matte));
+        last = Some((small, matte));
     }
     let (blend, matte) = last.expect("at least one image");
     let composed = t.elapsed();

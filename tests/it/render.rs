@@ -93,7 +93,7 @@ fn synthetic_composite_matches_the_ideal_aperture_and_the_detail() {
     let (inside, outside) = (|i: usize| labels[i] as usize == k, |i: usize| labels[i] as usize != k);
     let out_db = psnr(&out.images[0], &ideal, outside);
     let in_db = psnr(&out.images[0], &detail, inside);
-    let blend_in_db = psnr(&out.blend, &detail, inside);
+    let blend_in_db = psnr(&out.enlarged_blend(), &detail, inside);
     let stack_iou = iou(&out.matte, inside);
     let seed = render(&s.session, &RenderSettings { matte: Matte { kind: MatteKind::Seed, ..Matte::default() }, ..settings(focus) }, &mut |_, _, _| {}).unwrap();
     let seed_iou = iou(&seed.matte, inside);
@@ -207,7 +207,7 @@ fn ghosting_falls_as_frames_go_from_8_to_64() {
         assert!(out.report.left_out.is_empty(), "{n} frames: {:?}", out.report.left_out);
         let e = out.report.aperture.effective_frames;
         assert!(e > 0.8 * n as f64 && e <= n as f64 + 1e-9, "{n} frames: effective {e}");
-        blends.push(out.blend);
+        blends.push(out.enlarged_blend());
     }
     let residual: Vec<f64> = blends.windows(2).map(|b| psnr(&b[0], &b[1], |i| background[i])).map(|db| 255.0 * 10f64.powf(-db / 20.0)).collect();
     eprintln!("ghosting (RMS grey levels against twice the frames): 8: {:.3}, 16: {:.3}, 32: {:.3}", residual[0], residual[1], residual[2]);
