@@ -5,6 +5,48 @@
 
 use super::{bilinear_q8, pyr_down_size, scalar, Descriptor, Span, Taps, WarpRow, BRIEF_BITS, DOT_LANES, DOT_ROUNDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, SAMPLE_BIAS, SAMPLE_MAX, SAMPLE_SHIFT, SD_MAX, V_SHIFT, WARP_COORD_BITS, WARP_FRAC_BITS};
 
+/// Bytes a lane takes in a loop that widens bytes to u16 as it loads them ([`widen`],
+/// [`composite`]). On 32-bit ARM, LLVM vectorizes such a loop eight bytes at a time and
+/// lowers each eight-byte load through core registers and the stack (`ldr`, `strd`, then
+/// `vld1.8 [.. :64]` from `sp`, which `qemu/neon-check` rejects); taken as byte pairs, the
+/// load is sixteen bytes into a q register (`vld1.8`) whose halves widen (`vmovl.u8`). On
+/// x86 the pairs become byte gathers (`pinsrb`), and single bytes vectorize.
+const WIDEN_LANE: usize = if cfg!(target_arch = "arm") { 2 } else { 1 };
+
+/// `out[j] = f([rows[0][j], .., rows[K - 1][j]])` for every `j` of `out`, in
+/// [`WIDEN_LANE`]-byte lanes, then the odd byte left over.
+///
+/// # Panics
+/// When a row is shorter than `out`.
+///
+/// Plain loops over `K`, not `array::map`: the library build does not inline `map`, and the
+/// loop then neither knows the lengths nor vectorizes.
+#[inline(always)]
+fn widen<const K: usize>(rows: [&[u8]; K], out: &mut [u16], f: impl Fn([u8; K]) -> u16) {
+    let (lanes, rest) = out.as_chunks_mut::<WIDEN_LANE>();
+    let n = lanes.len();
+    let mut chunks: [&[[u8; WIDEN_LANE]]; K] = [&[]; K];
+    for k in 0..K {
+        chunks[k] = &rows[k].as_chunks::<WIDEN_LANE>().0[..n];
+    }
+    let mut v = [0u8; K];
+    for i in 0..n {
+        for j in 0..WIDEN_LANE {
+            for k in 0..K {
+                v[k] = chunks[k][i][j];
+            }
+            lanes[i][j] = f(v);
+        }
+    }
+    let done = n * WIDEN_LANE;
+    for (j, o) in rest.iter_mut().enumerate() {
+        for k in 0..K {
+            v[k] = rows[k][done + j];
+        }
+        *o = f(v);
+    }
+}
+
 /// One pyramid level down; bit-identical to [`super::scalar::pyr_down`].
 ///
 /// Each source row is padded by one replicated pixel on the left (and one or two on the
@@ -316,7 +358,8 @@ fn response(sxx: &[i32], syy: &[i32], sxy: &[i32], out: &mut [i32]) {
 }
 
 /// 5x5 box sums; bit-identical to [`super::scalar::box5`]. Two separable passes of row-wide
-/// u16 adds (NEON `vaddw.u8` / `vadd.i16`).
+/// u16 adds: the five bytes of each horizontal window widened and summed in one pass
+/// ([`widen`]), then five rows of those (NEON `vadd.i16`).
 ///
 /// # Panics
 /// When a buffer's length does not match `width * height`.
@@ -334,10 +377,8 @@ pub fn box5(src: &[u8], width: usize, height: usize, out: &mut [u16]) {
     let mut rows = vec![0u16; h * n];
     for (y, dst) in rows.chunks_exact_mut(n).enumerate() {
         let row = &src[y * w..][..w];
-        dst.iter_mut().zip(&row[..n]).for_each(|(o, &v)| *o = v as u16);
-        for k in 1..=2 * r {
-            dst.iter_mut().zip(&row[k..k + n]).for_each(|(o, &v)| *o += v as u16);
-        }
+        let window: [&[u8]; 2 * super::BOX5_RADIUS + 1] = std::array::from_fn(|k| &row[k..]);
+        widen(window, dst, |v| v.iter().map(|&b| b as u16).sum());
     }
     for y in r..h - r {
         let dst = &mut out[y * w + r..y * w + r + n];
@@ -391,34 +432,12 @@ pub fn warp_accumulate(src: &[u8], sw: usize, sh: usize, span: Span, w: u16, row
     cover[hi] -= w as i32;
 }
 
-/// Bytes a lane of [`bilinear_rows`] takes. On 32-bit ARM, LLVM lowers an eight-byte load
-/// that is widened right away through core registers and the stack; taken as byte pairs, the
-/// same sums load sixteen bytes into a q register (`vld1.8`) and widen its halves
-/// (`vmovl.u8`). On x86 the pairs become byte gathers (`pinsrb`), and single bytes vectorize.
-#[cfg(target_arch = "arm")]
-const BILINEAR_LANE: usize = 2;
-#[cfg(not(target_arch = "arm"))]
-const BILINEAR_LANE: usize = 1;
-
 /// The four-neighbour sums of a shift over the interleaved bytes: `out[j] = t0[j] k[0] +
-/// t1[j] k[1] + b0[j] k[2] + b1[j] k[3]`, in [`BILINEAR_LANE`]-byte lanes and then the odd
-/// byte left over.
+/// t1[j] k[1] + b0[j] k[2] + b1[j] k[3]`.
 #[inline(never)]
-fn bilinear_rows([t0, t1, b0, b1]: [&[u8]; 4], k: [u16; 4], out: &mut [u16]) {
+fn bilinear_rows(rows: [&[u8]; 4], k: [u16; 4], out: &mut [u16]) {
     // Weights sum to 256, so each sum is at most 65280: u16 arithmetic is exact.
-    let sum = |a: u8, b: u8, c: u8, d: u8| a as u16 * k[0] + b as u16 * k[1] + c as u16 * k[2] + d as u16 * k[3];
-    let (lanes, rest) = out.as_chunks_mut::<BILINEAR_LANE>();
-    let n = lanes.len();
-    let [a, b, c, d] = [t0, t1, b0, b1].map(|row| &row.as_chunks::<BILINEAR_LANE>().0[..n]);
-    for i in 0..n {
-        for j in 0..BILINEAR_LANE {
-            lanes[i][j] = sum(a[i][j], b[i][j], c[i][j], d[i][j]);
-        }
-    }
-    let done = n * BILINEAR_LANE;
-    for (j, o) in rest.iter_mut().enumerate() {
-        *o = sum(t0[done + j], t1[done + j], b0[done + j], b1[done + j]);
-    }
+    widen(rows, out, |[a, b, c, d]| a as u16 * k[0] + b as u16 * k[1] + c as u16 * k[2] + d as u16 * k[3]);
 }
 
 /// The deinterleaving multiply-accumulate of a shift's samples into the planes (`vld3.16`,
@@ -443,19 +462,34 @@ fn accumulate_rows(samples: &[u16], w: u16, r: &mut [u32], g: &mut [u32], b: &mu
 
 /// Composite of one row; bit-identical to [`super::scalar::composite`]. The matte is spread
 /// to one u16 weight per byte, then one u16 multiply-add pass over the interleaved bytes
-/// (`d * m + b * (256 - m)` is at most 65280: u16 lanes, NEON `vmla.i16`).
+/// (`d * m + b * (256 - m)` is at most 65280: u16 lanes, NEON `vmla.i16`) in
+/// [`WIDEN_LANE`]-byte lanes.
 ///
 /// # Panics
 /// As the oracle.
 #[inline(never)]
 pub fn composite(detail: &mut [u8], blend: &[u8], matte: &[u8]) {
     assert!(detail.len() == 3 * matte.len() && blend.len() == detail.len(), "composite row lengths");
+    // The matte stretched to 0..=256 (widened in byte lanes), then spread to the channels.
+    let mut m1 = vec![0u16; matte.len()];
+    widen([matte], &mut m1, |[m]| m as u16 + (m as u16 >> 7));
     let mut m3 = vec![0u16; detail.len()];
-    for (w, &m) in m3.chunks_exact_mut(3).zip(matte) {
-        w.fill(m as u16 + (m as u16 >> 7));
+    for (w, &m) in m3.as_chunks_mut::<3>().0.iter_mut().zip(&m1) {
+        *w = [m; 3];
     }
-    for ((d, &b), &m) in detail.iter_mut().zip(blend).zip(&m3) {
-        *d = ((*d as u16 * m + b as u16 * (256 - m) + 128) >> 8) as u8;
+    // In WIDEN_LANE-byte lanes, as `widen` (which has no u16 input).
+    let mix = |d: u8, b: u8, m: u16| ((d as u16 * m + b as u16 * (256 - m) + 128) >> 8) as u8;
+    let (lanes, rest) = detail.as_chunks_mut::<WIDEN_LANE>();
+    let n = lanes.len();
+    let (b2, m2) = (&blend.as_chunks::<WIDEN_LANE>().0[..n], &m3.as_chunks::<WIDEN_LANE>().0[..n]);
+    for i in 0..n {
+        for j in 0..WIDEN_LANE {
+            lanes[i][j] = mix(lanes[i][j], b2[i][j], m2[i][j]);
+        }
+    }
+    let done = n * WIDEN_LANE;
+    for (j, d) in rest.iter_mut().enumerate() {
+        *d = mix(*d, blend[done + j], m3[done + j]);
     }
 }
 
@@ -507,9 +541,7 @@ fn h_blend(row: &[u8], f: u16, out: &mut [u16]) {
     let n = out.len();
     let (a, b) = (&row[..n], if f == 0 { &row[..n] } else { &row[1..=n] });
     let w0 = (1 << POS_BITS) - f;
-    for i in 0..n {
-        out[i] = a[i] as u16 * w0 + b[i] as u16 * f;
-    }
+    widen([a, b], out, |[a, b]| a as u16 * w0 + b as u16 * f);
 }
 
 #[inline(always)]
