@@ -74,14 +74,14 @@ pub struct Blend {
     pub uncovered: usize,
 }
 
-/// `v` in Q16, rounded half away from zero (as `f64::round`), for `|v|` below 2^15 (the
-/// caller checks). By truncation and a comparison: ARMv7 has no rounding instruction, and
+/// `v` in Q16, rounded half away from zero and saturated to i32, as `f64::round() as i32`
+/// (NaN gives 0). By truncation and a comparison: ARMv7 has no rounding instruction, and
 /// `round` is a libm call, four per row.
 fn q16(v: f64) -> i32 {
     let t = v * (1 << WARP_COORD_BITS) as f64;
     let i = t as i32;
     let f = t - i as f64;
-    i + (f >= 0.5) as i32 - (f <= -0.5) as i32
+    i.saturating_add((f >= 0.5) as i32).saturating_sub((f <= -0.5) as i32)
 }
 
 impl Accumulator {
@@ -209,6 +209,7 @@ fn inside_run((x0, y0): (f64, f64), (dx, dy): (f64, f64), w: usize, fw: usize, f
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{Rng, SeedableRng};
 
     fn texture(w: usize, h: usize) -> Rgb {
         Rgb::from_fn(w, h, |x, y| [(x * 7 + y * 3) as u8, (x * x + y) as u8, ((x ^ y) * 5) as u8])
@@ -287,5 +288,35 @@ mod tests {
         let mut a = Accumulator::new(2, 2);
         a.add(&Rgb::new(2, 2), &DMat3::IDENTITY, u16::MAX);
         a.add(&Rgb::new(2, 2), &DMat3::IDENTITY, 1);
+    }
+
+    #[test]
+    fn q16_rounds_as_f64_round() {
+        let halves = (-8i32..8).map(|k| (k as f64 + 0.5) / 65536.0);
+        let extremes = [0.0, -0.0, 32767.99, -32768.0, 32768.0, 1e12, -1e12, f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
+        let grid = (-3000i32..3000).map(|k| k as f64 * 0.0137 + 1e-7 * (k % 7) as f64);
+        for v in halves.chain(extremes).chain(grid) {
+            assert_eq!(q16(v), (v * 65536.0).round() as i32, "{v}");
+        }
+    }
+
+    #[test]
+    fn inside_run_keeps_every_output_inside_the_frame() {
+        // Rows of random affine maps: every output whose 2x2 neighbourhood is inside the frame
+        // is in the run (the kernel cuts the rest).
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (w, fw, fh) = (90usize, 40usize, 30usize);
+        for _ in 0..2000 {
+            let p = (rng.random_range(-60.0..100.0), rng.random_range(-40.0..70.0));
+            let d = [rng.random_range(-1.5..1.5), rng.random_range(-1.0..1.0)].map(|v: f64| if v.abs() < 0.05 { 0.0 } else { v });
+            let inside = |i: usize| {
+                let (x, y) = (p.0 + i as f64 * d[0], p.1 + i as f64 * d[1]);
+                x >= 0.0 && y >= 0.0 && x < (fw - 1) as f64 && y < (fh - 1) as f64
+            };
+            let run = inside_run(p, (d[0], d[1]), w, fw, fh);
+            for i in (0..w).filter(|&i| inside(i)) {
+                assert!(run.is_some_and(|(a, b)| (a..b).contains(&i)), "{p:?} {d:?}: output {i} outside {run:?}");
+            }
+        }
     }
 }

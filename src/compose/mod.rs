@@ -197,11 +197,11 @@ pub fn enlarge(blend: &Rgb, width: usize, height: usize) -> Rgb {
     resize(blend, width, height, ENLARGE)
 }
 
-/// The `seed` matte: 255 where some pixel of the enlarged `blend`'s 3x3 neighbourhood
-/// matches `detail` within `threshold` in every channel, then blurred.
+/// The `seed` matte: 255 where some pixel of `blend`'s 3x3 neighbourhood (the blend
+/// enlarged to the detail's size) matches `detail` within `threshold` in every channel, then
+/// blurred.
 pub fn seed_matte(detail: &Rgb, blend: &Rgb, m: &Matte) -> Gray {
     let (w, h) = (detail.width(), detail.height());
-    let blend = enlarge(blend, w, h);
     let t = m.threshold;
     let hard: Vec<f32> = (0..w * h)
         .map(|k| {
@@ -215,16 +215,23 @@ pub fn seed_matte(detail: &Rgb, blend: &Rgb, m: &Matte) -> Gray {
     Gray::from_vec(w, h, blurred.iter().map(|v| (v * 255.0).round() as u8).collect()).expect("matte has the detail's size")
 }
 
-/// `detail * m + enlarged blend * (1 - m)` in place: the blend is enlarged to the detail's
-/// size ([`enlarge`]'s filter) a row at a time, each row composited as it comes, so no
-/// detail-sized blend is held (15 MB at 5 megapixels).
+/// `detail * m + blend * (1 - m)` in place. A blend smaller than the detail is enlarged
+/// ([`enlarge`]'s filter) a row at a time, each row composited as it comes, so no
+/// detail-sized blend is held (15 MB at 5 megapixels); one of the detail's size is used as
+/// it is.
 ///
 /// # Panics
 /// When the matte's size is not the detail's.
 pub fn composite(detail: &mut Rgb, blend: &Rgb, matte: &Gray) {
     let (w, h) = (detail.width(), detail.height());
     assert_eq!((w, h), (matte.width(), matte.height()), "matte size");
-    resize_rows(blend, w, h, ENLARGE, |y, row| kernels::composite(detail.row_mut(y), row, matte.row(y)));
+    if (blend.width(), blend.height()) == (w, h) {
+        for y in 0..h {
+            kernels::composite(detail.row_mut(y), blend.row(y), matte.row(y));
+        }
+    } else {
+        resize_rows(blend, w, h, ENLARGE, |y, row| kernels::composite(detail.row_mut(y), row, matte.row(y)));
+    }
 }
 
 #[cfg(test)]
@@ -272,5 +279,23 @@ mod tests {
         let m = seed_matte(&detail, &blend, &Matte { kind: MatteKind::Seed, ..Matte::default() });
         assert_eq!(m.pixel(2, 5)[0], 255);
         assert_eq!(m.pixel(17, 5)[0], 0);
+    }
+
+    #[test]
+    fn composite_streams_the_enlargement_exactly() {
+        // Row by row from a frame-sized blend, or from the blend enlarged whole: the same
+        // image, the same as the kernel's composite of the enlarged rows.
+        let detail = Rgb::from_fn(37, 23, |x, y| [(x * 7) as u8, (y * 11) as u8, ((x ^ y) * 5) as u8]);
+        let blend = Rgb::from_fn(9, 6, |x, y| [(x * 29) as u8, (y * 41) as u8, ((x + y) * 13) as u8]);
+        let matte = Gray::from_fn(37, 23, |x, y| [((x * 13 + y * 5) % 256) as u8]);
+        let enlarged = enlarge(&blend, 37, 23);
+        let (mut streamed, mut whole, mut want) = (detail.clone(), detail.clone(), detail.clone());
+        composite(&mut streamed, &blend, &matte);
+        composite(&mut whole, &enlarged, &matte);
+        for y in 0..23 {
+            kernels::scalar::composite(want.row_mut(y), enlarged.row(y), matte.row(y));
+        }
+        assert_eq!(streamed.as_slice(), want.as_slice());
+        assert_eq!(whole.as_slice(), want.as_slice());
     }
 }

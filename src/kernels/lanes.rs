@@ -3,24 +3,16 @@
 //! on the device). No `unsafe`: bounds checks are hoisted by slicing rows to their exact
 //! length before each loop.
 
-use super::{bilinear_q8, pyr_down_size, scalar, Descriptor, Span, Taps, WarpRow, BRIEF_BITS, DOT_LANES, DOT_ROUNDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, SAMPLE_BIAS, SAMPLE_MAX, SAMPLE_SHIFT, SD_MAX, V_SHIFT, WARP_COORD_BITS, WARP_FRAC_BITS};
-
-/// Bytes a lane takes in a loop that widens bytes to u16 as it loads them ([`widen`],
-/// [`composite`]). On 32-bit ARM, LLVM vectorizes such a loop eight bytes at a time and
-/// lowers each eight-byte load through core registers and the stack (`ldr`, `strd`, then
-/// `vld1.8 [.. :64]` from `sp`, which `qemu/neon-check` rejects); taken as byte pairs, the
-/// load is sixteen bytes into a q register (`vld1.8`) whose halves widen (`vmovl.u8`). On
-/// x86 the pairs become byte gathers (`pinsrb`), and single bytes vectorize.
-const WIDEN_LANE: usize = if cfg!(target_arch = "arm") { 2 } else { 1 };
+use super::{bilinear_q8, pyr_down_size, scalar, Descriptor, Span, Taps, WarpRow, BRIEF_BITS, DOT_LANES, DOT_ROUNDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, SAMPLE_BIAS, SAMPLE_MAX, SAMPLE_SHIFT, SD_MAX, V_SHIFT, WARP_COORD_BITS, WARP_FRAC_BITS, WIDEN_LANE};
 
 /// `out[j] = f([rows[0][j], .., rows[K - 1][j]])` for every `j` of `out`, in
 /// [`WIDEN_LANE`]-byte lanes, then the odd byte left over.
 ///
-/// # Panics
-/// When a row is shorter than `out`.
-///
 /// Plain loops over `K`, not `array::map`: the library build does not inline `map`, and the
 /// loop then neither knows the lengths nor vectorizes.
+///
+/// # Panics
+/// When a row is shorter than `out`.
 #[inline(always)]
 fn widen<const K: usize>(rows: [&[u8]; K], out: &mut [u16], f: impl Fn([u8; K]) -> u16) {
     let (lanes, rest) = out.as_chunks_mut::<WIDEN_LANE>();
@@ -144,7 +136,9 @@ pub fn resample(src: &[u8], xt: &Taps, yt: &Taps, channels: usize, dst: &mut [u8
 }
 
 /// [`resample`] a row at a time: `each(y, row)` takes output row `y`, top to bottom, and no
-/// output image is made (a consumer such as the composite uses each row as it comes).
+/// output image is made (a consumer such as the composite uses each row as it comes). The
+/// kernel itself; [`resample`] is this writing into an image (one row copy each), and is what
+/// the tests compare with the oracle.
 ///
 /// # Panics
 /// When the source's length does not match the tables, or `channels` is not 1 or 3.
@@ -399,7 +393,7 @@ pub fn box5(src: &[u8], width: usize, height: usize, out: &mut [u16]) {
 /// gather, which NEON cannot do: it goes to the oracle.
 ///
 /// # Panics
-/// As the oracle, and when `row.samples` is shorter than three entries an output.
+/// As the oracle, and when `row.samples` is shorter than `3 n` (a shift span of `n` outputs).
 #[inline(never)]
 pub fn warp_accumulate(src: &[u8], sw: usize, sh: usize, span: Span, w: u16, row: WarpRow) {
     if !span.is_shift() {
@@ -409,6 +403,7 @@ pub fn warp_accumulate(src: &[u8], sw: usize, sh: usize, span: Span, w: u16, row
     let n = cover.len() - 1;
     assert_eq!(src.len(), sw * sh * 3, "source length");
     assert!(acc.iter().all(|a| a.len() == n) && sq.len() == n, "accumulator lengths");
+    assert!(samples.len() >= 3 * n, "work row shorter than three entries an output");
     let q8 = |v: i32| (v as i64 + (1 << (WARP_COORD_BITS - WARP_FRAC_BITS - 1))) >> (WARP_COORD_BITS - WARP_FRAC_BITS);
     let (x, y) = (q8(span.x), q8(span.y));
     let (ix, iy) = (x >> WARP_FRAC_BITS, y >> WARP_FRAC_BITS);
@@ -462,7 +457,7 @@ fn accumulate_rows(samples: &[u16], w: u16, r: &mut [u32], g: &mut [u32], b: &mu
 
 /// Composite of one row; bit-identical to [`super::scalar::composite`]. The matte is spread
 /// to one u16 weight per byte, then one u16 multiply-add pass over the interleaved bytes
-/// (`d * m + b * (256 - m)` is at most 65280: u16 lanes, NEON `vmla.i16`) in
+/// (`d * m + b * (256 - m) + 128` is at most 65408: u16 lanes, NEON `vmla.i16`) in
 /// [`WIDEN_LANE`]-byte lanes.
 ///
 /// # Panics

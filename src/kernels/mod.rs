@@ -6,13 +6,26 @@
 //!
 //! There is no per-ISA file: stable Rust has no 32-bit ARM NEON intrinsics
 //! (rust-lang/rust#111800), so the vector path is portable code whose code generation is
-//! checked in the disassembly (`qemu/neon-check`). The pipeline calls the `lanes` versions,
-//! re-exported here.
+//! checked in the disassembly (`qemu/neon-check`); its one per-target choice is
+//! [`WIDEN_LANE`]. The pipeline calls the `lanes` versions, re-exported here.
 
 pub mod lanes;
 pub mod scalar;
 
 pub use lanes::{bilinear_shift, box5, brief_bits, composite, dots, hamming_many, harris, pyr_down, resample, resample_rows, warp_accumulate};
+
+/// Bytes a lane takes in a `lanes` loop that widens bytes to u16 as it loads them. On 32-bit
+/// ARM, LLVM vectorizes such a loop eight bytes at a time and lowers each eight-byte load
+/// through core registers and the stack (`ldr`, `strd`, then `vld1.8 {dN}, [rM :64]` from
+/// `sp`, which `qemu/neon-check` rejects); taken as byte pairs, the load is sixteen bytes into
+/// a q register (`vld1.8`) whose halves widen (`vmovl.u8`). On x86 the pairs become byte
+/// gathers (`pinsrb`), and single bytes vectorize.
+#[cfg(target_arch = "arm")]
+pub const WIDEN_LANE: usize = 2;
+/// Bytes a lane takes in a `lanes` loop that widens bytes as it loads them (see the ARM
+/// definition): single bytes off ARM.
+#[cfg(not(target_arch = "arm"))]
+pub const WIDEN_LANE: usize = 1;
 
 /// Taps of the pyramid's smoothing filter, the binomial [1 3 3 1] / 8 in each direction.
 ///

@@ -79,10 +79,10 @@ pub struct Rendered {
 }
 
 impl Rendered {
-    /// The blend enlarged to the detail's resolution, as it went into the composite.
+    /// The blend enlarged to the detail's resolution (the matte's), as it went into the
+    /// composite.
     pub fn enlarged_blend(&self) -> Rgb {
-        let first = &self.images[0];
-        compose::enlarge(&self.blend, first.width(), first.height())
+        compose::enlarge(&self.blend, self.matte.width(), self.matte.height())
     }
 }
 
@@ -195,13 +195,19 @@ pub fn render(session: &Session, settings: &RenderSettings, progress: Progress) 
         };
         let evidence = compose::stack_evidence(&reference_gray, &deviation, &settings.matte);
         measures = (evidence.iter().map(|&v| v as f64).sum::<f64>() / evidence.len().max(1) as f64, blends.iter().map(|b| b.uncovered).max().unwrap_or(0));
-        let matte = match settings.matte.kind {
-            MatteKind::Stack => compose::guided_matte(&evidence, &reference_gray, &detail, &settings.matte),
-            MatteKind::Seed => compose::seed_matte(&detail, &small, &settings.matte),
+        // The `stack` matte composes from the blend as it is (enlarged a row at a time); the
+        // `seed` matte compares with the enlarged blend, which then goes in whole.
+        let enlarged;
+        let (matte, blend) = match settings.matte.kind {
+            MatteKind::Stack => (compose::guided_matte(&evidence, &reference_gray, &detail, &settings.matte), &small),
+            MatteKind::Seed => {
+                enlarged = compose::enlarge(&small, dw, dh);
+                (compose::seed_matte(&detail, &enlarged, &settings.matte), &enlarged)
+            }
         };
         // The last image may take the detail itself (no copy of 3 bytes a detail pixel).
         let mut out = if k + 1 == images_wanted { std::mem::replace(&mut detail, Rgb::new(0, 0)) } else { detail.clone() };
-        compose::composite(&mut out, &small, &matte);
+        compose::composite(&mut out, blend, &matte);
         images.push(out);
         progress("compose", k + 1, images_wanted);
         last = Some((small, matte));
