@@ -215,8 +215,8 @@ pub fn seed_matte(detail: &Rgb, blend: &Rgb, m: &Matte) -> Gray {
     Gray::from_vec(w, h, blurred.iter().map(|v| (v * 255.0).round() as u8).collect()).expect("matte has the detail's size")
 }
 
-/// `detail * m + blend * (1 - m)` in place. A blend smaller than the detail is enlarged
-/// ([`enlarge`]'s filter) a row at a time, each row composited as it comes, so no
+/// `detail * m + blend * (1 - m)` in place. A blend of another size (the frames') is
+/// brought to the detail's ([`enlarge`]'s filter) a row at a time, each row composited as it comes, so no
 /// detail-sized blend is held (15 MB at 5 megapixels); one of the detail's size is used as
 /// it is.
 ///
