@@ -353,7 +353,7 @@ fn response(sxx: &[i32], syy: &[i32], sxy: &[i32], out: &mut [i32]) {
 
 /// 5x5 box sums; bit-identical to [`super::scalar::box5`]. Two separable passes of row-wide
 /// u16 adds: the five bytes of each horizontal window widened and summed in one pass
-/// ([`widen`]), then five rows of those (NEON `vadd.i16`).
+/// (`widen`), then five rows of those (NEON `vadd.i16`).
 ///
 /// # Panics
 /// When a buffer's length does not match `width * height`.
@@ -387,8 +387,8 @@ pub fn box5(src: &[u8], width: usize, height: usize, out: &mut [u16]) {
 ///
 /// A shift (the camera translates, so most frames) has one set of bilinear weights for the
 /// whole span and consecutive source pixels: the outputs inside the source are one run, done
-/// in two vector passes that meet in `row.samples` ([`bilinear_rows`], then
-/// [`accumulate_rows`]; fused, with u32 sums in the loop, LLVM goes four lanes wide and
+/// in two vector passes that meet in `row.samples` (`bilinear_rows`, then
+/// `accumulate_rows`; fused, with u32 sums in the loop, LLVM goes four lanes wide and
 /// widens each byte on its own), and the coverage as the run's two ends. Any other span is a
 /// gather, which NEON cannot do: it goes to the oracle.
 ///
