@@ -3,7 +3,7 @@
 //! on the device). No `unsafe`: bounds checks are hoisted by slicing rows to their exact
 //! length before each loop.
 
-use super::{bilinear_q8, pyr_down_size, scalar, Descriptor, Span, Taps, WarpRow, BRIEF_BITS, DOT_LANES, DOT_ROUNDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, SAMPLE_BIAS, SAMPLE_MAX, SAMPLE_SHIFT, SD_MAX, V_SHIFT, WARP_COORD_BITS, WARP_FRAC_BITS, WIDEN_LANE};
+use super::{pyr_down_size, scalar, warp_q8, warp_weights, Descriptor, Span, Taps, WarpRow, BRIEF_BITS, DOT_LANES, DOT_ROUNDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, SAMPLE_BIAS, SAMPLE_MAX, SAMPLE_SHIFT, SD_MAX, V_SHIFT, WARP_FRAC_BITS, WIDEN_LANE};
 
 /// `out[j] = f([rows[0][j], .., rows[K - 1][j]])` for every `j` of `out`, in
 /// [`WIDEN_LANE`]-byte lanes, then the odd byte left over.
@@ -404,8 +404,7 @@ pub fn warp_accumulate(src: &[u8], sw: usize, sh: usize, span: Span, w: u16, row
     assert_eq!(src.len(), sw * sh * 3, "source length");
     assert!(acc.iter().all(|a| a.len() == n) && sq.len() == n, "accumulator lengths");
     assert!(samples.len() >= 3 * n, "work row shorter than three entries an output");
-    let q8 = |v: i32| (v as i64 + (1 << (WARP_COORD_BITS - WARP_FRAC_BITS - 1))) >> (WARP_COORD_BITS - WARP_FRAC_BITS);
-    let (x, y) = (q8(span.x), q8(span.y));
+    let (x, y) = (warp_q8(span.x as i64), warp_q8(span.y as i64));
     let (ix, iy) = (x >> WARP_FRAC_BITS, y >> WARP_FRAC_BITS);
     if iy < 0 || iy + 1 >= sh as i64 || sw < 2 {
         return;
@@ -415,7 +414,7 @@ pub fn warp_accumulate(src: &[u8], sw: usize, sh: usize, span: Span, w: u16, row
     if lo >= hi {
         return;
     }
-    let k = bilinear_q8((x & 255) as u32, (y & 255) as u32);
+    let k = warp_weights(x, y);
     let m = 3 * (hi - lo);
     let first = (iy as usize * sw + (ix + lo as i64) as usize) * 3;
     let (top, bottom) = (&src[first..first + m + 3], &src[first + sw * 3..first + sw * 3 + m + 3]);

@@ -190,6 +190,17 @@ pub struct WarpRow<'a> {
     pub samples: &'a mut [u16],
 }
 
+/// A Q16 warp coordinate ([`WARP_COORD_BITS`]) rounded half up to Q8 ([`WARP_FRAC_BITS`]).
+pub fn warp_q8(v: i64) -> i64 {
+    (v + (1 << (WARP_COORD_BITS - WARP_FRAC_BITS - 1))) >> (WARP_COORD_BITS - WARP_FRAC_BITS)
+}
+
+/// The Q8 bilinear weights ([`bilinear_q8`]) at a Q8 position's fractions.
+pub fn warp_weights(x: i64, y: i64) -> [u16; 4] {
+    let frac = (1 << WARP_FRAC_BITS) - 1;
+    bilinear_q8((x & frac) as u32, (y & frac) as u32)
+}
+
 /// Bilinear weights (Q8, summing to exactly 256) of the four neighbours `[p00, p01, p10, p11]`
 /// (x then y) for fractions `fx, fy` in 0..256 (Q8): each product rounded half up, the
 /// rounding residue put on the largest weight (the first one on ties).
@@ -201,6 +212,8 @@ pub fn bilinear_q8(fx: u32, fy: u32) -> [u16; 4] {
     w[big] = w[big] + 256 - w.iter().sum::<u32>();
     w.map(|v| v as u16)
 }
+// Lucas-Kanade formats (`align`): positions Q8 in i32 (images up to 2^23 pixels wide),
+// intensities Q4 in i16, steepest-descent values Q6 in i16, sums i64. Nothing saturates or
 // wraps: a position outside the image panics (callers test first), a steepest-descent value
 // is within SD_MAX by construction (debug builds check), and every sum is exact.
 

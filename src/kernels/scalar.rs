@@ -2,7 +2,7 @@
 //! Slow on purpose; tests and the benchmark's baseline call it, and [`super::lanes`] for the
 //! cases with no vector form (a general warp is a gather).
 
-use super::{bilinear_point, bilinear_q8, pyr_down_size, Descriptor, Span, Taps, WarpRow, BRIEF_BITS, BRIEF_WORDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, PYR_TAPS, V_SHIFT, WARP_COORD_BITS, WARP_FRAC_BITS};
+use super::{bilinear_point, pyr_down_size, warp_q8, warp_weights, Descriptor, Span, Taps, WarpRow, BRIEF_BITS, BRIEF_WORDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, PYR_TAPS, V_SHIFT, WARP_FRAC_BITS};
 
 /// One pyramid level down: the [`PYR_TAPS`] filter in x and y centred at `2x + 0.5`,
 /// borders replicated, rounded half up. `src` is `width * height * channels` bytes, `dst` the
@@ -133,15 +133,14 @@ pub fn warp_accumulate(src: &[u8], sw: usize, sh: usize, span: Span, w: u16, row
     let n = cover.len() - 1;
     assert_eq!(src.len(), sw * sh * 3, "source length");
     assert!(acc.iter().all(|a| a.len() == n) && sq.len() == n, "accumulator lengths");
-    let half = 1i64 << (WARP_COORD_BITS - WARP_FRAC_BITS - 1);
     for i in 0..n {
-        let x = (span.x as i64 + i as i64 * span.dx as i64 + half) >> (WARP_COORD_BITS - WARP_FRAC_BITS);
-        let y = (span.y as i64 + i as i64 * span.dy as i64 + half) >> (WARP_COORD_BITS - WARP_FRAC_BITS);
+        let x = warp_q8(span.x as i64 + i as i64 * span.dx as i64);
+        let y = warp_q8(span.y as i64 + i as i64 * span.dy as i64);
         let (ix, iy) = (x >> WARP_FRAC_BITS, y >> WARP_FRAC_BITS);
         if ix < 0 || iy < 0 || ix + 1 >= sw as i64 || iy + 1 >= sh as i64 {
             continue;
         }
-        let k = bilinear_q8((x & 255) as u32, (y & 255) as u32);
+        let k = warp_weights(x, y);
         let at = |dx: usize, dy: usize, c: usize| src[((iy as usize + dy) * sw + ix as usize + dx) * 3 + c] as u32;
         for (c, a) in acc.iter_mut().enumerate() {
             let s = at(0, 0, c) * k[0] as u32 + at(1, 0, c) * k[1] as u32 + at(0, 1, c) * k[2] as u32 + at(1, 1, c) * k[3] as u32;

@@ -242,8 +242,11 @@ fn combine(blends: &[Blend], reference: &Rgb) -> (Rgb, Vec<f32>) {
     let n = first.width() * first.height();
     let mut image = first.clone();
     let mut least = vec![0f32; n];
+    let mut w = vec![0f32; blends.len()];
     for (i, s) in least.iter_mut().enumerate() {
-        let w: Vec<f32> = deviations.iter().map(|d| 1.0 / (d[i] + 25.0)).collect();
+        for (w, d) in w.iter_mut().zip(&deviations) {
+            *w = 1.0 / (d[i] + 25.0);
+        }
         let total: f32 = w.iter().sum();
         for c in 0..3 {
             let v: f32 = blends.iter().zip(&w).map(|(b, w)| b.image.as_slice()[3 * i + c] as f32 * w).sum();
