@@ -20,14 +20,7 @@ pub const FOCUS: Region = Region { x: 970, y: 440, w: 90, h: 160 };
 pub fn render(session: &Path, focus: Region, out: &Path) -> Result<PathBuf, RenderError> {
     let session = Session::load(session)?;
     rio::format_of(out).map_err(SessionError::from)?;
-    let settings = RenderSettings {
-        focus,
-        planes: Vec::new(),
-        aperture: Default::default(),
-        matte: Default::default(),
-        register: Settings::preset(Preset::Balanced, ModelChoice::Auto, 1),
-        focus_stack: None,
-    };
+    let settings = RenderSettings::new(focus, Settings::preset(Preset::Balanced, ModelChoice::Auto, 1));
     let img = render::render(&session, &settings, &mut |_, _, _| {})?;
     rio::save(&img.images[0], out).map_err(SessionError::from)?;
     out.canonicalize().map_err(|source| SessionError::Io { path: out.to_owned(), source }.into())

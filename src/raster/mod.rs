@@ -248,7 +248,7 @@ impl Gray {
 }
 
 /// BT.601 luma of one RGB pixel, Q8 weights, rounded half up; never exceeds 255.
-pub fn luma(r: u8, g: u8, b: u8) -> u8 {
+pub(crate) fn luma(r: u8, g: u8, b: u8) -> u8 {
     ((77 * r as u32 + 150 * g as u32 + 29 * b as u32 + 128) >> 8) as u8
 }
 

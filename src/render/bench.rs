@@ -70,7 +70,7 @@ pub struct RenderBench {
 }
 
 /// Peak resident set size so far, MB.
-pub fn peak_rss_mb() -> Option<f64> {
+fn peak_rss_mb() -> Option<f64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     let kb: f64 = status.lines().find_map(|l| l.strip_prefix("VmHWM:"))?.trim().trim_end_matches("kB").trim().parse().ok()?;
     Some(kb / 1024.0)
@@ -87,7 +87,7 @@ pub fn run(scene: &Scene, session: &Session, repeat: usize, passes: Option<usize
         Region { x: (x as f64 * s) as u32, y: (y as f64 * s) as u32, w: (w as f64 * s) as u32, h: (h as f64 * s) as u32 }
     };
     let peak_rss_mb = if passes.is_none() {
-        let settings = RenderSettings { focus, planes: Vec::new(), aperture: Aperture::default(), matte: Matte::default(), register: Settings::preset(Preset::Fast, ModelChoice::Auto, 1), focus_stack: None };
+        let settings = RenderSettings::new(focus, Settings::preset(Preset::Fast, ModelChoice::Auto, 1));
         render(session, &settings, &mut |_, _, _| {})?;
         peak_rss_mb()
     } else {

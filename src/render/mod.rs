@@ -46,6 +46,14 @@ pub struct RenderSettings {
     pub focus_stack: Option<usize>,
 }
 
+impl RenderSettings {
+    /// One plane in focus at `focus`, registered with `register`: every frame in the
+    /// aperture, the default (`stack`) matte, one image.
+    pub fn new(focus: Region, register: Settings) -> Self {
+        RenderSettings { focus, planes: Vec::new(), aperture: Aperture::default(), matte: Matte::default(), register, focus_stack: None }
+    }
+}
+
 /// Errors that stop a render.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -149,13 +157,13 @@ pub fn render(session: &Session, settings: &RenderSettings, progress: Progress) 
     let weights = settings.aperture.weights(&positions)?;
     let quantized = weights.quantized(WARP_WEIGHT_TOTAL);
     let inverse_to_ref = |m: &DMat3| (to_ref * *m).inverse();
-    let jobs: Vec<Maps> = match settings.focus_stack {
-        Some(n) => (0..n)
-            .map(|k| {
-                let a = 2.0 * k as f64 / (n - 1) as f64;
-                matrices(0).iter().map(|m| m.map(|m| inverse_to_ref(&(to_detail + (m - to_detail) * a)))).collect()
-            })
-            .collect(),
+    // A focus stack's parallax scales, 0 (the detail's viewpoint) to 2.
+    let scales: Option<Vec<f64>> = settings.focus_stack.map(|n| (0..n).map(|k| 2.0 * k as f64 / (n - 1) as f64).collect());
+    let jobs: Vec<Maps> = match &scales {
+        Some(scales) => {
+            let first = matrices(0);
+            scales.iter().map(|&a| first.iter().map(|m| m.map(|m| inverse_to_ref(&(to_detail + (m - to_detail) * a)))).collect()).collect()
+        }
         None => (0..regions.len()).map(|p| matrices(p).iter().map(|m| m.map(|m| inverse_to_ref(&m))).collect()).collect(),
     };
 
@@ -187,6 +195,7 @@ pub fn render(session: &Session, settings: &RenderSettings, progress: Progress) 
     let images_wanted = settings.focus_stack.unwrap_or(1);
     let mut images = Vec::with_capacity(images_wanted);
     let mut last = None;
+    let uncovered = blends.iter().map(|b| b.uncovered).max().unwrap_or(0);
     let mut measures = (0.0, 0);
     for k in 0..images_wanted {
         let (small, deviation) = match settings.focus_stack {
@@ -194,7 +203,7 @@ pub fn render(session: &Session, settings: &RenderSettings, progress: Progress) 
             None => combine(&blends, &reference),
         };
         let evidence = compose::stack_evidence(&reference_gray, &deviation, &settings.matte);
-        measures = (evidence.iter().map(|&v| v as f64).sum::<f64>() / evidence.len().max(1) as f64, blends.iter().map(|b| b.uncovered).max().unwrap_or(0));
+        measures = (evidence.iter().map(|&v| v as f64).sum::<f64>() / evidence.len().max(1) as f64, uncovered);
         // The `stack` matte composes from the blend as it is (enlarged a row at a time); the
         // `seed` matte compares with the enlarged blend, which then goes in whole.
         let enlarged;
@@ -223,7 +232,7 @@ pub fn render(session: &Session, settings: &RenderSettings, progress: Progress) 
         ApertureReport::new(&settings.aperture, &weights, &positions, session),
         settings.matte,
         measures,
-        settings.focus_stack.map(|n| (0..n).map(|k| 2.0 * k as f64 / (n - 1) as f64).collect()),
+        scales,
         Timings { load: ms(loaded), register: ms(registered), warp: ms(warped), compose: ms(composed), total: ms(started.elapsed()) },
     );
     Ok(Rendered { images, blend, matte, report })

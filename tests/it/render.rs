@@ -20,7 +20,7 @@ fn synthetic() -> &'static Synthetic {
 }
 
 fn settings(focus: Region) -> RenderSettings {
-    RenderSettings { focus, planes: Vec::new(), aperture: Aperture::default(), matte: Matte::default(), register: Settings::preset(Preset::Balanced, ModelChoice::Auto, 1), focus_stack: None }
+    RenderSettings::new(focus, Settings::preset(Preset::Balanced, ModelChoice::Auto, 1))
 }
 
 fn region([x, y, w, h]: [usize; 4]) -> Region {
