@@ -291,6 +291,16 @@ struct Registered {
     scores: Vec<(ModelClass, Option<f64>)>,
 }
 
+/// The report of `session`'s frame `index` (grey, frame size) against `reference`: its file,
+/// [`register_frame`]'s answer (a failure as [`FrameReport::failed`]) and the time that took.
+pub fn frame_report(reference: &Reference, frame: &Gray, settings: &Settings, session: &Session, index: usize) -> FrameReport {
+    let t0 = Instant::now();
+    let mut f = register_frame(reference, frame, settings, index).unwrap_or_else(FrameReport::failed);
+    f.time_ms = t0.elapsed().as_secs_f64() * 1e3;
+    f.file = session.frames()[index].file.clone();
+    f
+}
+
 /// Registers frame number `index` (grey, frame size) against `reference`: the matrix from
 /// frame pixels to detail pixels, or why there is none. The frame's RNG stream comes from the
 /// seed and `index`, so a frame's answer does not depend on which frames came before it.
@@ -408,18 +418,13 @@ pub fn register(session: &Session, focus: Region, settings: &Settings, mut progr
     let reference = Reference::new(&detail, session.frame_size(), focus, settings);
     drop(detail);
     let mut frames = Vec::with_capacity(session.len());
-    let mut total = started.elapsed();
+    let mut total_ms = started.elapsed().as_secs_f64() * 1e3;
     for i in 0..session.len() {
         let gray = session.load_frame(i)?.to_gray();
-        let t0 = Instant::now();
-        let result = register_frame(&reference, &gray, settings, i);
-        let dt = t0.elapsed();
-        total += dt;
-        let mut f = result.unwrap_or_else(FrameReport::failed);
-        f.file = session.frames()[i].file.clone();
-        f.time_ms = dt.as_secs_f64() * 1e3;
+        let f = frame_report(&reference, &gray, settings, session, i);
+        total_ms += f.time_ms;
         frames.push(f);
         progress(i + 1, session.len());
     }
-    Ok(Report { version: 1, detail: Size { width: dw, height: dh }, focus, frames, total_ms: total.as_secs_f64() * 1e3 })
+    Ok(Report { version: 1, detail: Size { width: dw, height: dh }, focus, frames, total_ms })
 }

@@ -132,11 +132,7 @@ pub fn render(session: &Session, settings: &RenderSettings, progress: Progress) 
     for i in 0..session.len() {
         let gray = session.load_frame(i)?.to_gray();
         for (p, reference) in references.iter().enumerate() {
-            let t0 = Instant::now();
-            let mut f = register::register_frame(reference, &gray, &settings.register, i).unwrap_or_else(FrameReport::failed);
-            f.file = session.frames()[i].file.clone();
-            f.time_ms = t0.elapsed().as_secs_f64() * 1e3;
-            reports[p].push(f);
+            reports[p].push(register::frame_report(reference, &gray, &settings.register, session, i));
         }
         progress("register", i + 1, session.len());
     }
