@@ -4,7 +4,8 @@
 //!
 //! The core ([`raster`], [`kernels`], [`features`], [`geometry`], [`estimate`], [`align`],
 //! [`register`], [`aperture`], [`compose`], [`render`], [`synthetic`]) is pure and deterministic;
-//! [`session`], [`capture`] and [`fsio`] face the file system and the devices. See
+//! [`session`], [`capture`], [`platform`], [`ui`] and [`fsio`] face the file system and the
+//! devices. See
 //! DESIGN.md (flow and formats) and ARCHITECTURE.md (how the code is laid out).
 #![deny(missing_docs)]
 // Errors carry paths and entries for one-line messages; they are cold, so their size does
@@ -22,8 +23,10 @@ pub mod features;
 pub mod fsio;
 pub mod geometry;
 pub mod kernels;
+pub mod platform;
 pub mod raster;
 pub mod register;
 pub mod render;
 pub mod session;
 pub mod synthetic;
+pub mod ui;
