@@ -4,10 +4,10 @@
 //! decoding and the once-per-session reference excluded), median of the repeats, and the
 //! focus-region corner error against the true maps.
 //!
-//! The session is rendered once and cached on disk, so the ARM side (qemu/bench-arm) reads
-//! the same frames without paying for rendering under emulation.
+//! The session is rendered once and cached on disk ([`default_cache`]), so the ARM side
+//! (qemu/bench-arm) reads the same frames without paying for rendering under emulation.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use glam::DMat3;
@@ -15,6 +15,7 @@ use serde::Serialize;
 
 use crate::geometry::{corner_error, ModelClass, Transform};
 use crate::register::{register_frame, ModelChoice, Preset, Reference, Region, Settings};
+use crate::raster::Rgb;
 use crate::session::{FrameEntry, Mode, Session, SessionError, SessionWriter};
 use crate::synthetic::Scene;
 
@@ -35,19 +36,52 @@ pub fn focus(scene: &Scene) -> Region {
 
 /// Opens the cached session of `scene` in `dir`, rendering it first when missing.
 pub fn session(scene: &Scene, dir: &Path) -> Result<Session, SessionError> {
+    let fits = |s: &Session| s.len() == scene.offsets.len();
+    cached_session(dir, fits, || scene.detail(), scene.offsets.len(), |i| scene.frame(i)).map(|(s, _)| s)
+}
+
+/// The `device.generator` of a benchmark's capture: the only sessions a benchmark replaces.
+const GENERATOR: &str = "aperture bench";
+
+/// Where a benchmark caches its capture `name` by default: the user's cache folder
+/// (`$XDG_CACHE_HOME`, else `~/.cache`, else the system's temporary folder), never the
+/// folder the command happens to run in.
+pub fn default_cache(name: &str) -> PathBuf {
+    let base = std::env::var_os("XDG_CACHE_HOME").map(PathBuf::from).filter(|p| p.is_absolute());
+    let base = base.or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache"))).unwrap_or_else(std::env::temp_dir);
+    base.join("painted-aperture").join(name)
+}
+
+/// Opens the complete capture cached in `dir` when `fits` it, else makes it from `detail`
+/// and `frame(0..n)`; returns whether it was made. A folder that holds anything a benchmark
+/// did not make (a user's capture given as `--session`) is refused, never replaced.
+pub fn cached_session(dir: &Path, fits: impl Fn(&Session) -> bool, detail: impl FnOnce() -> Rgb, n: usize, frame: impl Fn(usize) -> Rgb) -> Result<(Session, bool), SessionError> {
     if let Ok(s) = Session::load(dir) {
-        if s.is_complete() && s.len() == scene.offsets.len() {
-            return Ok(s);
+        if s.is_complete() && s.meta().device.get("generator").and_then(|g| g.as_str()) == Some(GENERATOR) && fits(&s) {
+            return Ok((s, false));
         }
     }
     if dir.exists() {
+        let index = dir.join(crate::session::INDEX);
+        let ours = crate::fsio::read_bounded(&index, crate::session::MAX_INDEX, "a session index")
+            .ok()
+            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+            .is_some_and(|v| v["device"]["generator"] == GENERATOR);
+        if !ours {
+            return Err(SessionError::NotACache { path: dir.to_owned() });
+        }
         std::fs::remove_dir_all(dir).map_err(|source| SessionError::Io { path: dir.to_owned(), source })?;
     }
-    let mut w = SessionWriter::create(dir, Mode::Spots, Default::default(), &scene.detail(), None)?;
-    for i in 0..scene.offsets.len() {
-        w.add_frame(&scene.frame(i), FrameEntry { spot: Some(i as u32), ..FrameEntry::default() })?;
+    if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|source| SessionError::Io { path: parent.to_owned(), source })?;
     }
-    w.finish()
+    let mut device = serde_json::Map::new();
+    device.insert("generator".into(), GENERATOR.into());
+    let mut w = SessionWriter::create(dir, Mode::Spots, device, &detail(), None)?;
+    for i in 0..n {
+        w.add_frame(&frame(i), FrameEntry { spot: Some(i as u32), ..FrameEntry::default() })?;
+    }
+    Ok((w.finish()?, true))
 }
 
 /// One preset's numbers.

@@ -3,9 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::raster::io as rio;
 use crate::register::{ModelChoice, Preset, Region, Settings};
-use crate::render::{self, RenderError, RenderSettings};
+use crate::render::{self, Outputs, RenderError, RenderSettings};
 use crate::session::{Session, SessionError};
 
 /// The bundled session, where the source tree put it.
@@ -16,12 +15,11 @@ pub fn bundled_session() -> PathBuf {
 /// The demo's focus region on the bundled session (detail pixels).
 pub const FOCUS: Region = Region { x: 970, y: 440, w: 90, h: 160 };
 
-/// Renders `session` focused on `focus` to `out` and returns the absolute path written.
-pub fn render(session: &Path, focus: Region, out: &Path) -> Result<PathBuf, RenderError> {
-    let session = Session::load(session)?;
-    rio::format_of(out).map_err(SessionError::from)?;
+/// Renders `session` (opened by the caller) focused on `focus` to `out`, with every check of
+/// [`render::render_to_files`], and returns the absolute path written.
+pub fn render(session: &Session, focus: Region, out: &Path) -> Result<PathBuf, RenderError> {
     let settings = RenderSettings::new(focus, Settings::preset(Preset::Balanced, ModelChoice::Auto, 1));
-    let img = render::render(&session, &settings, &mut |_, _, _| {})?;
-    rio::save(&img.images[0], out).map_err(SessionError::from)?;
+    let outputs = Outputs { image: out.to_owned(), ..Outputs::default() };
+    render::render_to_files(session, &settings, &[], &outputs, &mut |_, _, _| {}, &mut |_| {})?;
     out.canonicalize().map_err(|source| SessionError::Io { path: out.to_owned(), source }.into())
 }

@@ -5,11 +5,12 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use painted_aperture::fsio::{self, PathUse};
 use painted_aperture::geometry::ModelClass;
 use painted_aperture::register::{self, ModelChoice, Preset, Region};
-use indicatif::{ProgressBar, ProgressStyle};
-use painted_aperture::raster::io as rio;
-use painted_aperture::{aperture, bench, capture, compose, demo, fsio, render, session};
+use painted_aperture::session::{ImportEvent, Session};
+use painted_aperture::{aperture, bench, capture, compose, demo, render, session};
 
 #[derive(Parser)]
 #[command(name = "aperture", version, about = "Synthetic-aperture shallow depth of field for camera phones")]
@@ -25,18 +26,21 @@ enum Command {
         /// Output image (.png or .jpg).
         #[arg(long, default_value = "aperture-demo.png")]
         out: PathBuf,
-        /// Session to render instead of the bundled one.
-        #[arg(long)]
+        /// Session to render instead of the bundled one (then --focus is needed too).
+        #[arg(long, requires = "focus")]
         session: Option<PathBuf>,
         /// Focus region X,Y,W,H in detail pixels (default: a piece on the bundled session).
         #[arg(long)]
         focus: Option<Region>,
+        /// Render a session whose capture or import stopped before the end.
+        #[arg(long)]
+        allow_incomplete: bool,
     },
     /// Make a session from a folder of images, in name order.
     Import {
-        /// Folder of .png / .jpg images.
+        /// Folder of images (.png, .jpg, .webp, .tif, .bmp).
         dir: PathBuf,
-        /// Session folder to create.
+        /// Session folder to create (new, or an empty folder).
         #[arg(long)]
         out: PathBuf,
         /// The detail image (a path, or a file name in DIR). Default: the first image.
@@ -55,7 +59,7 @@ enum Command {
         focus: Region,
         #[command(flatten)]
         fit: FitArgs,
-        /// Where to write the report.
+        /// Where to write the report (`-`: standard output).
         #[arg(long)]
         json: PathBuf,
     },
@@ -72,7 +76,8 @@ enum Command {
         /// Presets to run (default: all).
         #[arg(long, value_enum)]
         preset: Vec<PresetArg>,
-        /// Where the rendered capture is cached (default: target/bench-session[-quick]).
+        /// Where the rendered capture is cached (default: painted-aperture/bench-session[-quick]
+        /// in the user's cache folder).
         #[arg(long)]
         session: Option<PathBuf>,
         /// Decode frames and prepare the reference, but register nothing (the baseline of an
@@ -138,10 +143,13 @@ struct RenderArgs {
     matte: MatteArg,
     #[command(flatten)]
     fit: FitArgs,
-    /// Write N images refocused from far to near instead (OUT-01, OUT-02, ...).
+    /// Write N images (2 to 64) refocused from far to near instead (OUT-01, OUT-02, ...).
     #[arg(long, value_name = "N")]
     focus_stack: Option<usize>,
-    /// Write the JSON report here.
+    /// Render a session whose capture or import stopped before the end.
+    #[arg(long)]
+    allow_incomplete: bool,
+    /// Write the JSON report here (`-`: standard output), even when the render fails.
     #[arg(long)]
     report: Option<PathBuf>,
     /// Write the blend alone (upsampled to the detail size) here.
@@ -171,58 +179,59 @@ fn to_model(m: ModelArg) -> ModelChoice {
     }
 }
 
-/// `OUT-01.png`, `OUT-02.png`, ... for a focus stack.
-fn stack_path(out: &Path, k: usize, n: usize) -> PathBuf {
-    let stem = out.file_stem().unwrap_or_default().to_string_lossy();
-    let ext = out.extension().unwrap_or_default().to_string_lossy();
-    let digits = n.to_string().len().max(2);
-    out.with_file_name(format!("{stem}-{:0digits$}.{ext}", k + 1))
+fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), Box<dyn std::error::Error>> {
+    Ok(fsio::write_json(path, value)?)
 }
 
-fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), Box<dyn std::error::Error>> {
-    let text = serde_json::to_string_pretty(value)? + "\n";
-    fsio::write_atomic(path, text.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
-    Ok(())
+/// Opens a session for a command: an incomplete one only with `allow_incomplete`, and then
+/// with its warning line.
+fn open_session(dir: &Path, allow_incomplete: bool) -> Result<Session, session::SessionError> {
+    let s = Session::open(dir, allow_incomplete)?;
+    if let Some(w) = s.incomplete_warning() {
+        eprintln!("warning: {w}");
+    }
+    Ok(s)
+}
+
+/// One line on standard error, or on standard output when that is not taken by a JSON
+/// output (`-`).
+fn say(stdout_is_json: bool, line: &str) {
+    if stdout_is_json { eprintln!("{line}") } else { println!("{line}") }
 }
 
 fn render_cmd(a: RenderArgs) -> Result<(), Box<dyn std::error::Error>> {
-    // Check every output name and the shape before the long part; write nothing on error.
-    for p in [Some(&a.out), a.blend_out.as_ref(), a.matte_out.as_ref()].into_iter().flatten() {
-        rio::format_of(p)?;
-    }
-    let settings = render::RenderSettings {
+    let mask = aperture::Shape::mask_file(&a.bokeh);
+    let s = open_session(&a.session, a.allow_incomplete)?;
+    let mut settings = render::RenderSettings {
         focus: a.focus,
         planes: a.plane,
-        aperture: aperture::Aperture { radius: a.aperture, shape: aperture::Shape::parse(&a.bokeh)? },
+        aperture: aperture::Aperture { radius: a.aperture, shape: aperture::Shape::Disc },
         matte: compose::Matte { kind: match a.matte { MatteArg::Seed => compose::MatteKind::Seed, MatteArg::Stack => compose::MatteKind::Stack }, ..Default::default() },
         register: a.fit.settings(),
         focus_stack: a.focus_stack,
     };
-    let s = session::Session::load(&a.session)?;
+    // The numbers first (the mask is read only once they are right), then the mask.
+    settings.check(s.detail_size(), s.frame_size())?;
+    settings.aperture.shape = aperture::Shape::parse(&a.bokeh)?;
+    let outputs = render::Outputs { image: a.out, blend: a.blend_out, matte: a.matte_out, report: a.report };
+    let json_on_stdout = outputs.report.as_deref() == Some(Path::new("-"));
+    let inputs: Vec<PathUse> = mask.into_iter().map(|m| PathUse::read("the --bokeh mask", m)).collect();
     let bar = if a.quiet { ProgressBar::hidden() } else { ProgressBar::new(0) };
     bar.set_style(ProgressStyle::with_template("{msg:>9} [{bar:40}] {pos}/{len}").expect("template is valid").progress_chars("=> "));
-    let out = render::render(&s, &settings, &mut |stage, done, total| {
-        bar.set_message(stage.to_string());
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-    })?;
+    let report = render::render_to_files(
+        &s,
+        &settings,
+        &inputs,
+        &outputs,
+        &mut |stage, done, total| {
+            bar.set_message(stage.to_string());
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        },
+        &mut |path| bar.suspend(|| say(json_on_stdout, &path.display().to_string())),
+    );
     bar.finish_and_clear();
-    let n = out.images.len();
-    for (k, img) in out.images.iter().enumerate() {
-        let path = if a.focus_stack.is_some() { stack_path(&a.out, k, n) } else { a.out.clone() };
-        rio::save(img, &path)?;
-        println!("{}", path.display());
-    }
-    if let Some(p) = &a.blend_out {
-        rio::save(&out.enlarged_blend(), p)?;
-    }
-    if let Some(p) = &a.matte_out {
-        rio::save(&out.matte, p)?;
-    }
-    if let Some(p) = &a.report {
-        write_json(p, &out.report)?;
-    }
-    let r = &out.report;
+    let r = report?;
     let ok = r.frames.len() - r.left_out.len();
     eprintln!("{ok} of {} frames registered, {} in the aperture, {:.0} ms", r.frames.len(), r.aperture.used, r.timings_ms.total);
     Ok(())
@@ -254,28 +263,37 @@ enum PresetArg {
 
 fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
     match cli.command {
-        Command::Demo { out, session, focus } => {
-            let session = session.unwrap_or_else(demo::bundled_session);
-            let path = demo::render(&session, focus.unwrap_or(demo::FOCUS), &out)?;
+        Command::Demo { out, session, focus, allow_incomplete } => {
+            let s = open_session(&session.unwrap_or_else(demo::bundled_session), allow_incomplete)?;
+            let path = demo::render(&s, focus.unwrap_or(demo::FOCUS), &out)?;
             println!("{}", path.display());
         }
         Command::Import { dir, out, detail, frame_width } => {
             let opts = session::ImportOptions { detail, frame_width: frame_width as usize };
-            let s = session::import(&dir, &out, &opts, |_, _| {})?;
+            let s = session::import(&dir, &out, &opts, |event| match event {
+                ImportEvent::Skipped { path, reason } => eprintln!("skipped {}: {reason}", path.display()),
+                ImportEvent::Warning(w) => eprintln!("warning: {w}"),
+                ImportEvent::Frame { .. } => {}
+            })?;
             let (w, h) = s.frame_size();
             let (dw, dh) = s.detail_size();
             println!("{}: detail {dw}x{dh}, {} frames of {w}x{h}", out.display(), s.len());
         }
         Command::Register { session, focus, fit, json } => {
-            let s = session::Session::load(&session)?;
+            let s = open_session(&session, true)?;
+            focus.check("focus region", s.detail_size(), s.frame_size())?;
+            let mut uses = s.paths();
+            uses.push(PathUse::write("--json", &json));
+            fsio::check_paths(&uses)?;
             let report = register::register(&s, focus, &fit.settings(), |_, _| {})?;
             write_json(&json, &report)?;
             let ok = report.frames.iter().filter(|f| f.status == "ok").count();
-            println!("{}: {ok} of {} frames registered in {:.1} ms", json.display(), report.frames.len(), report.total_ms);
+            say(json == Path::new("-"), &format!("{}: {ok} of {} frames registered in {:.1} ms", json.display(), report.frames.len(), report.total_ms));
+            register::check_registered(&report.frames, focus)?;
         }
         Command::Bench { quick, json, session, repeat, render: true, warp_passes, .. } => {
             let scene = render::bench::scene(quick);
-            let dir = session.unwrap_or_else(|| PathBuf::from(if quick { "target/bench-render-quick" } else { "target/bench-render" }));
+            let dir = session.unwrap_or_else(|| bench::default_cache(if quick { "bench-render-quick" } else { "bench-render" }));
             let (s, made) = render::bench::session(&scene, &dir)?;
             let r = render::bench::run(&scene, &s, repeat.unwrap_or(if quick { 3 } else { 7 }), warp_passes)?;
             if warp_passes.is_none() {
@@ -295,11 +313,11 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         Command::Bench { quick, json, preset: presets, session, baseline, repeat, .. } => {
             let presets: Vec<Preset> = if presets.is_empty() { vec![Preset::Fast, Preset::Balanced, Preset::Accurate] } else { presets.into_iter().map(to_preset).collect() };
             let scene = bench::scene(quick);
-            let dir = session.unwrap_or_else(|| PathBuf::from(if quick { "target/bench-session-quick" } else { "target/bench-session" }));
+            let dir = session.unwrap_or_else(|| bench::default_cache(if quick { "bench-session-quick" } else { "bench-session" }));
             let s = bench::session(&scene, &dir)?;
             let results = bench::run(&scene, &s, &presets, repeat.unwrap_or(if quick { 3 } else { 7 }), !baseline)?;
             let (fw, fh) = s.frame_size();
-            println!("registration, {} frames of {fw}x{fh}, focus {:?}", s.len(), bench::focus(&scene));
+            println!("registration, {} frames of {fw}x{fh}, focus {} (capture cached in {})", s.len(), bench::focus(&scene), dir.display());
             println!("{:<10} {:>10} {:>12} {:>14} {:>13}", "preset", "registered", "ms/frame", "median err px", "worst err px");
             for r in &results {
                 println!("{:<10} {:>7}/{:<2} {:>12.3} {:>14.4} {:>13.4}", r.preset, r.registered, r.frames, r.ms_per_frame, r.median_error_px, r.worst_error_px);
@@ -321,7 +339,21 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    // libcamera logs to standard error in colour and at INFO; a user is owed plain text and
+    // only its errors (unless they asked for more through the same variables). Set while
+    // this process has one thread.
+    for (var, value) in [("LIBCAMERA_LOG_NO_COLOR", "1"), ("LIBCAMERA_LOG_LEVELS", "*:ERROR")] {
+        if std::env::var_os(var).is_none() {
+            std::env::set_var(var, value);
+        }
+    }
+    let cli = Cli::parse();
+    // Before any file is made: SIGINT and SIGTERM remove what is unfinished (fsio::interrupt).
+    if let Err(e) = fsio::install() {
+        eprintln!("error: cannot watch for interruptions: {e}");
+        return ExitCode::FAILURE;
+    }
+    match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             // One line: error messages carry their context; newlines would split it.

@@ -37,7 +37,7 @@ pub enum Shape {
 #[non_exhaustive]
 pub enum ApertureError {
     /// Not a shape name nor an image file.
-    #[error("bokeh {name:?}: not disc, hexagon, star or a .png/.jpg mask")]
+    #[error("bokeh {name:?}: not disc, hexagon, star or a mask image ({})", rio::READABLE)]
     UnknownShape {
         /// What was given.
         name: String,
@@ -52,26 +52,47 @@ pub enum ApertureError {
         path: PathBuf,
     },
     /// No registered frame lies inside the aperture.
-    #[error("no registered frame inside the aperture ({registered} registered, radius {radius})", radius = .radius.map_or("unlimited".to_string(), |r| format!("{r} px")))]
+    #[error("no registered frame inside the aperture{} ({registered} registered{}){}", .radius.map_or(String::new(), |r| format!(" radius {} px", number_text(r))), .nearest.map_or(String::new(), |d| format!(", the nearest {} px from the centre", number_text(d))), if .radius.is_some() { ": use a larger --aperture" } else { "" })]
     Empty {
         /// Frames registered.
         registered: usize,
         /// The radius asked for.
         radius: Option<f64>,
+        /// The distance of the registered frame nearest the centre, detail pixels.
+        nearest: Option<f64>,
     },
     /// The aperture radius is not a positive number.
-    #[error("aperture radius {0}: must be a number > 0")]
+    #[error("--aperture {}: the radius must be a number of pixels above 0", number_text(*.0))]
     Radius(f64),
 }
 
+/// A number for people: at most three decimals, and powers of ten for the very small or
+/// large (`--aperture 1e-300` is not printed with 300 digits).
+pub fn number_text(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-3..1e9).contains(&v.abs()) {
+        return format!("{v:.2e}");
+    }
+    let s = format!("{v:.3}");
+    if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_owned() } else { s }
+}
+
+/// The names of the built-in shapes.
+const NAMED: [&str; 3] = ["disc", "hexagon", "star"];
+
 impl Shape {
+    /// The mask file `name` asks for, when it is not a built-in shape's name (an input the
+    /// outputs must not overwrite).
+    pub fn mask_file(name: &str) -> Option<&Path> {
+        (!NAMED.contains(&name)).then(|| Path::new(name))
+    }
+
     /// A shape by name (`disc`, `hexagon`, `star`) or a mask image file (`.png`, `.jpg`).
     pub fn parse(name: &str) -> Result<Shape, ApertureError> {
         match name {
             "disc" => Ok(Shape::Disc),
             "hexagon" => Ok(Shape::Hexagon),
             "star" => Ok(Shape::Star),
-            _ if rio::format_of(Path::new(name)).is_ok() => {
+            _ if rio::readable(Path::new(name)) => {
                 let path = Path::new(name);
                 let mask = rio::load_gray(path).map_err(ApertureError::Mask)?;
                 if mask.as_slice().iter().all(|&v| v == 0) {
@@ -166,13 +187,14 @@ impl Aperture {
             }
         }
         let registered = positions.iter().flatten().count();
+        let nearest = positions.iter().flatten().map(|p| p[0].hypot(p[1])).min_by(f64::total_cmp);
         let kept: Vec<(usize, [f64; 2])> = positions
             .iter()
             .enumerate()
             .filter_map(|(i, p)| p.map(|p| (i, p)))
             .filter(|(_, p)| self.radius.is_none_or(|r| p[0].hypot(p[1]) <= r))
             .collect();
-        let empty = || ApertureError::Empty { registered, radius: self.radius };
+        let empty = || ApertureError::Empty { registered, radius: self.radius, nearest };
         if kept.is_empty() {
             return Err(empty());
         }
@@ -287,7 +309,11 @@ mod tests {
     fn empty_apertures_and_bad_shapes_are_errors() {
         let pts = vec![Some([10.0, 0.0]), None];
         let e = Aperture { radius: Some(2.0), shape: Shape::Disc }.weights(&pts).unwrap_err();
-        assert_eq!(e.to_string(), "no registered frame inside the aperture (1 registered, radius 2 px)");
+        assert_eq!(e.to_string(), "no registered frame inside the aperture radius 2 px (1 registered, the nearest 10 px from the centre): use a larger --aperture");
+        let e = Aperture { radius: Some(1e-300), shape: Shape::Disc }.weights(&pts).unwrap_err().to_string();
+        assert!(e.contains("radius 1.00e-300 px") && e.len() < 120, "{e}");
+        assert_eq!(Aperture { radius: Some(0.0), shape: Shape::Disc }.weights(&pts).unwrap_err().to_string(), "--aperture 0: the radius must be a number of pixels above 0");
+        assert_eq!((number_text(2.5), number_text(1400.0), number_text(0.0125)), ("2.5".into(), "1400".into(), "0.013".into()));
         assert!(matches!(Aperture::default().weights(&[None]), Err(ApertureError::Empty { registered: 0, .. })));
         assert!(matches!(Aperture { radius: Some(-1.0), shape: Shape::Disc }.weights(&pts), Err(ApertureError::Radius(_))));
         assert!(matches!(Shape::parse("heart"), Err(ApertureError::UnknownShape { .. })));

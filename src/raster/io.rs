@@ -1,24 +1,50 @@
-//! PNG and JPEG files through the `image` crate. Files are written atomically
-//! ([`crate::fsio::write_atomic`]): a crash never leaves half an image under the final name.
+//! Image files through the `image` crate: PNG and JPEG written, those and WebP, TIFF and BMP
+//! read. Files are written atomically ([`crate::fsio::write_atomic`]): a crash never leaves
+//! half an image under the final name. Files are read only when regular and of bounded size
+//! ([`crate::fsio::open_regular`]): a FIFO or a device never hangs a load.
 
-use std::io::Cursor;
+use std::fs::File;
+use std::io::{BufReader, Cursor};
 use std::path::Path;
 
 use image::{DynamicImage, ImageFormat, ImageReader};
 
 use super::{Gray, Raster, RasterError, Rgb};
+use crate::fsio;
 
 /// JPEG quality for saved images: high, since outputs are final photographs.
 pub const JPEG_QUALITY: u8 = 95;
 
-fn decode(path: &Path) -> Result<DynamicImage, RasterError> {
-    let err = |source| RasterError::Decode { path: path.to_owned(), source };
-    ImageReader::open(path)
-        .map_err(|e| err(image::ImageError::IoError(e)))?
+/// Largest image file read: a 50-megapixel 16-bit TIFF is about 300 MB; past that a file is
+/// not a photograph this tool can use, and reading it would only fill memory.
+pub const MAX_IMAGE_FILE: u64 = 384 << 20;
+
+/// The decoders this build has (PNG and JPEG for cameras and outputs; WebP, TIFF and BMP for
+/// photos a desktop user imports), as a list for messages.
+pub const READABLE: &str = ".png, .jpg, .webp, .tif, .bmp";
+
+/// True when the file name asks for a format this build decodes ([`READABLE`]).
+pub fn readable(path: &Path) -> bool {
+    matches!(ImageFormat::from_path(path), Ok(ImageFormat::Png | ImageFormat::Jpeg | ImageFormat::WebP | ImageFormat::Tiff | ImageFormat::Bmp))
+}
+
+/// A reader of a regular file of bounded size, its format sniffed from the contents (the
+/// name's extension where the contents do not say).
+fn reader(path: &Path) -> Result<ImageReader<BufReader<File>>, RasterError> {
+    let (file, _) = fsio::open_regular(path, MAX_IMAGE_FILE, "an image file")?;
+    let mut r = ImageReader::new(BufReader::new(file))
         .with_guessed_format()
-        .map_err(|e| err(image::ImageError::IoError(e)))?
-        .decode()
-        .map_err(err)
+        .map_err(|e| RasterError::Decode { path: path.to_owned(), source: image::ImageError::IoError(e) })?;
+    if r.format().is_none() {
+        if let Ok(f) = ImageFormat::from_path(path) {
+            r.set_format(f);
+        }
+    }
+    Ok(r)
+}
+
+fn decode(path: &Path) -> Result<DynamicImage, RasterError> {
+    reader(path)?.decode().map_err(|source| RasterError::Decode { path: path.to_owned(), source })
 }
 
 /// Reads an image file as RGB (grey and alpha are converted; 16-bit is reduced to 8).
@@ -35,16 +61,29 @@ pub fn load_gray(path: &Path) -> Result<Gray, RasterError> {
     Raster::from_vec(w as usize, h as usize, img.into_raw())
 }
 
+/// What an image file's header says.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Header {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// Grey (with or without alpha), not colour.
+    pub grey: bool,
+}
+
+/// The header of an image file, without decoding the pixels.
+pub fn header(path: &Path) -> Result<Header, RasterError> {
+    let err = |source| RasterError::Decode { path: path.to_owned(), source };
+    let decoder = reader(path)?.into_decoder().map_err(err)?;
+    let (w, h) = image::ImageDecoder::dimensions(&decoder);
+    let grey = matches!(image::ImageDecoder::color_type(&decoder), image::ColorType::L8 | image::ColorType::La8 | image::ColorType::L16 | image::ColorType::La16);
+    Ok(Header { width: w as usize, height: h as usize, grey })
+}
+
 /// Width and height from the file header, without decoding the pixels.
 pub fn dimensions(path: &Path) -> Result<(usize, usize), RasterError> {
-    let err = |source| RasterError::Decode { path: path.to_owned(), source };
-    let (w, h) = ImageReader::open(path)
-        .map_err(|e| err(image::ImageError::IoError(e)))?
-        .with_guessed_format()
-        .map_err(|e| err(image::ImageError::IoError(e)))?
-        .into_dimensions()
-        .map_err(err)?;
-    Ok((w as usize, h as usize))
+    header(path).map(|h| (h.width, h.height))
 }
 
 /// The format a file name asks for: `.png`, `.jpg` or `.jpeg` (any case).

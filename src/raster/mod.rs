@@ -82,6 +82,9 @@ pub enum RasterError {
         /// The file.
         path: std::path::PathBuf,
     },
+    /// The file is not a regular file of readable size.
+    #[error(transparent)]
+    File(#[from] crate::fsio::FsError),
     /// Writing the file failed.
     #[error("{path}: {source}")]
     Io {

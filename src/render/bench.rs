@@ -17,7 +17,7 @@ use crate::compose::{self, Matte};
 use crate::kernels::WARP_WEIGHT_TOTAL;
 use crate::raster::{resize, Filter, Rgb};
 use crate::register::{scaling, ModelChoice, Preset, Region, Settings};
-use crate::session::{FrameEntry, Mode, Session, SessionError, SessionWriter};
+use crate::session::{Session, SessionError};
 use crate::synthetic::Scene;
 
 use super::{render, RenderError, RenderSettings};
@@ -35,20 +35,8 @@ pub fn scene(quick: bool) -> Scene {
 /// Opens the cached session in `dir` (detail resized to [`DETAIL`]), making it when missing.
 /// Returns whether it had to be made (then the memory high-water mark includes that).
 pub fn session(scene: &Scene, dir: &Path) -> Result<(Session, bool), SessionError> {
-    if let Ok(s) = Session::load(dir) {
-        if s.is_complete() && s.len() == scene.offsets.len() && s.detail_size() == DETAIL {
-            return Ok((s, false));
-        }
-    }
-    if dir.exists() {
-        std::fs::remove_dir_all(dir).map_err(|source| SessionError::Io { path: dir.to_owned(), source })?;
-    }
-    let detail = resize(&scene.detail(), DETAIL.0, DETAIL.1, Filter::Bicubic);
-    let mut w = SessionWriter::create(dir, Mode::Spots, Default::default(), &detail, None)?;
-    for i in 0..scene.offsets.len() {
-        w.add_frame(&scene.frame(i), FrameEntry { spot: Some(i as u32), ..FrameEntry::default() })?;
-    }
-    Ok((w.finish()?, true))
+    let fits = |s: &Session| s.len() == scene.offsets.len() && s.detail_size() == DETAIL;
+    crate::bench::cached_session(dir, fits, || resize(&scene.detail(), DETAIL.0, DETAIL.1, Filter::Bicubic), scene.offsets.len(), |i| scene.frame(i))
 }
 
 /// The numbers.

@@ -14,18 +14,21 @@
 //! fronto-parallel planes), from `a = 0` (infinity) to `a = 2` (half the focal distance).
 
 pub mod bench;
+mod files;
 mod report;
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use glam::{DMat3, DVec3};
 
-pub use report::{ApertureFrame, ApertureReport, PlaneReport, RenderReport, Timings};
+pub use files::{render_to_files, Outputs};
+pub use report::{ApertureFrame, ApertureReport, FailedReport, PlaneReport, RenderReport, Timings};
 
 use crate::aperture::{Accumulator, Aperture, ApertureError, Blend};
+use crate::fsio::FsError;
 use crate::compose::{self, Matte, MatteKind};
 use crate::kernels::WARP_WEIGHT_TOTAL;
-use crate::raster::{resize, Filter, Gray, Rgb};
+use crate::raster::{resize, Filter, Gray, RasterError, Rgb};
 use crate::register::{self, FrameReport, Reference, Region, RegisterError, Settings, Size};
 use crate::session::{Session, SessionError};
 
@@ -54,22 +57,73 @@ impl RenderSettings {
     }
 }
 
+/// Most images a focus stack makes: each takes a pass over the frames, so a hundred would
+/// take minutes and nothing would be gained over 64 steps of depth.
+pub const MAX_FOCUS_STACK: usize = 64;
+/// Most extra focal planes: each holds a reference pyramid and an accumulator, and more
+/// than a few sharp planes is no longer a shallow depth of field.
+pub const MAX_PLANES: usize = 8;
+
 /// Errors that stop a render.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum RenderError {
-    /// A region is outside the detail image, or the session is unreadable.
+    /// A region is outside the detail image or too small, no frame registered, or the
+    /// session is unreadable.
     #[error(transparent)]
     Register(#[from] RegisterError),
-    /// The aperture holds no frame.
+    /// The aperture holds no frame, or its radius or shape is wrong.
     #[error(transparent)]
     Aperture(#[from] ApertureError),
     /// A frame or the detail could not be read.
     #[error(transparent)]
     Session(#[from] SessionError),
-    /// A focus stack of fewer than two images sweeps nothing.
-    #[error("focus stack of {0} images: at least 2 needed")]
+    /// A focus stack needs 2 to [`MAX_FOCUS_STACK`] images.
+    #[error("--focus-stack {0}: a focus stack has 2 to {MAX_FOCUS_STACK} images")]
     Stack(usize),
+    /// More planes than [`MAX_PLANES`].
+    #[error("{0} --plane regions: at most {MAX_PLANES}")]
+    Planes(usize),
+    /// An output path is unusable or collides with an input ([`crate::fsio::check_paths`]),
+    /// or the report could not be written.
+    #[error(transparent)]
+    Paths(#[from] FsError),
+    /// An output image has no known type or could not be written.
+    #[error(transparent)]
+    Image(#[from] RasterError),
+}
+
+impl RenderSettings {
+    /// Every focal region, the focus first, without repeats.
+    pub(crate) fn regions(&self) -> Vec<Region> {
+        let mut regions = vec![self.focus];
+        for p in &self.planes {
+            if !regions.contains(p) {
+                regions.push(*p);
+            }
+        }
+        regions
+    }
+
+    /// Checks everything that can be checked before the work, for a session with this
+    /// detail and frame size: regions inside and large enough, counts within their caps,
+    /// the aperture radius.
+    pub fn check(&self, detail: (usize, usize), frame: (usize, usize)) -> Result<(), RenderError> {
+        self.focus.check("focus region", detail, frame)?;
+        for p in &self.planes {
+            p.check("--plane region", detail, frame)?;
+        }
+        if self.planes.len() > MAX_PLANES {
+            return Err(RenderError::Planes(self.planes.len()));
+        }
+        if let Some(n) = self.focus_stack.filter(|n| !(2..=MAX_FOCUS_STACK).contains(n)) {
+            return Err(RenderError::Stack(n));
+        }
+        if let Some(r) = self.aperture.radius.filter(|r| !(*r > 0.0 && r.is_finite())) {
+            return Err(ApertureError::Radius(r).into());
+        }
+        Ok(())
+    }
 }
 
 /// What a render made.
@@ -97,27 +151,46 @@ impl Rendered {
 /// Progress of a render: stage name, done, total.
 pub type Progress<'a> = &'a mut dyn FnMut(&str, usize, usize);
 
+/// Where each composite goes as soon as it is made (its index, far to near, and the image),
+/// so a focus stack never holds more than one.
+pub type Sink<'a> = &'a mut dyn FnMut(usize, Rgb) -> Result<(), RenderError>;
+
 /// The frame-to-reference maps of one blend: per frame, reference pixels to frame pixels.
 type Maps = Vec<Option<DMat3>>;
 
-/// Renders `session` with `settings`.
+/// Renders `session` with `settings`, keeping every image.
 pub fn render(session: &Session, settings: &RenderSettings, progress: Progress) -> Result<Rendered, RenderError> {
+    let mut images = Vec::new();
+    let registered = register_planes(session, settings, progress)?;
+    let (blend, matte, report) = registered.finish(progress, &mut |_, img| {
+        images.push(img);
+        Ok(())
+    })?;
+    Ok(Rendered { images, blend, matte, report })
+}
+
+/// A render after its first pass: every frame registered on every focal plane.
+pub struct Registered<'a> {
+    session: &'a Session,
+    settings: &'a RenderSettings,
+    regions: Vec<Region>,
+    detail: Rgb,
+    reference: Rgb,
+    reference_gray: Gray,
+    reports: Vec<Vec<FrameReport>>,
+    started: Instant,
+    loaded: Duration,
+    registered: Duration,
+}
+
+/// Pass 1 of a render: checks the settings ([`RenderSettings::check`]), then registers
+/// every frame on each focal plane.
+pub fn register_planes<'a>(session: &'a Session, settings: &'a RenderSettings, progress: Progress) -> Result<Registered<'a>, RenderError> {
     let started = Instant::now();
-    let (dw, dh) = session.detail_size();
     let (fw, fh) = session.frame_size();
-    let mut regions = vec![settings.focus];
-    for p in &settings.planes {
-        if !regions.contains(p) {
-            regions.push(*p);
-        }
-    }
-    for r in &regions {
-        r.check(dw, dh)?;
-    }
-    if let Some(n) = settings.focus_stack.filter(|&n| n < 2) {
-        return Err(RenderError::Stack(n));
-    }
-    let mut detail = session.load_detail()?;
+    settings.check(session.detail_size(), (fw, fh))?;
+    let regions = settings.regions();
+    let detail = session.load_detail()?;
     let reference = resize(&detail, fw, fh, Filter::Area);
     let reference_gray = reference.to_gray();
     let references: Vec<Reference> = {
@@ -125,8 +198,6 @@ pub fn render(session: &Session, settings: &RenderSettings, progress: Progress) 
         regions.iter().map(|&r| Reference::new(&detail_gray, (fw, fh), r, &settings.register)).collect()
     };
     let loaded = started.elapsed();
-
-    // Pass 1: registration on every plane.
     let t = Instant::now();
     let mut reports: Vec<Vec<FrameReport>> = vec![Vec::with_capacity(session.len()); regions.len()];
     for i in 0..session.len() {
@@ -136,102 +207,108 @@ pub fn render(session: &Session, settings: &RenderSettings, progress: Progress) 
         }
         progress("register", i + 1, session.len());
     }
-    let registered = t.elapsed();
+    Ok(Registered { session, settings, regions, detail, reference, reference_gray, reports, started, loaded, registered: t.elapsed() })
+}
 
-    // Frame pixels to detail pixels, and the plain scaling a frame at the detail's viewpoint has.
-    let to_detail = register::scaling((fw, fh), (dw, dh));
-    let to_ref = to_detail.inverse();
-    let matrices = |p: usize| -> Vec<Option<DMat3>> { reports[p].iter().map(|f| f.matrix.map(|m| DMat3::from_cols_array(&m).transpose())).collect() };
-    let centre = DVec3::new((fw as f64 - 1.0) / 2.0, (fh as f64 - 1.0) / 2.0, 1.0);
-    let positions: Vec<Option<[f64; 2]>> = matrices(0)
-        .iter()
-        .map(|m| m.map(|m| {
-            let (a, b) = (m * centre, to_detail * centre);
-            [a.x / a.z - b.x, a.y / a.z - b.y]
-        }))
-        .collect();
-    let weights = settings.aperture.weights(&positions)?;
-    let quantized = weights.quantized(WARP_WEIGHT_TOTAL);
-    let inverse_to_ref = |m: &DMat3| (to_ref * *m).inverse();
-    // A focus stack's parallax scales, 0 (the detail's viewpoint) to 2.
-    let scales: Option<Vec<f64>> = settings.focus_stack.map(|n| (0..n).map(|k| 2.0 * k as f64 / (n - 1) as f64).collect());
-    let jobs: Vec<Maps> = match &scales {
-        Some(scales) => {
-            let first = matrices(0);
-            scales.iter().map(|&a| first.iter().map(|m| m.map(|m| inverse_to_ref(&(to_detail + (m - to_detail) * a)))).collect()).collect()
-        }
-        None => (0..regions.len()).map(|p| matrices(p).iter().map(|m| m.map(|m| inverse_to_ref(&m))).collect()).collect(),
-    };
-
-    // Pass 2: warp and accumulate. Planes share a pass; a focus stack's depths each take one
-    // (a stack of accumulators would hold N of them in memory).
-    let t = Instant::now();
-    let groups: Vec<Vec<usize>> = if settings.focus_stack.is_some() { (0..jobs.len()).map(|j| vec![j]).collect() } else { vec![(0..jobs.len()).collect()] };
-    let mut blends: Vec<Blend> = Vec::with_capacity(jobs.len());
-    for (g, group) in groups.iter().enumerate() {
-        let mut accs: Vec<Accumulator> = group.iter().map(|_| Accumulator::new(fw, fh)).collect();
-        for i in 0..session.len() {
-            if quantized[i] == 0 || group.iter().all(|&j| jobs[j][i].is_none()) {
-                continue;
+impl Registered<'_> {
+    /// Pass 2 and compose: aperture weights, warp and accumulate, composite. Each image goes
+    /// to `sink` as it is made; returns the last blend (frame resolution), the last matte
+    /// and the report.
+    pub fn finish(self, progress: Progress, sink: Sink) -> Result<(Rgb, Gray, RenderReport), RenderError> {
+        let Registered { session, settings, regions, mut detail, reference, reference_gray, reports, started, loaded, registered } = self;
+        register::check_registered(&reports[0], settings.focus)?;
+        let (dw, dh) = session.detail_size();
+        let (fw, fh) = session.frame_size();
+        // Frame pixels to detail pixels, and the plain scaling a frame at the detail's viewpoint has.
+        let to_detail = register::scaling((fw, fh), (dw, dh));
+        let to_ref = to_detail.inverse();
+        let matrices = |p: usize| -> Vec<Option<DMat3>> { reports[p].iter().map(|f| f.matrix.map(|m| DMat3::from_cols_array(&m).transpose())).collect() };
+        let centre = DVec3::new((fw as f64 - 1.0) / 2.0, (fh as f64 - 1.0) / 2.0, 1.0);
+        let positions: Vec<Option<[f64; 2]>> = matrices(0)
+            .iter()
+            .map(|m| m.map(|m| {
+                let (a, b) = (m * centre, to_detail * centre);
+                [a.x / a.z - b.x, a.y / a.z - b.y]
+            }))
+            .collect();
+        let weights = settings.aperture.weights(&positions)?;
+        let quantized = weights.quantized(WARP_WEIGHT_TOTAL);
+        let inverse_to_ref = |m: &DMat3| (to_ref * *m).inverse();
+        // A focus stack's parallax scales, 0 (the detail's viewpoint) to 2.
+        let scales: Option<Vec<f64>> = settings.focus_stack.map(|n| (0..n).map(|k| 2.0 * k as f64 / (n - 1) as f64).collect());
+        let jobs: Vec<Maps> = match &scales {
+            Some(scales) => {
+                let first = matrices(0);
+                scales.iter().map(|&a| first.iter().map(|m| m.map(|m| inverse_to_ref(&(to_detail + (m - to_detail) * a)))).collect()).collect()
             }
-            let frame = session.load_frame(i)?;
-            for (acc, &j) in accs.iter_mut().zip(group) {
-                if let Some(map) = &jobs[j][i] {
-                    acc.add(&frame, map, quantized[i]);
+            None => (0..regions.len()).map(|p| matrices(p).iter().map(|m| m.map(|m| inverse_to_ref(&m))).collect()).collect(),
+        };
+
+        // Pass 2, one image at a time: the planes of one image share a pass over the frames
+        // and are combined; each depth of a focus stack takes its own pass, and its image goes
+        // out before the next is begun (neither N accumulators nor N images are held).
+        let groups: Vec<Vec<usize>> = if settings.focus_stack.is_some() { (0..jobs.len()).map(|j| vec![j]).collect() } else { vec![(0..jobs.len()).collect()] };
+        let (mut warped, mut composed) = (Duration::ZERO, Duration::ZERO);
+        let mut uncovered = 0;
+        let mut last = None;
+        let mut in_focus = 0.0;
+        for (g, group) in groups.iter().enumerate() {
+            let t = Instant::now();
+            let mut accs: Vec<Accumulator> = group.iter().map(|_| Accumulator::new(fw, fh)).collect();
+            for i in 0..session.len() {
+                if quantized[i] == 0 || group.iter().all(|&j| jobs[j][i].is_none()) {
+                    continue;
                 }
+                let frame = session.load_frame(i)?;
+                for (acc, &j) in accs.iter_mut().zip(group) {
+                    if let Some(map) = &jobs[j][i] {
+                        acc.add(&frame, map, quantized[i]);
+                    }
+                }
+                progress("blend", g * session.len() + i + 1, groups.len() * session.len());
             }
-            progress("blend", g * session.len() + i + 1, groups.len() * session.len());
+            let blends: Vec<Blend> = accs.iter().map(|a| a.finish(&reference)).collect();
+            uncovered = blends.iter().map(|b| b.uncovered).fold(uncovered, usize::max);
+            warped += t.elapsed();
+
+            let t = Instant::now();
+            let (small, deviation) = combine(&blends, &reference);
+            drop(blends);
+            let evidence = compose::stack_evidence(&reference_gray, &deviation, &settings.matte);
+            in_focus = evidence.iter().map(|&v| v as f64).sum::<f64>() / evidence.len().max(1) as f64;
+            // The `stack` matte composes from the blend as it is (enlarged a row at a time); the
+            // `seed` matte compares with the enlarged blend, which then goes in whole.
+            let enlarged;
+            let (matte, blend) = match settings.matte.kind {
+                MatteKind::Stack => (compose::guided_matte(&evidence, &reference_gray, &detail, &settings.matte), &small),
+                MatteKind::Seed => {
+                    enlarged = compose::enlarge(&small, dw, dh);
+                    (compose::seed_matte(&detail, &enlarged, &settings.matte), &enlarged)
+                }
+            };
+            // The last image may take the detail itself (no copy of 3 bytes a detail pixel).
+            let mut out = if g + 1 == groups.len() { std::mem::replace(&mut detail, Rgb::new(0, 0)) } else { detail.clone() };
+            compose::composite(&mut out, blend, &matte);
+            composed += t.elapsed();
+            sink(g, out)?;
+            progress("compose", g + 1, groups.len());
+            last = Some((small, matte));
         }
-        blends.extend(accs.iter().map(|a| a.finish(&reference)));
-    }
-    let warped = t.elapsed();
+        let (blend, matte) = last.expect("at least one image");
 
-    // Compose.
-    let t = Instant::now();
-    let images_wanted = settings.focus_stack.unwrap_or(1);
-    let mut images = Vec::with_capacity(images_wanted);
-    let mut last = None;
-    let uncovered = blends.iter().map(|b| b.uncovered).max().unwrap_or(0);
-    let mut measures = (0.0, 0);
-    for k in 0..images_wanted {
-        let (small, deviation) = match settings.focus_stack {
-            Some(_) => (blends[k].image.clone(), blends[k].deviation(&reference)),
-            None => combine(&blends, &reference),
-        };
-        let evidence = compose::stack_evidence(&reference_gray, &deviation, &settings.matte);
-        measures = (evidence.iter().map(|&v| v as f64).sum::<f64>() / evidence.len().max(1) as f64, uncovered);
-        // The `stack` matte composes from the blend as it is (enlarged a row at a time); the
-        // `seed` matte compares with the enlarged blend, which then goes in whole.
-        let enlarged;
-        let (matte, blend) = match settings.matte.kind {
-            MatteKind::Stack => (compose::guided_matte(&evidence, &reference_gray, &detail, &settings.matte), &small),
-            MatteKind::Seed => {
-                enlarged = compose::enlarge(&small, dw, dh);
-                (compose::seed_matte(&detail, &enlarged, &settings.matte), &enlarged)
-            }
-        };
-        // The last image may take the detail itself (no copy of 3 bytes a detail pixel).
-        let mut out = if k + 1 == images_wanted { std::mem::replace(&mut detail, Rgb::new(0, 0)) } else { detail.clone() };
-        compose::composite(&mut out, blend, &matte);
-        images.push(out);
-        progress("compose", k + 1, images_wanted);
-        last = Some((small, matte));
+        let ms = |d: Duration| d.as_secs_f64() * 1e3;
+        let report = RenderReport::new(
+            Size { width: dw, height: dh },
+            &regions,
+            reports,
+            ApertureReport::new(&settings.aperture, &weights, &positions, session),
+            settings.matte,
+            (in_focus, uncovered),
+            scales,
+            Timings { load: ms(loaded), register: ms(registered), warp: ms(warped), compose: ms(composed), total: ms(started.elapsed()) },
+        );
+        Ok((blend, matte, report))
     }
-    let (blend, matte) = last.expect("at least one image");
-    let composed = t.elapsed();
-
-    let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
-    let report = RenderReport::new(
-        Size { width: dw, height: dh },
-        &regions,
-        reports,
-        ApertureReport::new(&settings.aperture, &weights, &positions, session),
-        settings.matte,
-        measures,
-        scales,
-        Timings { load: ms(loaded), register: ms(registered), warp: ms(warped), compose: ms(composed), total: ms(started.elapsed()) },
-    );
-    Ok(Rendered { images, blend, matte, report })
 }
 
 /// One blend from the planes' blends: per pixel, each plane weighted by how well its frames

@@ -87,6 +87,8 @@ pub struct Timings {
 pub struct RenderReport {
     /// Report format version.
     pub version: u32,
+    /// `ok` (a render that failed writes a [`FailedReport`]).
+    pub status: &'static str,
     /// Detail image size.
     pub detail: Size,
     /// The focus region.
@@ -114,12 +116,11 @@ pub struct RenderReport {
 impl RenderReport {
     /// Assembles the report; `measures` are (in-focus share, uncovered pixels).
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn new(detail: Size, regions: &[Region], mut reports: Vec<Vec<FrameReport>>, aperture: ApertureReport, matte: Matte, measures: (f64, usize), focus_stack: Option<Vec<f64>>, timings_ms: Timings) -> Self {
-        let frames = reports.remove(0);
-        let left_out = frames.iter().filter(|f| f.status != "ok").map(|f| f.file.clone()).collect();
-        let planes = regions[1..].iter().zip(reports).map(|(&region, frames)| PlaneReport { region, frames }).collect();
+    pub(super) fn new(detail: Size, regions: &[Region], reports: Vec<Vec<FrameReport>>, aperture: ApertureReport, matte: Matte, measures: (f64, usize), focus_stack: Option<Vec<f64>>, timings_ms: Timings) -> Self {
+        let (frames, left_out, planes) = split(regions, reports);
         RenderReport {
             version: 1,
+            status: "ok",
             detail,
             focus: regions[0],
             frames,
@@ -132,5 +133,45 @@ impl RenderReport {
             focus_stack,
             timings_ms,
         }
+    }
+}
+
+/// The focal plane's frames, the files left out of it, and the other planes' frames.
+fn split(regions: &[Region], mut reports: Vec<Vec<FrameReport>>) -> (Vec<FrameReport>, Vec<String>, Vec<PlaneReport>) {
+    let frames = if reports.is_empty() { Vec::new() } else { reports.remove(0) };
+    let left_out = frames.iter().filter(|f| f.status != "ok").map(|f| f.file.clone()).collect();
+    let planes = regions[1..].iter().zip(reports).map(|(&region, frames)| PlaneReport { region, frames }).collect();
+    (frames, left_out, planes)
+}
+
+/// The report of a render that failed: why, and the registration as far as it went (empty
+/// when the failure came before it).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FailedReport {
+    /// Report format version.
+    pub version: u32,
+    /// `failed`.
+    pub status: &'static str,
+    /// The error, as the command printed it.
+    pub error: String,
+    /// Detail image size.
+    pub detail: Size,
+    /// The focus region.
+    pub focus: Region,
+    /// The focal plane's registration, one entry per frame.
+    pub frames: Vec<FrameReport>,
+    /// Files whose registration failed.
+    pub left_out: Vec<String>,
+    /// More planes asked for.
+    pub planes: Vec<PlaneReport>,
+}
+
+impl FailedReport {
+    /// The report of `error` in a render of `session` on `regions` (the focus first), with
+    /// the registration `reports` made so far (one list per region, or none).
+    pub fn new(error: &dyn std::error::Error, session: &Session, regions: &[Region], reports: Vec<Vec<FrameReport>>) -> Self {
+        let (width, height) = session.detail_size();
+        let (frames, left_out, planes) = split(regions, reports);
+        FailedReport { version: 1, status: "failed", error: error.to_string(), detail: Size { width, height }, focus: regions[0], frames, left_out, planes }
     }
 }

@@ -83,23 +83,85 @@ pub struct FrameEntry {
     pub sharpness: Option<f64>,
 }
 
-/// Parses an index, checking the format name and version before the rest, so an old or
-/// foreign file gets that error and not a confusing field error.
-pub(super) fn parse(text: &str, path: &Path) -> Result<SessionFile, SessionError> {
+/// Largest index read: a few MB is tens of thousands of frames; anything larger is not a
+/// session index, and reading it (or a device such as `/dev/zero`) would only fill memory.
+pub const MAX_INDEX: u64 = 4 << 20;
+
+/// The UTF-8 byte-order mark some editors put first; JSON allows a parser to ignore it
+/// (RFC 8259, 8.1), and a user who saved the index from one should not be refused.
+const BOM: &[u8] = b"\xEF\xBB\xBF";
+
+/// Parses an index: the format name and version first, so an old or foreign file gets that
+/// error and not a confusing field error; then every required field by name (serde would
+/// name only the first missing one, and takes `"version": "1"` for a version it cannot
+/// read); then the shape, with serde's line and column.
+pub(super) fn parse(bytes: &[u8], path: &Path) -> Result<SessionFile, SessionError> {
+    let bytes = bytes.strip_prefix(BOM).unwrap_or(bytes);
     let json = |source| SessionError::Json { path: path.to_owned(), source };
-    let value: Value = serde_json::from_str(text).map_err(json)?;
+    let value: Value = serde_json::from_slice(bytes).map_err(json)?;
     let format = value.get("format");
     if format.and_then(Value::as_str) != Some(FORMAT_NAME) {
         let found = format.map_or("missing".to_owned(), Value::to_string);
         return Err(SessionError::NotASession { path: path.to_owned(), found });
     }
+    let field = |field: String, problem: String| SessionError::Field { path: path.to_owned(), field, problem };
     match value.get("version") {
         Some(v) if v.as_u64() == Some(VERSION as u64) => {}
-        v => {
-            let found = v.map_or("missing".to_owned(), Value::to_string);
-            return Err(SessionError::Version { path: path.to_owned(), found });
+        Some(Value::Number(n)) => return Err(SessionError::Version { path: path.to_owned(), found: n.to_string() }),
+        Some(v) => return Err(field("version".into(), format!("is {}, not a number (this build reads version {VERSION})", describe(v)))),
+        None => return Err(field("version".into(), format!("is missing (this build reads version {VERSION})"))),
+    }
+    let need = |v: &Value, name: &str, what: &str| match v.get(name) {
+        Some(_) => Ok(()),
+        None => Err(field(name.to_owned(), format!("is missing ({what})"))),
+    };
+    need(&value, "mode", "how the frames were taken: \"spots\", \"stream\" or \"import\"")?;
+    need(&value, "detail", "the detail image's file, width and height")?;
+    need(&value, "frames", "the list of frames")?;
+    need(&value, "complete", "true once the capture finished")?;
+    if let Some(d) = value.get("detail").filter(|d| d.is_object()) {
+        if let Some(name) = ["file", "width", "height"].into_iter().find(|n| d.get(n).is_none()) {
+            return Err(field(format!("detail.{name}"), "is missing".into()));
+        }
+    }
+    if let Some(frames) = value.get("frames").and_then(Value::as_array) {
+        for (i, f) in frames.iter().enumerate() {
+            if f.is_object() && f.get("file").is_none() {
+                return Err(field(format!("frame {}", i + 1), "has no \"file\"".into()));
+            }
         }
     }
     // Parse the text again (not the Value) so shape errors carry a line and column.
-    serde_json::from_str(text).map_err(json)
+    serde_json::from_slice(bytes).map_err(json)
+}
+
+/// A JSON value in words, for messages: `the string "1"`, `null`.
+fn describe(v: &Value) -> String {
+    match v {
+        Value::String(s) => format!("the string {s:?}"),
+        Value::Null => "null".into(),
+        other => other.to_string(),
+    }
+}
+
+/// What an index says without checking its files: enough to know whose folder it is.
+#[derive(Debug, Clone, Deserialize)]
+pub(super) struct Peek {
+    /// How the frames were taken.
+    pub mode: Mode,
+    /// Whether the capture finished.
+    pub complete: bool,
+    /// The frames listed.
+    #[serde(default)]
+    pub frames: Vec<Value>,
+}
+
+/// The index's mode, completeness and frames when it is one of ours, however broken the rest.
+pub(super) fn peek(bytes: &[u8]) -> Option<Peek> {
+    let bytes = bytes.strip_prefix(BOM).unwrap_or(bytes);
+    let value: Value = serde_json::from_slice(bytes).ok()?;
+    if value.get("format").and_then(Value::as_str) != Some(FORMAT_NAME) {
+        return None;
+    }
+    serde_json::from_value(value).ok()
 }

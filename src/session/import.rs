@@ -1,14 +1,26 @@
 //! `aperture import`: a session from a folder of images (a light-field grid, frames taken
 //! from a video). Files are taken in name order; each is decoded, scaled and written before
-//! the next is read, so memory holds one image at a time and an interrupted import leaves a
-//! valid, incomplete session.
+//! the next is read, so memory holds one image at a time.
+//!
+//! Everything that can be known before writing is checked first: which files are images this
+//! build decodes (every other one is reported as skipped, with why; FIFOs and devices are
+//! skipped without being opened, so they never hang the import), that no source lies inside
+//! `--out`, the `--out` folder itself, and every image's header (frames of one size; a
+//! detail of another aspect ratio, or grey among colour frames, is warned about: it is
+//! likely the wrong file). After the first frame, a detail that looks nothing like it (a
+//! thumbnail correlation) is warned about too.
+//!
+//! An import can always be made again from its sources, so one that fails or is interrupted
+//! removes everything it wrote ([`super::SessionWriter`] with [`Mode::Import`]); one killed
+//! outright leaves a loadable, incomplete session that the retry clears.
 
 use std::path::{Path, PathBuf};
 
 use serde_json::{Map, Value};
 
 use super::{FrameEntry, Mode, Session, SessionError, SessionWriter};
-use crate::raster::{io as rio, resize, Filter};
+use crate::fsio::{self, PathUse};
+use crate::raster::{io as rio, resize, Filter, Rgb};
 
 /// Import settings.
 #[derive(Debug, Clone)]
@@ -26,31 +38,66 @@ impl Default for ImportOptions {
     }
 }
 
-/// True for the file types import reads (by extension; folders never).
-fn is_image(p: &Path) -> bool {
-    !p.is_dir() && rio::format_of(p).is_ok()
+/// What an import tells as it goes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ImportEvent {
+    /// A file of the folder that is not used, and why.
+    Skipped {
+        /// The file.
+        path: PathBuf,
+        /// Why (`a folder`, `not an image type import reads (...)`).
+        reason: String,
+    },
+    /// Something that is likely a mistake, though the import goes on.
+    Warning(String),
+    /// Frame `done` of `total` is written.
+    Frame {
+        /// Frames written.
+        done: usize,
+        /// Frames in all.
+        total: usize,
+    },
 }
+
+/// Thumbnail correlation below which the detail is said not to look like the frames: views of
+/// one scene from nearby correlate far above it at 32 pixels wide, unrelated pictures near 0.
+const SAME_SCENE_NCC: f64 = 0.5;
 
 fn file_name(p: &Path) -> String {
     p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
 }
 
-/// Imports the images of `dir` into a new session at `out`. `progress` is called after each
-/// frame with its 1-based number and the frame count.
-pub fn import(dir: &Path, out: &Path, opts: &ImportOptions, mut progress: impl FnMut(usize, usize)) -> Result<Session, SessionError> {
-    let read_dir = std::fs::read_dir(dir).map_err(|source| SessionError::Io { path: dir.to_owned(), source })?;
+/// The images of `dir` in name order; every other entry goes to `on` as skipped.
+fn list(dir: &Path, on: &mut impl FnMut(ImportEvent)) -> Result<Vec<PathBuf>, SessionError> {
+    let io = |source| SessionError::Io { path: dir.to_owned(), source };
+    let mut entries: Vec<PathBuf> = std::fs::read_dir(dir).map_err(io)?.map(|e| e.map(|e| e.path())).collect::<Result<_, _>>().map_err(io)?;
+    entries.sort_by_key(|p| p.file_name().map(|n| n.to_owned()));
     let mut files = Vec::new();
-    for e in read_dir {
-        let e = e.map_err(|source| SessionError::Io { path: dir.to_owned(), source })?;
-        let p = e.path();
-        if is_image(&p) {
-            files.push(p);
-        }
+    for p in entries {
+        let reason = match std::fs::metadata(&p) {
+            Err(e) => format!("cannot be read: {e}"),
+            Ok(m) if !m.is_file() => fsio::kind_name(m.file_type()).to_owned(),
+            Ok(_) if !rio::readable(&p) => format!("not an image type import reads ({})", rio::READABLE),
+            Ok(_) => {
+                files.push(p);
+                continue;
+            }
+        };
+        on(ImportEvent::Skipped { path: p, reason });
     }
-    files.sort_by_key(|p| p.file_name().map(|n| n.to_owned()));
+    Ok(files)
+}
+
+/// Imports the images of `dir` into a new session at `out`, telling `on` what it skipped,
+/// what looks wrong and each frame written.
+pub fn import(dir: &Path, out: &Path, opts: &ImportOptions, mut on: impl FnMut(ImportEvent)) -> Result<Session, SessionError> {
     let import_err = |path: &Path, reason: String| SessionError::Import { path: path.to_owned(), reason };
+    if opts.frame_width == 0 {
+        return Err(import_err(dir, "--frame-width must be at least 1".into()));
+    }
+    let mut files = list(dir, &mut on)?;
     let detail = match &opts.detail {
-        None => files.first().cloned().ok_or_else(|| import_err(dir, "no .png or .jpg images in the folder".into()))?,
+        None => files.first().cloned().ok_or_else(|| import_err(dir, format!("no images import reads ({}) in the folder", rio::READABLE)))?,
         Some(d) if d.is_file() => d.clone(),
         Some(d) if dir.join(d).is_file() => dir.join(d),
         Some(d) => return Err(import_err(d, "--detail: no such image (as a path or inside the folder)".into())),
@@ -60,8 +107,26 @@ pub fn import(dir: &Path, out: &Path, opts: &ImportOptions, mut progress: impl F
     if files.is_empty() {
         return Err(import_err(dir, "no images besides the detail image to use as frames".into()));
     }
-    if opts.frame_width == 0 {
-        return Err(import_err(dir, "--frame-width must be at least 1".into()));
+    let mut uses = vec![PathUse::folder("--out", out), PathUse::read("the detail image", &detail)];
+    uses.extend(files.iter().map(|f| PathUse::read("an image to import", f)));
+    fsio::check_paths(&uses)?;
+
+    // Every header before anything is written.
+    let first = rio::header(&files[0])?;
+    for f in &files[1..] {
+        let h = rio::header(f)?;
+        if (h.width, h.height) != (first.width, first.height) {
+            let reason = format!("is {}x{}, but the first frame ({}) is {}x{}", h.width, h.height, file_name(&files[0]), first.width, first.height);
+            return Err(import_err(f, reason));
+        }
+    }
+    let d = rio::header(&detail)?;
+    let (da, fa) = (d.width as f64 / d.height as f64, first.width as f64 / first.height as f64);
+    if (da / fa - 1.0).abs() > 0.01 {
+        on(ImportEvent::Warning(format!("{}: the detail is {}x{}, of another shape than the frames ({}x{}): is it the right image? (--detail picks another)", detail.display(), d.width, d.height, first.width, first.height)));
+    }
+    if d.grey && !first.grey {
+        on(ImportEvent::Warning(format!("{}: the detail is grey and the frames are colour: is it the right image? (--detail picks another)", detail.display())));
     }
 
     let detail_img = rio::load_rgb(&detail)?;
@@ -69,19 +134,13 @@ pub fn import(dir: &Path, out: &Path, opts: &ImportOptions, mut progress: impl F
     device.insert("importer".into(), Value::from(concat!("aperture import ", env!("CARGO_PKG_VERSION"))));
     device.insert("source_dir".into(), Value::from(dir.to_string_lossy().into_owned()));
     let mut w = SessionWriter::create(out, Mode::Import, device, &detail_img, Some(file_name(&detail)))?;
-    drop(detail_img);
-
-    let mut source_size = None;
     for (i, f) in files.iter().enumerate() {
         let img = rio::load_rgb(f)?;
-        let size = (img.width(), img.height());
-        match source_size {
-            None => source_size = Some(size),
-            Some(s) if s != size => {
-                let reason = format!("is {}x{}, but the first frame ({}) is {}x{}", size.0, size.1, file_name(&files[0]), s.0, s.1);
-                return Err(import_err(f, reason));
+        if i == 0 {
+            let ncc = thumbnail_correlation(&detail_img, &img);
+            if ncc < SAME_SCENE_NCC {
+                on(ImportEvent::Warning(format!("{}: the detail looks unlike the first frame {} (thumbnail correlation {ncc:.2}): is it from the same scene? (--detail picks another)", detail.display(), file_name(f))));
             }
-            _ => {}
         }
         let img = if img.width() > opts.frame_width {
             // Height by the same factor, rounded to nearest, at least 1.
@@ -91,7 +150,29 @@ pub fn import(dir: &Path, out: &Path, opts: &ImportOptions, mut progress: impl F
             img
         };
         w.add_frame(&img, FrameEntry { source: Some(file_name(f)), ..FrameEntry::default() })?;
-        progress(i + 1, files.len());
+        on(ImportEvent::Frame { done: i + 1, total: files.len() });
     }
     w.finish()
+}
+
+/// Zero-mean normalised correlation of two images' grey thumbnails, 32 pixels wide (the
+/// second's shape): near 1 for views of one scene, near 0 for unrelated pictures.
+fn thumbnail_correlation(a: &Rgb, b: &Rgb) -> f64 {
+    let w = 32.min(b.width());
+    let h = ((b.height() * w) as f64 / b.width() as f64).round().max(1.0) as usize;
+    let (ta, tb) = (resize(&a.to_gray(), w, h, Filter::Area), resize(&b.to_gray(), w, h, Filter::Area));
+    let n = (w * h) as f64;
+    let mean = |t: &[u8]| t.iter().map(|&v| v as f64).sum::<f64>() / n;
+    let (ma, mb) = (mean(ta.as_slice()), mean(tb.as_slice()));
+    let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
+    for (&u, &v) in ta.as_slice().iter().zip(tb.as_slice()) {
+        let (u, v) = (u as f64 - ma, v as f64 - mb);
+        ab += u * v;
+        aa += u * u;
+        bb += v * v;
+    }
+    if aa == 0.0 || bb == 0.0 {
+        return if aa == bb { 1.0 } else { 0.0 }; // flat pictures: alike only when both are
+    }
+    ab / (aa * bb).sqrt()
 }

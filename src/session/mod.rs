@@ -12,12 +12,13 @@ mod format;
 mod import;
 mod writer;
 
-pub use format::{DetailEntry, FrameEntry, Mode, SessionFile, FORMAT_NAME, VERSION};
-pub use import::{import, ImportOptions};
+pub use format::{DetailEntry, FrameEntry, Mode, SessionFile, FORMAT_NAME, MAX_INDEX, VERSION};
+pub use import::{import, ImportEvent, ImportOptions};
 pub use writer::SessionWriter;
 
 use std::path::{Component, Path, PathBuf};
 
+use crate::fsio::{self, PathUse};
 use crate::raster::{io as rio, RasterError, Rgb};
 
 /// Name of the session's index file.
@@ -61,6 +62,16 @@ pub enum SessionError {
         /// The version field.
         found: String,
     },
+    /// A field of the index is missing or of the wrong kind.
+    #[error("{path}: {field:?} {problem}")]
+    Field {
+        /// The index file.
+        path: PathBuf,
+        /// The field (`complete`, `frame 3`).
+        field: String,
+        /// What is wrong with it.
+        problem: String,
+    },
     /// The session lists no frames.
     #[error("{path}: the session has no frames{}", if *.complete { "" } else { " (capture stopped before the first frame)" })]
     NoFrames {
@@ -88,6 +99,31 @@ pub enum SessionError {
         entry: String,
         /// The path as written.
         file: String,
+    },
+    /// A file the index names is a folder, a FIFO or a device.
+    #[error("{path}: {entry}: {file:?} is {kind}, not an image file")]
+    NotAFile {
+        /// The index file.
+        path: PathBuf,
+        /// Which entry.
+        entry: String,
+        /// The path as written.
+        file: String,
+        /// What it is ([`crate::fsio::kind_name`]).
+        kind: &'static str,
+    },
+    /// A file the index names cannot be looked at (a folder on its path denies access).
+    #[error("{path}: {entry}: {file:?} cannot be read: {source}")]
+    Unreadable {
+        /// The index file.
+        path: PathBuf,
+        /// Which entry.
+        entry: String,
+        /// The path as written.
+        file: String,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
     },
     /// An image has a size other than the one the session needs.
     #[error("{path}: {entry}: {file:?} is {found_w}x{found_h}, expected {want_w}x{want_h} ({why})")]
@@ -123,13 +159,53 @@ pub enum SessionError {
     /// An image file could not be read or written.
     #[error(transparent)]
     Image(#[from] RasterError),
+    /// A file of the session could not be read ([`crate::fsio::read_bounded`]).
+    #[error(transparent)]
+    File(#[from] crate::fsio::FsError),
     /// The output folder already holds a session.
     #[error("{path}: a session already exists there (remove it or choose another --out)")]
     Exists {
         /// The folder.
         path: PathBuf,
     },
-    /// An import folder has too few images.
+    /// The output folder holds a capture that stopped before the end: it is never replaced,
+    /// since a take cannot be made again.
+    #[error("{path}: holds an incomplete capture ({frames} frames), which is kept: choose another --out")]
+    KeptCapture {
+        /// The folder.
+        path: PathBuf,
+        /// Frames it lists.
+        frames: usize,
+    },
+    /// The output folder holds files that are not a session of ours.
+    #[error("{path}: the folder holds other files ({example}) and no session: choose a new folder, which is then made")]
+    NotOurs {
+        /// The folder.
+        path: PathBuf,
+        /// One of the files, for the message.
+        example: String,
+    },
+    /// A benchmark's cache folder holds something a benchmark did not make.
+    #[error("{path}: holds files a benchmark did not make, which it never replaces: choose another --session")]
+    NotACache {
+        /// The folder.
+        path: PathBuf,
+    },
+    /// Another process is writing a session into the folder.
+    #[error("{path}: another aperture is writing a session there")]
+    Busy {
+        /// The folder.
+        path: PathBuf,
+    },
+    /// The session's capture or import stopped before the end, and the caller wants a whole one.
+    #[error("{path}: the session is incomplete (it stopped after {frames} frames): add --allow-incomplete to use the frames it has")]
+    Incomplete {
+        /// The folder.
+        path: PathBuf,
+        /// Frames it holds.
+        frames: usize,
+    },
+    /// An import folder has too few images, or an image that does not fit the others.
     #[error("{path}: {reason}")]
     Import {
         /// The folder or file.
@@ -156,8 +232,8 @@ impl Session {
             dir.to_owned()
         };
         let index = dir.join(INDEX);
-        let text = std::fs::read_to_string(&index).map_err(|source| SessionError::Io { path: index.clone(), source })?;
-        let meta = format::parse(&text, &index)?;
+        let bytes = fsio::read_bounded(&index, MAX_INDEX, "a session index")?;
+        let meta = format::parse(&bytes, &index)?;
         if meta.frames.is_empty() {
             return Err(SessionError::NoFrames { path: index, complete: meta.complete });
         }
@@ -176,6 +252,29 @@ impl Session {
         }
         let frame_size = frame_size.expect("at least one frame");
         Ok(Session { dir, meta, frame_size })
+    }
+
+    /// [`Session::load`] for a command that uses the frames: an incomplete session (its
+    /// capture or import stopped) is refused unless `allow_incomplete`; then
+    /// [`Session::incomplete_warning`] is the line to show.
+    pub fn open(dir: &Path, allow_incomplete: bool) -> Result<Session, SessionError> {
+        let s = Session::load(dir)?;
+        if !s.is_complete() && !allow_incomplete {
+            return Err(SessionError::Incomplete { path: s.dir.clone(), frames: s.len() });
+        }
+        Ok(s)
+    }
+
+    /// For an incomplete session, the one line that says so.
+    pub fn incomplete_warning(&self) -> Option<String> {
+        (!self.is_complete()).then(|| format!("{}: the session is incomplete (it stopped after {} frames); using the frames it has", self.dir.display(), self.len()))
+    }
+
+    /// Every file of the session, as inputs for [`fsio::check_paths`]: no output may be one.
+    pub fn paths(&self) -> Vec<PathUse> {
+        let mut v = vec![PathUse::read("the session's index", self.dir.join(INDEX)), PathUse::read("the session's detail image", self.detail_path())];
+        v.extend((0..self.len()).map(|i| PathUse::read(format!("frame {} of the session", i + 1), self.frame_path(i))));
+        v
     }
 
     /// The session folder.
@@ -271,8 +370,11 @@ impl Checker<'_> {
             return Err(escapes());
         }
         let full = self.dir.join(rel);
-        if !full.is_file() {
-            return Err(SessionError::Missing { path: self.index.clone(), entry: entry.to_owned(), file: file.to_owned() });
+        match std::fs::metadata(&full) {
+            Ok(m) if m.is_file() => {}
+            Ok(m) => return Err(SessionError::NotAFile { path: self.index.clone(), entry: entry.to_owned(), file: file.to_owned(), kind: fsio::kind_name(m.file_type()) }),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(SessionError::Missing { path: self.index.clone(), entry: entry.to_owned(), file: file.to_owned() }),
+            Err(source) => return Err(SessionError::Unreadable { path: self.index.clone(), entry: entry.to_owned(), file: file.to_owned(), source }),
         }
         // A symbolic link may still point outside: compare the resolved paths.
         let real = |p: &Path| p.canonicalize().map_err(|source| SessionError::Io { path: p.to_owned(), source });

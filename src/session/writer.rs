@@ -1,14 +1,36 @@
-//! The crash-safe writer. Order of writes: `frames/`, the detail image, `session.json`
-//! (no frames, incomplete); then per frame its PNG, then `session.json` again listing it.
-//! Each file is complete under its final name before anything refers to it, so whatever the
-//! moment of a crash, the index names only whole files.
+//! The crash-safe writer.
+//!
+//! Order of writes: `session.json` (no frames, incomplete), `frames/`, the detail image;
+//! then per frame its PNG, then `session.json` again listing it. Each file is complete under
+//! its final name before anything refers to it, so whatever the moment of a crash, the index
+//! names only whole files; and the index comes first, so anything a killed writer leaves in
+//! a folder is recognisably a session of ours (a folder holding a `detail.png` or `frames/`
+//! and no index is a user's, and is never touched).
+//!
+//! The folder is claimed before anything is written:
+//! - it is made, or it exists and is empty (a user's empty folder, made for the purpose);
+//! - it is locked (`flock`, released by the kernel when the process ends, so a killed
+//!   writer leaves no stale lock): a second writer into the same folder fails at once, and
+//!   two imports into one new `--out` never mix;
+//! - a folder holding files and no session is a user's: refused. A complete session is
+//!   refused. A capture that stopped before the end is refused too and kept: a take cannot
+//!   be made again. An import that stopped (killed, or its machine lost power) is cleared
+//!   and made again: its sources still exist, and it must not block the retry.
+//!
+//! An import ([`Mode::Import`]) removes everything it wrote when it fails or is interrupted
+//! (every file is [`Pending`] until [`SessionWriter::finish`]); a capture keeps every frame
+//! it finished, whatever stops it.
 
+use std::fs::{self, File};
+use std::io;
+use std::os::fd::AsRawFd;
+use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 
 use serde_json::{Map, Value};
 
-use super::{Checker, DetailEntry, FrameEntry, Mode, Session, SessionError, SessionFile, FORMAT_NAME, INDEX, VERSION};
-use crate::fsio;
+use super::{format, Checker, DetailEntry, FrameEntry, Mode, Session, SessionError, SessionFile, FORMAT_NAME, INDEX, VERSION};
+use crate::fsio::{self, Pending};
 use crate::raster::{io as rio, Rgb};
 
 /// Writes a session frame by frame.
@@ -17,36 +39,51 @@ pub struct SessionWriter {
     dir: PathBuf,
     meta: SessionFile,
     frame_size: Option<(usize, usize)>,
+    /// An import's files and folders, oldest first, removed newest first unless finished.
+    undo: Vec<Pending>,
+    /// The folder, locked while the session is written.
+    _lock: File,
 }
 
 impl SessionWriter {
-    /// Starts a session in `dir` (created if needed; refused if it already holds one) with its
-    /// detail image.
+    /// Starts a session in `dir` (made if missing; its parent must exist) with its detail
+    /// image. Refused when `dir` holds anything but nothing, an unfinished import, or our own
+    /// temporary files, and when another writer holds it.
     pub fn create(dir: &Path, mode: Mode, device: Map<String, Value>, detail: &Rgb, detail_source: Option<String>) -> Result<Self, SessionError> {
-        let io = |path: &Path| {
-            let path = path.to_owned();
-            move |source| SessionError::Io { path, source }
-        };
-        if dir.join(INDEX).exists() {
-            return Err(SessionError::Exists { path: dir.to_owned() });
-        }
-        let frames = dir.join("frames");
-        std::fs::create_dir_all(&frames).map_err(io(&frames))?;
+        let mut undo = Vec::new();
+        let lock = claim(dir, mode == Mode::Import, &mut undo)?;
         let file = "detail.png".to_owned();
-        rio::save(detail, &dir.join(&file))?;
         let meta = SessionFile {
             format: FORMAT_NAME.to_owned(),
             version: VERSION,
             mode,
             device,
-            detail: DetailEntry { file, width: detail.width(), height: detail.height(), source: detail_source },
+            detail: DetailEntry { file: file.clone(), width: detail.width(), height: detail.height(), source: detail_source },
             frames: Vec::new(),
             complete: false,
         };
-        let w = SessionWriter { dir: dir.to_owned(), meta, frame_size: None };
-        fsio::sync_dir(&frames).map_err(io(&frames))?;
+        let mut w = SessionWriter { dir: dir.to_owned(), meta, frame_size: None, undo, _lock: lock };
+        w.track(INDEX);
         w.write_index()?;
+        let frames = dir.join("frames");
+        let made = if w.discards() { Pending::create_folder(&frames).map(|p| w.undo.push(p)) } else { fs::create_dir(&frames) };
+        made.map_err(|source| SessionError::Io { path: frames.clone(), source })?;
+        w.track(&file);
+        rio::save(detail, &dir.join(&file))?;
+        fsio::sync_dir(dir).map_err(|source| SessionError::Io { path: dir.to_owned(), source })?;
         Ok(w)
+    }
+
+    /// An import's writer removes what it made unless finished.
+    fn discards(&self) -> bool {
+        self.meta.mode == Mode::Import
+    }
+
+    /// Notes a file about to be written, so an import that stops removes it.
+    fn track(&mut self, rel: &str) {
+        if self.discards() {
+            self.undo.push(Pending::file(&self.dir.join(rel)));
+        }
     }
 
     /// Adds a frame (its `file` is set here) and rewrites the index; returns its 0-based index.
@@ -60,6 +97,7 @@ impl SessionWriter {
             let file = entry.source.as_deref().unwrap_or(&entry.file);
             check.size(&format!("frame {}", i + 1), file, size, want, "the size of frame 1")?;
         }
+        self.track(&entry.file);
         rio::save(img, &self.dir.join(&entry.file))?;
         self.frame_size = Some(size);
         self.meta.frames.push(entry);
@@ -81,6 +119,7 @@ impl SessionWriter {
     pub fn finish(mut self) -> Result<Session, SessionError> {
         self.meta.complete = true;
         self.write_index()?;
+        self.undo.drain(..).for_each(Pending::keep);
         Session::load(&self.dir)
     }
 
@@ -90,4 +129,104 @@ impl SessionWriter {
         text.push('\n');
         fsio::write_atomic(&path, text.as_bytes()).map_err(|source| SessionError::Io { path, source })
     }
+}
+
+impl Drop for SessionWriter {
+    fn drop(&mut self) {
+        // Newest first: the frames, the detail and `frames/` before the index, the folder last.
+        while let Some(p) = self.undo.pop() {
+            drop(p);
+        }
+    }
+}
+
+/// Makes or adopts `dir` and locks it (see the module docs). A folder made here is pushed
+/// onto `undo` when `discard`.
+fn claim(dir: &Path, discard: bool, undo: &mut Vec<Pending>) -> Result<File, SessionError> {
+    let io = |source| SessionError::Io { path: dir.to_owned(), source };
+    let made = match Pending::create_folder(dir) {
+        Ok(p) => Some(p),
+        Err(e) if e.kind() == io::ErrorKind::AlreadyExists => None,
+        Err(e) => return Err(io(e)),
+    };
+    let lock = File::open(dir).map_err(io)?;
+    if !lock.metadata().map_err(io)?.is_dir() {
+        return Err(io(io::Error::from(io::ErrorKind::NotADirectory)));
+    }
+    // SAFETY: the descriptor is open for the duration of the call; flock only reads it.
+    if unsafe { libc::flock(lock.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+        let e = io::Error::last_os_error();
+        // A folder made here is another writer's now (it locked first): leave it to it.
+        made.map(Pending::keep);
+        return Err(if e.kind() == io::ErrorKind::WouldBlock { SessionError::Busy { path: dir.to_owned() } } else { io(e) });
+    }
+    // Still the folder that was locked, not one a failed writer removed and another made again.
+    let (now, locked) = (fs::metadata(dir).map_err(io)?, lock.metadata().map_err(io)?);
+    if (now.dev(), now.ino()) != (locked.dev(), locked.ino()) {
+        made.map(Pending::keep);
+        return Err(SessionError::Busy { path: dir.to_owned() });
+    }
+    match made {
+        Some(p) if discard => undo.push(p),
+        Some(p) => p.keep(),
+        None => adopt(dir)?,
+    }
+    Ok(lock)
+}
+
+/// An existing folder is written into only when it holds nothing but our temporary files,
+/// or an import that stopped (both cleared first).
+fn adopt(dir: &Path) -> Result<(), SessionError> {
+    let index = dir.join(INDEX);
+    if fs::symlink_metadata(&index).is_err() {
+        let ours = entries(dir, |name, is_dir| !is_dir && fsio::is_temp_name(name.as_ref()))?;
+        return remove_all(dir, &ours);
+    }
+    let bytes = fsio::read_bounded(&index, super::MAX_INDEX, "a session index")?;
+    match format::peek(&bytes) {
+        Some(p) if p.mode == Mode::Import && !p.complete => {}
+        Some(p) if !p.complete => return Err(SessionError::KeptCapture { path: dir.to_owned(), frames: p.frames.len() }),
+        Some(_) => return Err(SessionError::Exists { path: dir.to_owned() }),
+        None => return Err(SessionError::NotOurs { path: dir.to_owned(), example: INDEX.to_owned() }),
+    }
+    // A stopped import: only its own names, checked before anything is removed; the index
+    // goes last, so a clear that is itself killed still leaves a folder recognisably ours.
+    let frames = dir.join("frames");
+    let top = entries(dir, |name, is_dir| if is_dir { name == "frames" } else { name == "detail.png" || name == INDEX || fsio::is_temp_name(name.as_ref()) })?;
+    let inner = if frames.is_dir() { entries(&frames, |name, is_dir| !is_dir && (is_frame_name(name) || fsio::is_temp_name(name.as_ref())))? } else { Vec::new() };
+    remove_all(&frames, &inner)?;
+    let (last, rest): (Vec<String>, Vec<String>) = top.into_iter().partition(|n| n == INDEX);
+    remove_all(dir, &rest)?;
+    remove_all(dir, &last)
+}
+
+/// `NNNN.png`, the writer's frame names.
+fn is_frame_name(name: &str) -> bool {
+    name.strip_suffix(".png").is_some_and(|n| n.len() >= 4 && n.bytes().all(|b| b.is_ascii_digit()))
+}
+
+/// The names in `dir`, each `ours(name, is_folder)`; the first that is not refuses the folder.
+fn entries(dir: &Path, ours: impl Fn(&str, bool) -> bool) -> Result<Vec<String>, SessionError> {
+    let io = |source| SessionError::Io { path: dir.to_owned(), source };
+    let mut names = Vec::new();
+    for e in fs::read_dir(dir).map_err(io)? {
+        let e = e.map_err(io)?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        let is_dir = e.file_type().map_err(io)?.is_dir();
+        if !ours(&name, is_dir) {
+            return Err(SessionError::NotOurs { path: dir.to_owned(), example: name });
+        }
+        names.push(name);
+    }
+    Ok(names)
+}
+
+/// Removes the named files and (empty) folders of `dir`.
+fn remove_all(dir: &Path, names: &[String]) -> Result<(), SessionError> {
+    for name in names {
+        let p = dir.join(name);
+        let r = if p.is_dir() && !p.is_symlink() { fs::remove_dir(&p) } else { fs::remove_file(&p) };
+        r.map_err(|source| SessionError::Io { path: p, source })?;
+    }
+    Ok(())
 }

@@ -10,6 +10,10 @@
 //!
 //! Matrices map frame pixels to detail pixels (DESIGN.md).
 
+mod failure;
+
+pub use failure::{check_registered, Failure, FailureKind};
+
 use std::collections::BTreeMap;
 use std::str::FromStr;
 use std::time::Instant;
@@ -56,11 +60,55 @@ impl FromStr for Region {
     }
 }
 
+impl std::fmt::Display for Region {
+    /// `X,Y,W,H`, as the command line takes it.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{},{},{},{}", self.x, self.y, self.w, self.h)
+    }
+}
+
+/// Fewest frame pixels a region spans per side: below that, no feature nor correlation
+/// search has anything to work on.
+pub const MIN_REGION_FRAME_PX: usize = 8;
+
 impl Region {
-    /// Checks the region lies inside a `width x height` image.
-    pub fn check(&self, width: usize, height: usize) -> Result<(), RegisterError> {
+    /// Checks the region lies inside a `detail` image (width, height) and spans at least
+    /// [`MIN_REGION_FRAME_PX`] frame pixels a side in frames of `frame` size; `role` names it
+    /// in the error (`focus region`, `--plane region`).
+    pub fn check(&self, role: &'static str, detail: (usize, usize), frame: (usize, usize)) -> Result<(), RegisterError> {
+        let (width, height) = detail;
         let inside = self.x as u64 + self.w as u64 <= width as u64 && self.y as u64 + self.h as u64 <= height as u64;
-        if inside { Ok(()) } else { Err(RegisterError::Region { region: *self, width, height }) }
+        if !inside {
+            return Err(RegisterError::Region { role, region: *self, width, height });
+        }
+        // Detail pixels per frame pixel, rounded up, on each axis.
+        let min = |d: usize, f: usize| (MIN_REGION_FRAME_PX * d).div_ceil(f.max(1));
+        let (min_w, min_h) = (min(width, frame.0), min(height, frame.1));
+        if (self.w as usize) < min_w || (self.h as usize) < min_h {
+            return Err(RegisterError::TooSmall { role, region: *self, min_w, min_h });
+        }
+        Ok(())
+    }
+
+    /// Where the region leaves a `width x height` image, and the largest region that fits.
+    fn outside(&self, width: usize, height: usize) -> String {
+        let (w, h) = (width as u64, height as u64);
+        let (x, y, rw, rh) = (self.x as u64, self.y as u64, self.w as u64, self.h as u64);
+        let mut edges = Vec::new();
+        if x + rw > w {
+            edges.push(format!("right edge (x + w = {} > {width})", x + rw));
+        }
+        if y + rh > h {
+            edges.push(format!("bottom edge (y + h = {} > {height})", y + rh));
+        }
+        let region = |x: u64, y: u64, w: u64, h: u64| Region { x: x as u32, y: y as u32, w: w as u32, h: h as u32 };
+        let fit = if x < w && y < h {
+            format!("the largest region there that fits is {}", region(x, y, rw.min(w - x), rh.min(h - y)))
+        } else {
+            let (fw, fh) = (rw.min(w), rh.min(h));
+            format!("the nearest region of that size that fits is {}", region(x.min(w - fw), y.min(h - fh), fw, fh))
+        };
+        format!("past its {}: {fit}", edges.join(" and its "))
     }
 
     /// `[x, y, w, h]` as f64.
@@ -93,15 +141,45 @@ pub enum Preset {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum RegisterError {
-    /// The focus region leaves the detail image.
-    #[error("focus region {x},{y},{w},{h} is outside the {width}x{height} detail image", x = .region.x, y = .region.y, w = .region.w, h = .region.h)]
+    /// A region leaves the detail image.
+    #[error("{role} {region} is outside the {width}x{height} detail image, {}", .region.outside(*.width, *.height))]
     Region {
+        /// Which region (`focus region`, `--plane region`).
+        role: &'static str,
         /// The region.
         region: Region,
         /// Detail width.
         width: usize,
         /// Detail height.
         height: usize,
+    },
+    /// A region is too small to register.
+    #[error("{role} {region} is too small to register: at least {min_w}x{min_h} detail pixels here ({MIN_REGION_FRAME_PX} frame pixels a side)")]
+    TooSmall {
+        /// Which region.
+        role: &'static str,
+        /// The region.
+        region: Region,
+        /// Smallest width, detail pixels.
+        min_w: usize,
+        /// Smallest height, detail pixels.
+        min_h: usize,
+    },
+    /// No frame registered on the region: the most common reason, with what to do.
+    #[error("no frame registered on the focus region {region}: {} ({count} of {frames} frames; frame {example_frame}: {example}): {}", .kind.what(), .kind.advice())]
+    NoneRegistered {
+        /// The focus region.
+        region: Region,
+        /// Frames in the session.
+        frames: usize,
+        /// The most common reason.
+        kind: FailureKind,
+        /// Frames that failed for it.
+        count: usize,
+        /// A frame that failed for it (1-based).
+        example_frame: usize,
+        /// That frame's own account.
+        example: String,
     },
     /// The session could not be read.
     #[error(transparent)]
@@ -179,6 +257,9 @@ pub struct FrameReport {
     pub status: &'static str,
     /// Why it failed.
     pub error: Option<String>,
+    /// The kind of failure, in the user's terms.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<FailureKind>,
     /// The model class fitted.
     pub model: Option<ModelClass>,
     /// Frame pixels to detail pixels, row-major.
@@ -201,8 +282,8 @@ pub struct FrameReport {
 
 impl FrameReport {
     /// A frame that could not be registered, and why (file and time filled in by the caller).
-    pub fn failed(why: String) -> FrameReport {
-        FrameReport { file: String::new(), status: "failed", error: Some(why), model: None, matrix: None, method: None, matches: 0, inliers: 0, rms_px: None, scores: BTreeMap::new(), time_ms: 0.0 }
+    pub fn failed(why: Failure) -> FrameReport {
+        FrameReport { file: String::new(), status: "failed", error: Some(why.detail), reason: Some(why.kind), model: None, matrix: None, method: None, matches: 0, inliers: 0, rms_px: None, scores: BTreeMap::new(), time_ms: 0.0 }
     }
 }
 
@@ -304,7 +385,7 @@ pub fn frame_report(reference: &Reference, frame: &Gray, settings: &Settings, se
 /// Registers frame number `index` (grey, frame size) against `reference`: the matrix from
 /// frame pixels to detail pixels, or why there is none. The frame's RNG stream comes from the
 /// seed and `index`, so a frame's answer does not depend on which frames came before it.
-pub fn register_frame(reference: &Reference, frame: &Gray, settings: &Settings, index: usize) -> Result<FrameReport, String> {
+pub fn register_frame(reference: &Reference, frame: &Gray, settings: &Settings, index: usize) -> Result<FrameReport, Failure> {
     let mut rng = ChaCha8Rng::seed_from_u64(settings.seed ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
     let r = fit_frame(reference, frame, settings, &mut rng)?;
     let m = reference.to_detail * r.to_ref;
@@ -312,6 +393,7 @@ pub fn register_frame(reference: &Reference, frame: &Gray, settings: &Settings, 
         file: String::new(),
         status: "ok",
         error: None,
+        reason: None,
         model: Some(r.class),
         matrix: Some(Transform { class: r.class, m }.to_row_major()),
         method: Some(r.method),
@@ -323,7 +405,7 @@ pub fn register_frame(reference: &Reference, frame: &Gray, settings: &Settings, 
     })
 }
 
-fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut ChaCha8Rng) -> Result<Registered, String> {
+fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut ChaCha8Rng) -> Result<Registered, Failure> {
     let gate = settings.gate * frame.width() as f64;
     let [x0, y0, x1, y1] = reference.region;
     // Everything per frame works on the part the focus region can reach (the region plus the
@@ -365,7 +447,7 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
             let class = est.transform.class;
             let inliers = est.inliers.len();
             let rms = Some(est.rms);
-            let init = to_crop * est.transform.inverse().ok_or("feature fit is singular")?.m;
+            let init = to_crop * est.transform.inverse().ok_or(Failure { kind: FailureKind::Inconsistent, detail: "feature fit is singular".into() })?.m;
             // Refine. Keep the feature fit only when refinement fails, or both moves the region
             // farther than the inlier threshold allows and scores a worse photometric residual
             // than the feature fit (a refinement that wandered off); a small move is trusted
@@ -398,11 +480,24 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
             let radius = (gate / (1u32 << level) as f64).ceil() as i32 + 1;
             let (start, ncc, runner_up) = align::search_translation(&reference.pyramid, &pyramid, reference.region, to_crop, level, radius);
             if ncc < 0.5 || ncc - runner_up < 0.05 {
-                return Err(format!("{why}; direct search found no unique match (best correlation {ncc:.2}, runner-up {runner_up:.2})"));
+                // The region's own features say whether it has texture at all; a good but not
+                // unique peak is a repeating pattern; otherwise the frame does not show it.
+                let kind = if reference.features.len() < settings.min_matches {
+                    FailureKind::LittleTexture
+                } else if ncc >= 0.5 {
+                    FailureKind::Repeats
+                } else if matches.len() >= settings.min_matches {
+                    FailureKind::Inconsistent
+                } else {
+                    FailureKind::NoMatch
+                };
+                let detail = format!("{} features in the region, {why}; direct search found no unique match (best correlation {ncc:.2}, runner-up {runner_up:.2})", reference.features.len());
+                return Err(Failure { kind, detail });
             }
-            let a = align::align(&reference.pyramid, &pyramid, reference.region, class, start, level, &settings.direct).map_err(|e| format!("{why}; {e}"))?;
+            let not_aligned = |detail| Failure { kind: FailureKind::NotAligned, detail };
+            let a = align::align(&reference.pyramid, &pyramid, reference.region, class, start, level, &settings.direct).map_err(|e| not_aligned(format!("{why}; {e}")))?;
             if a.residual > 0.8 {
-                return Err(format!("{why}; direct alignment left a residual of {:.2}", a.residual));
+                return Err(not_aligned(format!("{why}; direct alignment left a residual of {:.2}", a.residual)));
             }
             Ok(Registered { to_ref: (offset * a.warp).inverse(), class, method: Method::Direct, matches: matches.len(), inliers: 0, rms: None, scores: Vec::new() })
         }
@@ -412,7 +507,7 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
 /// Registers every frame of `session` on `focus`; `progress` is called after each frame.
 pub fn register(session: &Session, focus: Region, settings: &Settings, mut progress: impl FnMut(usize, usize)) -> Result<Report, RegisterError> {
     let (dw, dh) = session.detail_size();
-    focus.check(dw, dh)?;
+    focus.check("focus region", (dw, dh), session.frame_size())?;
     let started = Instant::now();
     let detail = session.load_detail()?.to_gray();
     let reference = Reference::new(&detail, session.frame_size(), focus, settings);

@@ -1,0 +1,351 @@
+//! The file system as the user's files meet it: writes that never tear or clobber, reads that
+//! never hang or swallow memory, and the checks that run before any work.
+//!
+//! - [`write_atomic`]: a regular (or new) file is written to an exclusive temporary file
+//!   beside it (`O_EXCL | O_NOFOLLOW`, a random name, so neither a planted file nor a symbolic
+//!   link can redirect it), fsynced, renamed over the target and the folder fsynced: after a
+//!   crash the target holds its old or its new contents, never a mix. A target that is not a
+//!   regular file (a device, a FIFO, `-` for standard output) is written straight to: renaming
+//!   over it would replace the device node with a plain file. The temporary file is
+//!   [`Pending`], so SIGINT and SIGTERM remove it ([`interrupt`]).
+//! - [`read_bounded`] and [`open_regular`]: regular files only (a FIFO would block, a device
+//!   such as `/dev/zero` never ends), at most a stated size. The file is opened with
+//!   `O_NONBLOCK` and checked on the open descriptor, so a FIFO swapped in after a check
+//!   cannot hang the open.
+//! - [`check_paths`]: before any work, outputs are checked against inputs and each other.
+
+pub mod interrupt;
+mod paths;
+
+pub use interrupt::{install, Pending};
+pub use paths::{check_paths, Access, PathUse};
+
+use std::ffi::OsStr;
+use std::fs::{self, File, OpenOptions};
+use std::io::{self, Read, Write};
+use std::os::unix::ffi::OsStrExt;
+use std::os::unix::fs::{FileTypeExt, OpenOptionsExt};
+use std::path::{Path, PathBuf};
+
+/// Errors of file access and of the checks before work; each names the path and, for a
+/// command's own paths, the option it came from.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum FsError {
+    /// The OS refused.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// The OS error.
+        #[source]
+        source: io::Error,
+    },
+    /// A file to read is a folder, a FIFO, a device or a socket.
+    #[error("{path}: is {kind}, not a regular file")]
+    NotRegular {
+        /// The file.
+        path: PathBuf,
+        /// What it is ([`kind_name`]).
+        kind: &'static str,
+    },
+    /// A file to read is larger than what it holds can need.
+    #[error("{path}: {}, more than the {} {what} can be", bytes_text(*.size), bytes_text(*.max))]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// Its size in bytes.
+        size: u64,
+        /// The limit in bytes.
+        max: u64,
+        /// What the file is meant to be (`a session index`).
+        what: &'static str,
+    },
+    /// An output is an input, or another output (the same name, a link or the same inode).
+    #[error("{role} {path} is the same file as {other}: {advice}")]
+    Alias {
+        /// The output's option (`--out`).
+        role: String,
+        /// The path given.
+        path: PathBuf,
+        /// What else it is (`the session's detail image`, `--blend-out`).
+        other: String,
+        /// What to do.
+        advice: &'static str,
+    },
+    /// An input lies inside a folder an output replaces or fills.
+    #[error("{role} {path} holds {other} ({inner}): choose a new folder")]
+    Inside {
+        /// The output folder's option.
+        role: String,
+        /// The folder.
+        path: PathBuf,
+        /// What input it holds.
+        other: String,
+        /// The input's path.
+        inner: PathBuf,
+    },
+    /// An output's folder does not exist or is not a folder.
+    #[error("{role} {path}: {folder} is not an existing folder")]
+    NoFolder {
+        /// The option.
+        role: String,
+        /// The path given.
+        path: PathBuf,
+        /// Its folder.
+        folder: PathBuf,
+    },
+    /// An output's folder cannot be written.
+    #[error("{role} {path}: cannot write into {folder}: {source}")]
+    NotWritable {
+        /// The option.
+        role: String,
+        /// The path given.
+        path: PathBuf,
+        /// Its folder.
+        folder: PathBuf,
+        /// Why (permission denied, read-only file system).
+        #[source]
+        source: io::Error,
+    },
+    /// An output file name is longer than its file system allows.
+    #[error("{role} {path}: the file name is {len} bytes, more than the {max} its file system allows")]
+    NameTooLong {
+        /// The option.
+        role: String,
+        /// The path given.
+        path: PathBuf,
+        /// The name's length in bytes.
+        len: usize,
+        /// The file system's limit.
+        max: usize,
+    },
+    /// An output file is an existing folder, or has no file name (`..`).
+    #[error("{role} {path}: is a folder, not a file name")]
+    IsAFolder {
+        /// The option.
+        role: String,
+        /// The path given.
+        path: PathBuf,
+    },
+}
+
+/// A size for people: bytes up to 10 kB, then MB.
+fn bytes_text(n: u64) -> String {
+    if n < 10_000 { format!("{n} bytes") } else { format!("{:.1} MB", n as f64 / 1e6) }
+}
+
+/// What a file system object is, in words (`a folder`, `a named pipe (FIFO)`).
+pub fn kind_name(t: fs::FileType) -> &'static str {
+    if t.is_dir() {
+        "a folder"
+    } else if t.is_fifo() {
+        "a named pipe (FIFO)"
+    } else if t.is_char_device() {
+        "a character device"
+    } else if t.is_block_device() {
+        "a block device"
+    } else if t.is_socket() {
+        "a socket"
+    } else if t.is_symlink() {
+        "a symbolic link"
+    } else {
+        "a regular file"
+    }
+}
+
+/// Opens `path` for reading if it is a regular file (symbolic links followed) of at most
+/// `max` bytes; `what` names it in the error (`a session index`). Returns the file and its
+/// size.
+pub fn open_regular(path: &Path, max: u64, what: &'static str) -> Result<(File, u64), FsError> {
+    let io = |source| FsError::Io { path: path.to_owned(), source };
+    // O_NONBLOCK: opening a FIFO for reading returns at once instead of waiting for a writer.
+    let file = OpenOptions::new().read(true).custom_flags(libc::O_NONBLOCK).open(path).map_err(io)?;
+    let meta = file.metadata().map_err(io)?;
+    if !meta.is_file() {
+        return Err(FsError::NotRegular { path: path.to_owned(), kind: kind_name(meta.file_type()) });
+    }
+    if meta.len() > max {
+        return Err(FsError::TooLarge { path: path.to_owned(), size: meta.len(), max, what });
+    }
+    Ok((file, meta.len()))
+}
+
+/// Reads a regular file of at most `max` bytes whole ([`open_regular`]); a file that grows
+/// past `max` while it is read is refused too.
+pub fn read_bounded(path: &Path, max: u64, what: &'static str) -> Result<Vec<u8>, FsError> {
+    let (file, len) = open_regular(path, max, what)?;
+    let mut bytes = Vec::with_capacity(len as usize);
+    file.take(max + 1).read_to_end(&mut bytes).map_err(|source| FsError::Io { path: path.to_owned(), source })?;
+    if bytes.len() as u64 > max {
+        return Err(FsError::TooLarge { path: path.to_owned(), size: bytes.len() as u64, max, what });
+    }
+    Ok(bytes)
+}
+
+/// `path`'s folder (`.` for a bare name).
+pub fn parent_of(path: &Path) -> &Path {
+    path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."))
+}
+
+/// The longest file name the file system under `dir` takes (255 where it does not say).
+pub fn name_max(dir: &Path) -> usize {
+    let Ok(c) = std::ffi::CString::new(dir.as_os_str().as_bytes()) else { return 255 };
+    // SAFETY: `c` is a valid NUL-terminated string that outlives the call; pathconf only reads it.
+    let n = unsafe { libc::pathconf(c.as_ptr(), libc::_PC_NAME_MAX) };
+    if n > 0 { n as usize } else { 255 }
+}
+
+/// Bytes a temporary name adds around the target's: `.`, `.`, 16 hex digits, `.tmp`.
+const TEMP_EXTRA: usize = 22;
+
+/// A fresh temporary name for `name`: `.NAME.<16 random hex digits>.tmp`, hidden, and never
+/// longer than 255 bytes (a long target name is cut), so any name that fits fits its
+/// temporary too.
+fn temp_name(name: &OsStr) -> std::ffi::OsString {
+    let bytes = name.as_bytes();
+    let keep = &bytes[..bytes.len().min(255 - TEMP_EXTRA)];
+    let mut out = b".".to_vec();
+    out.extend_from_slice(keep);
+    out.extend_from_slice(format!(".{:016x}.tmp", rand::random::<u64>()).as_bytes());
+    std::os::unix::ffi::OsStringExt::from_vec(out)
+}
+
+/// True for a name [`write_atomic`] gives its temporary files (what a killed writer leaves).
+pub fn is_temp_name(name: &OsStr) -> bool {
+    let b = name.as_bytes();
+    b.len() > TEMP_EXTRA && b[0] == b'.' && b.ends_with(b".tmp") && {
+        let hex = &b[b.len() - 20..b.len() - 4];
+        b[b.len() - 21] == b'.' && hex.iter().all(u8::is_ascii_hexdigit)
+    }
+}
+
+/// Writes `bytes` to `path`: atomically and durably for a regular or new file, straight to
+/// a device, a FIFO or standard output (`-`).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    if path == Path::new("-") {
+        let mut out = io::stdout().lock();
+        out.write_all(bytes)?;
+        return out.flush();
+    }
+    match fs::metadata(path) {
+        Ok(m) if m.is_dir() => return Err(io::Error::new(io::ErrorKind::IsADirectory, "is a folder")),
+        Ok(m) if !m.is_file() => return OpenOptions::new().write(true).open(path)?.write_all(bytes),
+        _ => {}
+    }
+    let name = path.file_name().ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "no file name"))?;
+    let dir = parent_of(path);
+    let (tmp, mut f) = loop {
+        match Pending::create_file(&dir.join(temp_name(name))) {
+            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => continue, // 2^-64: draw again
+            r => break r?,
+        }
+    };
+    f.write_all(bytes)?;
+    f.sync_all()?;
+    drop(f);
+    tmp.rename_to(path)?;
+    sync_dir(dir)
+}
+
+/// Writes `value` as pretty JSON (and a newline) with [`write_atomic`].
+pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), FsError> {
+    let text = serde_json::to_string_pretty(value).expect("reports serialize") + "\n";
+    write_atomic(path, text.as_bytes()).map_err(|source| FsError::Io { path: path.to_owned(), source })
+}
+
+/// Fsyncs a directory, so renames and new entries in it survive a power cut.
+pub fn sync_dir(dir: &Path) -> io::Result<()> {
+    File::open(dir)?.sync_all()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn names(dir: &Path) -> Vec<String> {
+        let mut v: Vec<String> = fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn replaces_contents_and_leaves_no_temp() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("f.json");
+        write_atomic(&p, b"one").unwrap();
+        write_atomic(&p, b"two").unwrap();
+        assert_eq!(fs::read(&p).unwrap(), b"two");
+        assert_eq!(names(dir.path()), ["f.json"]);
+    }
+
+    #[test]
+    fn a_planted_temporary_link_is_not_followed() {
+        // The old fixed temporary name: a link there must not redirect the write.
+        let dir = tempfile::tempdir().unwrap();
+        let victim = dir.path().join("victim");
+        fs::write(&victim, b"precious").unwrap();
+        std::os::unix::fs::symlink(&victim, dir.path().join(".o.png.tmp")).unwrap();
+        write_atomic(&dir.path().join("o.png"), b"new").unwrap();
+        assert_eq!(fs::read(&victim).unwrap(), b"precious");
+        assert_eq!(fs::read(dir.path().join("o.png")).unwrap(), b"new");
+        assert_eq!(names(dir.path()), [".o.png.tmp", "o.png", "victim"]);
+    }
+
+    #[test]
+    fn temporary_names_are_fresh_bounded_and_recognised() {
+        let long = "x".repeat(250);
+        let t = temp_name(OsStr::new(&long));
+        assert_eq!(t.len(), 255);
+        assert!(is_temp_name(&t));
+        let (a, b) = (temp_name(OsStr::new("a.png")), temp_name(OsStr::new("a.png")));
+        assert!(a != b && is_temp_name(&a));
+        assert!(!is_temp_name(OsStr::new(".a.png.tmp")) && !is_temp_name(OsStr::new("detail.png")));
+        // A name 5 bytes short of the limit is written (its temporary name is cut to fit).
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join(format!("{}.json", "n".repeat(245)));
+        write_atomic(&p, b"{}").unwrap();
+        assert_eq!(fs::read(&p).unwrap(), b"{}");
+    }
+
+    #[test]
+    fn devices_and_fifos_are_written_straight_not_replaced() {
+        let dir = tempfile::tempdir().unwrap();
+        write_atomic(Path::new("/dev/null"), b"gone").unwrap();
+        assert!(fs::metadata("/dev/null").unwrap().file_type().is_char_device());
+        let fifo = dir.path().join("pipe");
+        let c = std::ffi::CString::new(fifo.as_os_str().as_bytes()).unwrap();
+        // SAFETY: `c` is a valid NUL-terminated path that outlives the call.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        let reader = {
+            let fifo = fifo.clone();
+            std::thread::spawn(move || fs::read(fifo).unwrap())
+        };
+        write_atomic(&fifo, b"through").unwrap();
+        assert_eq!(reader.join().unwrap(), b"through");
+        assert!(fs::metadata(&fifo).unwrap().file_type().is_fifo());
+        assert_eq!(write_atomic(dir.path(), b"x").unwrap_err().kind(), io::ErrorKind::IsADirectory);
+        assert_eq!(names(dir.path()), ["pipe"]);
+    }
+
+    #[test]
+    fn reads_take_regular_files_of_bounded_size_only() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("f");
+        fs::write(&f, b"12345").unwrap();
+        assert_eq!(read_bounded(&f, 5, "a test file").unwrap(), b"12345");
+        let e = read_bounded(&f, 4, "a test file").unwrap_err();
+        assert!(matches!(e, FsError::TooLarge { size: 5, max: 4, .. }), "{e}");
+        let e = read_bounded(Path::new("/dev/zero"), 1 << 20, "a test file").unwrap_err();
+        assert!(matches!(e, FsError::NotRegular { kind: "a character device", .. }), "{e}");
+        let fifo = dir.path().join("p");
+        let c = std::ffi::CString::new(fifo.as_os_str().as_bytes()).unwrap();
+        // SAFETY: `c` is a valid NUL-terminated path that outlives the call.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        // Returns at once (no writer is ever coming).
+        let e = read_bounded(&fifo, 10, "a test file").unwrap_err();
+        assert!(e.to_string().contains("named pipe"), "{e}");
+        let e = read_bounded(dir.path(), 10, "a test file").unwrap_err();
+        assert!(e.to_string().contains("a folder"), "{e}");
+    }
+}

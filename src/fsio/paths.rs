@@ -1,0 +1,236 @@
+//! The check every command runs on its paths before any work: outputs never alias inputs or
+//! each other, and every output can be written.
+//!
+//! Two paths are the same file when they resolve to the same canonical path (symbolic links,
+//! `..`, a second spelling) or, for files that exist, to the same `(device, inode)` (hard
+//! links, bind mounts). A new file's canonical path is its folder's canonical path joined
+//! with its name. Outputs may only share a character device (two reports into `/dev/null`);
+//! standard output (`-`) is one output at most.
+//!
+//! An output file must be a new file, a regular file (replaced atomically), or a device or
+//! FIFO (written straight); its folder must exist and be writable and its name fit the file
+//! system. An output folder (a new session) must be new or an existing folder, and no input
+//! may lie inside it. All of this is known before a long render starts, so it fails then,
+//! not after it.
+
+use std::ffi::CString;
+use std::fs;
+use std::io;
+use std::os::unix::ffi::OsStrExt;
+use std::os::unix::fs::{FileTypeExt, MetadataExt};
+use std::path::{Path, PathBuf};
+
+use super::{name_max, parent_of, FsError};
+
+/// How a command uses a path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Access {
+    /// An input file.
+    Read,
+    /// An output file.
+    Write,
+    /// An output folder, made or filled (a session).
+    Folder,
+}
+
+/// A path a command reads or writes, and the name the user knows it by.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PathUse {
+    /// The option or the thing (`--out`, `the session's detail image`).
+    pub role: String,
+    /// The path as given.
+    pub path: PathBuf,
+    /// Read, write or fill.
+    pub access: Access,
+}
+
+impl PathUse {
+    /// An input file.
+    pub fn read(role: impl Into<String>, path: impl Into<PathBuf>) -> Self {
+        PathUse { role: role.into(), path: path.into(), access: Access::Read }
+    }
+
+    /// An output file.
+    pub fn write(role: impl Into<String>, path: impl Into<PathBuf>) -> Self {
+        PathUse { role: role.into(), path: path.into(), access: Access::Write }
+    }
+
+    /// An output folder.
+    pub fn folder(role: impl Into<String>, path: impl Into<PathBuf>) -> Self {
+        PathUse { role: role.into(), path: path.into(), access: Access::Folder }
+    }
+}
+
+/// Where a path leads.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct Identity {
+    canonical: PathBuf,
+    /// `(device, inode)` of an existing file.
+    inode: Option<(u64, u64)>,
+    /// An existing character device (outputs may share one).
+    char_device: bool,
+}
+
+impl Identity {
+    fn same(&self, other: &Identity) -> bool {
+        self.canonical == other.canonical || (self.inode.is_some() && self.inode == other.inode)
+    }
+}
+
+fn io_err(path: &Path) -> impl FnOnce(io::Error) -> FsError + '_ {
+    move |source| FsError::Io { path: path.to_owned(), source }
+}
+
+/// Where `path` leads: an existing file's resolved path and inode, or a new file's folder
+/// resolved and its name. `None` for standard output.
+fn identify(path: &Path) -> Result<Option<Identity>, FsError> {
+    if path == Path::new("-") {
+        return Ok(None);
+    }
+    match fs::metadata(path) {
+        Ok(m) => Ok(Some(Identity { canonical: path.canonicalize().map_err(io_err(path))?, inode: Some((m.dev(), m.ino())), char_device: m.file_type().is_char_device() })),
+        Err(e) if e.kind() == io::ErrorKind::NotFound => {
+            let dir = parent_of(path).canonicalize().map_err(io_err(path))?;
+            Ok(Some(Identity { canonical: dir.join(path.file_name().unwrap_or_default()), inode: None, char_device: false }))
+        }
+        Err(e) => Err(io_err(path)(e)),
+    }
+}
+
+/// Can this process create files in `dir` (permission, read-only mounts)?
+fn writable(dir: &Path) -> io::Result<()> {
+    let c = CString::new(dir.as_os_str().as_bytes()).map_err(|_| io::Error::from(io::ErrorKind::InvalidInput))?;
+    // SAFETY: `c` is a valid NUL-terminated string that outlives the call; access only reads it.
+    if unsafe { libc::access(c.as_ptr(), libc::W_OK | libc::X_OK) } == 0 { Ok(()) } else { Err(io::Error::last_os_error()) }
+}
+
+/// An output file or folder's own checks: its folder, its name, what is there now.
+fn check_output(u: &PathUse) -> Result<(), FsError> {
+    let (role, path) = (&u.role, &u.path);
+    if path == Path::new("-") && u.access == Access::Write {
+        return Ok(());
+    }
+    match fs::metadata(path) {
+        Ok(m) if m.is_dir() && u.access == Access::Write => return Err(FsError::IsAFolder { role: role.clone(), path: path.clone() }),
+        Ok(m) if m.is_dir() => return writable(path).map_err(|source| FsError::NotWritable { role: role.clone(), path: path.clone(), folder: path.clone(), source }),
+        Ok(m) if !m.is_file() && u.access == Access::Write => return Ok(()), // a device or FIFO: written straight
+        Ok(_) if u.access == Access::Folder => return Err(FsError::NoFolder { role: role.clone(), path: path.clone(), folder: path.clone() }),
+        _ => {}
+    }
+    let Some(name) = path.file_name() else { return Err(FsError::IsAFolder { role: role.clone(), path: path.clone() }) };
+    let folder = parent_of(path);
+    if !folder.is_dir() {
+        return Err(FsError::NoFolder { role: role.clone(), path: path.clone(), folder: folder.to_owned() });
+    }
+    writable(folder).map_err(|source| FsError::NotWritable { role: role.clone(), path: path.clone(), folder: folder.to_owned(), source })?;
+    let max = name_max(folder);
+    if name.len() > max {
+        return Err(FsError::NameTooLong { role: role.clone(), path: path.clone(), len: name.len(), max });
+    }
+    Ok(())
+}
+
+/// Checks a command's paths before any work: every output can be written where it is asked
+/// to go, no output is an input or another output, and no input lies inside an output
+/// folder. Inputs that do not exist are left to their loaders to report.
+pub fn check_paths(uses: &[PathUse]) -> Result<(), FsError> {
+    let mut seen: Vec<(&PathUse, Option<Identity>)> = Vec::new();
+    for u in uses {
+        if u.access != Access::Read {
+            check_output(u)?;
+        }
+        let id = match (u.access, identify(&u.path)) {
+            (Access::Read, Err(_)) => continue,
+            (_, r) => r?,
+        };
+        for (v, v_id) in &seen {
+            // The error names the output first: the later path, unless that is the input.
+            match (u.access, v.access) {
+                (Access::Read, Access::Read) => {}
+                (Access::Read, _) => conflict(v, v_id, u, &id)?,
+                _ => conflict(u, &id, v, v_id)?,
+            }
+        }
+        seen.push((u, id));
+    }
+    Ok(())
+}
+
+/// Whether output `out` collides with `other` (an input or an earlier output).
+fn conflict(out: &PathUse, out_id: &Option<Identity>, other: &PathUse, other_id: &Option<Identity>) -> Result<(), FsError> {
+    let alias = || {
+        let advice = if other.access == Access::Read { "writing it would destroy an input; choose another name" } else { "give each output its own name" };
+        FsError::Alias { role: out.role.clone(), path: out.path.clone(), other: other.role.clone(), advice }
+    };
+    let (o, i) = match (out_id, other_id) {
+        (None, None) => return Err(alias()), // both standard output
+        (Some(o), Some(i)) => (o, i),
+        _ => return Ok(()),
+    };
+    let within = |inner: &Identity, folder: &Identity| inner.canonical.starts_with(&folder.canonical) && inner.canonical != folder.canonical;
+    if out.access == Access::Folder && within(i, o) {
+        return Err(FsError::Inside { role: out.role.clone(), path: out.path.clone(), other: other.role.clone(), inner: other.path.clone() });
+    }
+    if other.access == Access::Folder && within(o, i) {
+        return Err(FsError::Inside { role: other.role.clone(), path: other.path.clone(), other: out.role.clone(), inner: out.path.clone() });
+    }
+    let shared_device = other.access != Access::Read && o.char_device;
+    if o.same(i) && !shared_device {
+        return Err(alias());
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn outputs_never_alias_inputs_or_each_other() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        fs::write(d.join("in.png"), b"x").unwrap();
+        fs::hard_link(d.join("in.png"), d.join("hard.png")).unwrap();
+        std::os::unix::fs::symlink(d.join("in.png"), d.join("soft.png")).unwrap();
+        fs::create_dir(d.join("sub")).unwrap();
+        let input = PathUse::read("the session's detail image", d.join("in.png"));
+        let check = |out: PathBuf| check_paths(&[input.clone(), PathUse::write("--out", out)]);
+        for alias in [d.join("in.png"), d.join("hard.png"), d.join("soft.png"), d.join("sub/../in.png")] {
+            let e = check(alias.clone()).unwrap_err();
+            assert!(matches!(e, FsError::Alias { .. }) && e.to_string().contains("the session's detail image"), "{alias:?}: {e}");
+        }
+        check(d.join("new.png")).unwrap();
+        let e = check_paths(&[PathUse::write("--out", d.join("o.png")), PathUse::write("--matte-out", d.join("sub/../o.png"))]).unwrap_err();
+        assert!(e.to_string().contains("--matte-out") && e.to_string().contains("its own name"), "{e}");
+        let e = check_paths(&[PathUse::write("--json", "-"), PathUse::write("--report", "-")]).unwrap_err();
+        assert!(matches!(e, FsError::Alias { .. }), "{e}");
+        check_paths(&[PathUse::write("--json", "/dev/null"), PathUse::write("--report", "/dev/null")]).unwrap();
+        // An output folder may not hold an input.
+        let e = check_paths(&[PathUse::read("an image to import", d.join("in.png")), PathUse::folder("--out", d)]).unwrap_err();
+        assert!(matches!(e, FsError::Inside { .. }), "{e}");
+        check_paths(&[PathUse::read("an image to import", d.join("in.png")), PathUse::folder("--out", d.join("sub"))]).unwrap();
+    }
+
+    #[test]
+    fn outputs_are_checked_before_any_work() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let out = |p: PathBuf| check_paths(&[PathUse::write("--report", p)]);
+        assert!(matches!(out(d.join("missing/r.json")).unwrap_err(), FsError::NoFolder { .. }));
+        assert!(matches!(out(d.to_owned()).unwrap_err(), FsError::IsAFolder { .. }));
+        let e = out(d.join(format!("{}.json", "n".repeat(252)))).unwrap_err();
+        assert!(matches!(e, FsError::NameTooLong { len: 257, .. }), "{e}");
+        out(d.join(format!("{}.json", "n".repeat(246)))).unwrap();
+        fs::write(d.join("file"), b"").unwrap();
+        assert!(matches!(out(d.join("file/r.json")).unwrap_err(), FsError::NoFolder { .. }));
+        assert!(matches!(check_paths(&[PathUse::folder("--out", d.join("file"))]).unwrap_err(), FsError::NoFolder { .. }));
+        // Permission bits do not stop root: only check read-only folders as another user.
+        // SAFETY: geteuid has no preconditions.
+        if unsafe { libc::geteuid() } != 0 {
+            let ro = d.join("ro");
+            fs::create_dir(&ro).unwrap();
+            fs::set_permissions(&ro, std::os::unix::fs::PermissionsExt::from_mode(0o555)).unwrap();
+            assert!(matches!(out(ro.join("r.json")).unwrap_err(), FsError::NotWritable { .. }));
+        }
+    }
+}

@@ -1,0 +1,98 @@
+//! A render from a session on disk to files: what `aperture render` and `aperture demo` run.
+//!
+//! Order, so that a mistake costs nothing and a failure leaves what it can: the settings and
+//! every path are checked first (no output may be a session file, the bokeh mask or another
+//! output; every folder must be writable and every name fit), before the long part; each
+//! image is written as it is made (a focus stack of 60 holds one at a time, and what was
+//! written survives an interruption); the report is written even when the render fails
+//! after registration, saying why, with every frame's registration.
+
+use std::path::{Path, PathBuf};
+
+use super::{register_planes, FailedReport, Progress, RenderError, RenderReport, RenderSettings};
+use crate::compose;
+use crate::fsio::{self, PathUse};
+use crate::raster::{io as rio, Rgb};
+use crate::session::Session;
+
+/// Where a render's results go.
+#[derive(Debug, Clone, Default)]
+pub struct Outputs {
+    /// The picture (a focus stack: `NAME-01.EXT`, `NAME-02.EXT`, ... beside it).
+    pub image: PathBuf,
+    /// The blend alone, enlarged to the detail size.
+    pub blend: Option<PathBuf>,
+    /// The matte (white: in focus).
+    pub matte: Option<PathBuf>,
+    /// The JSON report.
+    pub report: Option<PathBuf>,
+}
+
+impl Outputs {
+    /// The image files a render writes: `image`, or a focus stack's numbered names (at
+    /// least two digits, as many as the count needs).
+    pub fn images(&self, focus_stack: Option<usize>) -> Vec<PathBuf> {
+        let Some(n) = focus_stack else { return vec![self.image.clone()] };
+        let stem = self.image.file_stem().unwrap_or_default().to_string_lossy();
+        let ext = self.image.extension().unwrap_or_default().to_string_lossy();
+        let digits = n.to_string().len().max(2);
+        (0..n).map(|k| self.image.with_file_name(format!("{stem}-{:0digits$}.{ext}", k + 1))).collect()
+    }
+
+    /// Every output, for [`fsio::check_paths`].
+    fn uses(&self, focus_stack: Option<usize>) -> Vec<PathUse> {
+        let mut v: Vec<PathUse> = self.images(focus_stack).into_iter().map(|p| PathUse::write("--out", p)).collect();
+        v.extend(self.blend.iter().map(|p| PathUse::write("--blend-out", p)));
+        v.extend(self.matte.iter().map(|p| PathUse::write("--matte-out", p)));
+        v.extend(self.report.iter().map(|p| PathUse::write("--report", p)));
+        v
+    }
+}
+
+/// Renders `session` with `settings` to `outputs`; `inputs` are further files the render
+/// reads (the bokeh mask). `written` hears each image as soon as it is complete. Returns the
+/// report.
+pub fn render_to_files(session: &Session, settings: &RenderSettings, inputs: &[PathUse], outputs: &Outputs, progress: Progress, written: &mut dyn FnMut(&Path)) -> Result<RenderReport, RenderError> {
+    settings.check(session.detail_size(), session.frame_size())?;
+    let images = outputs.images(settings.focus_stack);
+    for p in images.iter().chain(&outputs.blend).chain(&outputs.matte) {
+        rio::format_of(p)?;
+    }
+    let mut uses = session.paths();
+    uses.extend_from_slice(inputs);
+    uses.extend(outputs.uses(settings.focus_stack));
+    fsio::check_paths(&uses)?;
+
+    // A failed render still writes its report, saying why. Should that write fail too (in a
+    // folder found writable a moment ago), the render's own error is the one worth telling.
+    let fail = |error: RenderError, report: FailedReport| -> RenderError {
+        if let Some(p) = &outputs.report {
+            let _ = fsio::write_json(p, &report);
+        }
+        error
+    };
+    let registered = register_planes(session, settings, progress).map_err(|e| {
+        let report = FailedReport::new(&e, session, &settings.regions(), Vec::new());
+        fail(e, report)
+    })?;
+    let reports = registered.reports.clone();
+    let mut save = |k: usize, img: Rgb| -> Result<(), RenderError> {
+        rio::save(&img, &images[k])?;
+        written(&images[k]);
+        Ok(())
+    };
+    let (blend, matte, report) = registered.finish(progress, &mut save).map_err(|e| {
+        let report = FailedReport::new(&e, session, &settings.regions(), reports);
+        fail(e, report)
+    })?;
+    if let Some(p) = &outputs.blend {
+        rio::save(&compose::enlarge(&blend, matte.width(), matte.height()), p)?;
+    }
+    if let Some(p) = &outputs.matte {
+        rio::save(&matte, p)?;
+    }
+    if let Some(p) = &outputs.report {
+        fsio::write_json(p, &report)?;
+    }
+    Ok(report)
+}
