@@ -7,6 +7,7 @@ mod it {
     pub mod kernels;
     pub mod register;
     pub mod render;
+    pub mod safety;
     pub mod session;
     pub mod util;
     // These spawn the `aperture` binary. Under qemu-arm user emulation a test process cannot

@@ -108,12 +108,12 @@ pub(super) fn parse(bytes: &[u8], path: &Path) -> Result<SessionFile, SessionErr
     match value.get("version") {
         Some(v) if v.as_u64() == Some(VERSION as u64) => {}
         Some(Value::Number(n)) => return Err(SessionError::Version { path: path.to_owned(), found: n.to_string() }),
-        Some(v) => return Err(field("version".into(), format!("is {}, not a number (this build reads version {VERSION})", describe(v)))),
-        None => return Err(field("version".into(), format!("is missing (this build reads version {VERSION})"))),
+        Some(v) => return Err(field("\"version\"".into(), format!("is {}, not a number (this build reads version {VERSION})", describe(v)))),
+        None => return Err(field("\"version\"".into(), format!("is missing (this build reads version {VERSION})"))),
     }
     let need = |v: &Value, name: &str, what: &str| match v.get(name) {
         Some(_) => Ok(()),
-        None => Err(field(name.to_owned(), format!("is missing ({what})"))),
+        None => Err(field(format!("\"{name}\""), format!("is missing ({what})"))),
     };
     need(&value, "mode", "how the frames were taken: \"spots\", \"stream\" or \"import\"")?;
     need(&value, "detail", "the detail image's file, width and height")?;
@@ -121,7 +121,7 @@ pub(super) fn parse(bytes: &[u8], path: &Path) -> Result<SessionFile, SessionErr
     need(&value, "complete", "true once the capture finished")?;
     if let Some(d) = value.get("detail").filter(|d| d.is_object()) {
         if let Some(name) = ["file", "width", "height"].into_iter().find(|n| d.get(n).is_none()) {
-            return Err(field(format!("detail.{name}"), "is missing".into()));
+            return Err(field(format!("\"detail.{name}\""), "is missing".into()));
         }
     }
     if let Some(frames) = value.get("frames").and_then(Value::as_array) {

@@ -63,11 +63,11 @@ pub enum SessionError {
         found: String,
     },
     /// A field of the index is missing or of the wrong kind.
-    #[error("{path}: {field:?} {problem}")]
+    #[error("{path}: {field} {problem}")]
     Field {
         /// The index file.
         path: PathBuf,
-        /// The field (`complete`, `frame 3`).
+        /// The field (`"complete"`, `frame 3`).
         field: String,
         /// What is wrong with it.
         problem: String,

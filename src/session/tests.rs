@@ -53,15 +53,122 @@ fn unfinished_writer_leaves_incomplete_session() {
 }
 
 #[test]
-fn writer_refuses_mixed_sizes_and_existing_sessions() {
+fn writer_refuses_mixed_sizes_busy_folders_and_existing_sessions() {
     let dir = tempfile::tempdir().unwrap();
-    let mut w = SessionWriter::create(dir.path(), Mode::Stream, Map::new(), &frame(0), None).unwrap();
+    let create = |mode| SessionWriter::create(dir.path(), mode, Map::new(), &frame(0), None);
+    let mut w = create(Mode::Stream).unwrap();
     w.add_frame(&frame(1), FrameEntry::default()).unwrap();
     let e = w.add_frame(&Rgb::new(4, 4), FrameEntry::default()).unwrap_err();
     assert!(matches!(e, SessionError::Size { found_w: 4, want_w: 8, .. }), "{e}");
     assert_eq!(w.len(), 1);
-    let e = SessionWriter::create(dir.path(), Mode::Stream, Map::new(), &frame(0), None).unwrap_err();
+    // While a writer holds the folder, a second one is refused at once.
+    let e = create(Mode::Import).unwrap_err();
+    assert!(matches!(e, SessionError::Busy { .. }), "{e}");
+    drop(w);
+    // A capture that stopped is kept, by every writer.
+    let before = snapshot(dir.path());
+    for mode in [Mode::Import, Mode::Spots] {
+        let e = create(mode).unwrap_err();
+        assert!(matches!(e, SessionError::KeptCapture { frames: 1, .. }) && e.to_string().contains("kept"), "{e}");
+    }
+    assert_eq!(snapshot(dir.path()), before);
+    let done = tempfile::tempdir().unwrap();
+    write(done.path());
+    let e = SessionWriter::create(done.path(), Mode::Import, Map::new(), &frame(0), None).unwrap_err();
     assert!(matches!(e, SessionError::Exists { .. }), "{e}");
+}
+
+/// Every file under `dir` with its bytes, sorted.
+fn snapshot(dir: &Path) -> Vec<(std::path::PathBuf, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_owned()];
+    while let Some(d) = stack.pop() {
+        for e in fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p.clone());
+                out.push((p, Vec::new()));
+            } else {
+                out.push((p.clone(), fs::read(&p).unwrap()));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn a_users_folder_is_never_written_into() {
+    for name in ["detail.png", "frames", "notes.txt"] {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join(name);
+        if name == "frames" {
+            fs::create_dir(&p).unwrap();
+            fs::write(p.join("0001.png"), b"the user's own").unwrap();
+        } else {
+            fs::write(&p, b"the user's own").unwrap();
+        }
+        let before = snapshot(dir.path());
+        let e = SessionWriter::create(dir.path(), Mode::Import, Map::new(), &frame(0), None).unwrap_err();
+        assert!(matches!(e, SessionError::NotOurs { .. }) && e.to_string().contains(name), "{e}");
+        assert_eq!(snapshot(dir.path()), before, "{name}");
+    }
+    // An empty folder is used; our own temporary debris in it is cleared first.
+    let dir = tempfile::tempdir().unwrap();
+    fs::write(dir.path().join(".session.json.0123456789abcdef.tmp"), b"{").unwrap();
+    SessionWriter::create(dir.path(), Mode::Stream, Map::new(), &frame(0), None).unwrap();
+    let names: Vec<_> = fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+    assert!(names.iter().all(|n| !n.ends_with(".tmp")), "{names:?}");
+}
+
+#[test]
+fn an_import_removes_what_it_made_unless_finished_and_a_stopped_one_is_redone() {
+    let parent = tempfile::tempdir().unwrap();
+    let dir = parent.path().join("s");
+    let mut w = SessionWriter::create(&dir, Mode::Import, Map::new(), &frame(0), None).unwrap();
+    w.add_frame(&frame(1), FrameEntry::default()).unwrap();
+    drop(w);
+    assert!(!dir.exists(), "a failed import leaves nothing");
+    // A user's empty folder stays, empty.
+    fs::create_dir(&dir).unwrap();
+    drop(SessionWriter::create(&dir, Mode::Import, Map::new(), &frame(0), None).unwrap());
+    assert_eq!(fs::read_dir(&dir).unwrap().count(), 0);
+    // What a killed import leaves (no destructor ran): a loadable, incomplete session, with
+    // a temporary file; the next import clears it and starts again.
+    let mut w = SessionWriter::create(&dir, Mode::Import, Map::new(), &frame(0), None).unwrap();
+    w.add_frame(&frame(1), FrameEntry::default()).unwrap();
+    w.add_frame(&frame(2), FrameEntry::default()).unwrap();
+    std::mem::forget(w);
+    fs::write(dir.join("frames/.0003.png.0123456789abcdef.tmp"), b"half").unwrap();
+    let s = Session::load(&dir).unwrap();
+    assert_eq!((s.len(), s.is_complete()), (2, false));
+    let mut w = SessionWriter::create(&dir, Mode::Import, Map::new(), &frame(5), None).unwrap();
+    w.add_frame(&frame(6), FrameEntry::default()).unwrap();
+    let s = w.finish().unwrap();
+    assert_eq!((s.len(), s.is_complete()), (1, true));
+    assert_eq!(s.load_frame(0).unwrap(), frame(6));
+    assert_eq!(fs::read_dir(dir.join("frames")).unwrap().count(), 1);
+    // A capture's writer keeps what it wrote.
+    let cap = parent.path().join("c");
+    let mut w = SessionWriter::create(&cap, Mode::Spots, Map::new(), &frame(0), None).unwrap();
+    w.add_frame(&frame(1), FrameEntry::default()).unwrap();
+    drop(w);
+    assert_eq!(Session::load(&cap).unwrap().len(), 1);
+}
+
+#[test]
+fn incomplete_sessions_are_refused_unless_allowed_and_then_said() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut w = SessionWriter::create(dir.path(), Mode::Stream, Map::new(), &frame(0), None).unwrap();
+    w.add_frame(&frame(1), FrameEntry::default()).unwrap();
+    drop(w);
+    let e = Session::open(dir.path(), false).unwrap_err();
+    assert!(matches!(e, SessionError::Incomplete { frames: 1, .. }) && e.to_string().contains("--allow-incomplete"), "{e}");
+    let s = Session::open(dir.path(), true).unwrap();
+    let warning = s.incomplete_warning().unwrap();
+    assert!(warning.contains("incomplete") && !warning.contains('\n'), "{warning}");
+    let done = tempfile::tempdir().unwrap();
+    assert_eq!(write(done.path()).incomplete_warning(), None);
 }
 
 /// Edits session.json of a fresh valid session and returns the loader's error message.
@@ -107,6 +214,64 @@ fn bad_sessions_say_what_and_where() {
     assert!(matches!(e, SessionError::Json { .. }), "{m}");
     let (e, m) = broken(|d, _| fs::write(d.join("frames/0001.png"), b"garbage").unwrap());
     assert!(matches!(e, SessionError::BadImage { .. }) && m.contains("frame 1") && m.contains("0001.png"), "{m}");
+}
+
+#[test]
+fn index_mistakes_are_named_by_field() {
+    let (e, m) = broken(|_, v| v["version"] = "1".into());
+    assert!(matches!(e, SessionError::Field { .. }) && m.contains("\"version\" is the string \"1\", not a number"), "{m}");
+    let (_, m) = broken(|_, v| v.as_object_mut().unwrap().remove("version").map(drop).unwrap());
+    assert!(m.contains("\"version\" is missing"), "{m}");
+    let (_, m) = broken(|_, v| v.as_object_mut().unwrap().remove("complete").map(drop).unwrap());
+    assert!(m.contains("\"complete\" is missing") && !m.contains("format"), "{m}");
+    let (_, m) = broken(|_, v| v["frames"][1].as_object_mut().unwrap().remove("file").map(drop).unwrap());
+    assert!(m.contains("frame 2") && m.contains("no \"file\"") && !m.contains("format"), "{m}");
+    let (_, m) = broken(|_, v| v["detail"].as_object_mut().unwrap().remove("file").map(drop).unwrap());
+    assert!(m.contains("detail.file") && m.contains("missing"), "{m}");
+    // A byte-order mark (some editors write one) is not an error.
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path());
+    let index = dir.path().join(INDEX);
+    let text = fs::read(&index).unwrap();
+    fs::write(&index, [b"\xEF\xBB\xBF".as_slice(), &text].concat()).unwrap();
+    assert_eq!(Session::load(dir.path()).unwrap().len(), 3);
+}
+
+fn mkfifo(p: &Path) {
+    let c = std::ffi::CString::new(p.to_str().unwrap()).unwrap();
+    // SAFETY: `c` is a valid NUL-terminated path that outlives the call.
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0, "mkfifo");
+}
+
+#[test]
+fn frame_files_that_are_not_images_say_what_they_are() {
+    let (e, m) = broken(|d, _| {
+        fs::remove_file(d.join("frames/0002.png")).unwrap();
+        fs::create_dir(d.join("frames/0002.png")).unwrap();
+    });
+    assert!(matches!(e, SessionError::NotAFile { kind: "a folder", .. }) && m.contains("frame 2"), "{m}");
+    let (_, m) = broken(|d, _| {
+        fs::remove_file(d.join("frames/0003.png")).unwrap();
+        mkfifo(&d.join("frames/0003.png"));
+    });
+    assert!(m.contains("frame 3") && m.contains("named pipe") && !m.contains("missing"), "{m}");
+}
+
+#[test]
+fn an_index_that_never_ends_or_is_huge_is_refused_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    mkfifo(&dir.path().join(INDEX));
+    let e = Session::load(dir.path()).unwrap_err().to_string();
+    assert!(e.contains("named pipe") && e.contains("session.json"), "{e}");
+    let dir = tempfile::tempdir().unwrap();
+    std::os::unix::fs::symlink("/dev/zero", dir.path().join(INDEX)).unwrap();
+    let e = Session::load(dir.path()).unwrap_err().to_string();
+    assert!(e.contains("character device"), "{e}");
+    let dir = tempfile::tempdir().unwrap();
+    let f = fs::File::create(dir.path().join(INDEX)).unwrap();
+    f.set_len(MAX_INDEX + 1).unwrap();
+    let e = Session::load(dir.path()).unwrap_err().to_string();
+    assert!(e.contains("more than") && e.contains("session index"), "{e}");
 }
 
 #[test]

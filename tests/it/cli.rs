@@ -120,40 +120,134 @@ fn listed_frames(s: &Path) -> usize {
     serde_json::from_str::<serde_json::Value>(&text).map_or(0, |v| v["frames"].as_array().map_or(0, Vec::len))
 }
 
+fn signal(child: &std::process::Child, sig: i32) {
+    // SAFETY: kill has no memory preconditions; the pid is our own unreaped child.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0, "kill");
+}
+
+/// Large noisy images (slow to decode, scale and encode: a wide window for the signals).
+fn noisy_folder(n: usize, w: usize, h: usize) -> tempfile::TempDir {
+    let src = tempfile::tempdir().unwrap();
+    for i in 0..n {
+        let img = Rgb::from_fn(w, h, |x, y| {
+            let v = (x as u32).wrapping_mul(2_654_435_761) ^ (y as u32).wrapping_mul(40_503) ^ (i as u32 * 977);
+            [v as u8, (v >> 8) as u8, (v >> 16) as u8]
+        });
+        rio::save(&img, &src.path().join(format!("{i:02}.png"))).unwrap();
+    }
+    src
+}
+
 #[test]
-fn import_killed_after_k_frames_leaves_k_incomplete() {
-    // The (k + 1)-th frame file is a FIFO nobody writes: import blocks opening it, right after
-    // finishing frame k, and is killed there with SIGKILL.
+fn import_killed_after_k_frames_leaves_k_incomplete_and_the_retry_redoes_it() {
+    // Import is stopped (SIGSTOP) as soon as its index lists k frames, the count read, and
+    // killed outright (SIGKILL: no destructor, no handler runs). A FIFO can no longer park
+    // it (FIFOs are skipped unopened), so large frames keep it busy instead.
+    let src = noisy_folder(6, 1600, 1200);
     for k in [1usize, 3] {
-        let src = tempfile::tempdir().unwrap();
-        let img = Rgb::from_fn(40, 30, |x, y| [x as u8, y as u8, 7]);
-        for i in 0..=k {
-            rio::save(&img, &src.path().join(format!("{i:02}.png"))).unwrap();
-        }
-        let fifo = src.path().join(format!("{:02}.png", k + 1));
-        let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
-        // SAFETY: `c` is a valid NUL-terminated path that outlives the call.
-        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0, "mkfifo");
         let out = tempfile::tempdir().unwrap();
         let s = out.path().join("s");
-        let mut child = Command::new(env!("CARGO_BIN_EXE_aperture"))
-            .args(["import", src.path().to_str().unwrap(), "--out", s.to_str().unwrap()])
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
+        let mut child = Command::new(env!("CARGO_BIN_EXE_aperture")).args(["import", src.path().to_str().unwrap(), "--out", s.to_str().unwrap()]).stderr(Stdio::null()).spawn().unwrap();
         let start = Instant::now();
         while listed_frames(&s) < k {
-            assert!(start.elapsed() < Duration::from_secs(60), "import wrote {} of {k} frames", listed_frames(&s));
+            assert!(start.elapsed() < Duration::from_secs(120), "import wrote {} of {k} frames", listed_frames(&s));
             assert!(child.try_wait().unwrap().is_none(), "import ended early");
-            std::thread::sleep(Duration::from_millis(20));
+            std::thread::sleep(Duration::from_millis(2));
         }
-        child.kill().unwrap(); // SIGKILL on Unix
+        signal(&child, libc::SIGSTOP);
+        let m = listed_frames(&s);
+        child.kill().unwrap(); // SIGKILL
         child.wait().unwrap();
         let loaded = Session::load(&s).unwrap();
-        assert_eq!((loaded.len(), loaded.is_complete()), (k, false), "k = {k}");
-        assert_eq!(loaded.load_frame(k - 1).unwrap(), img);
-        assert_eq!(fs::read_dir(s.join("frames")).unwrap().count(), k, "only finished frames on disk");
+        assert!(m >= k && m < 5, "stopped at {m}");
+        assert_eq!((loaded.len(), loaded.is_complete()), (m, false), "k = {k}");
+        for i in 0..m {
+            loaded.load_frame(i).unwrap();
+        }
+        let pngs = fs::read_dir(s.join("frames")).unwrap().filter(|e| !e.as_ref().unwrap().file_name().to_string_lossy().starts_with('.')).count();
+        assert_eq!(pngs, m, "only finished frames under their names");
+        // The retry clears the stopped import and makes the whole session, leaving no debris.
+        let o = aperture(&["import", src.path().to_str().unwrap(), "--out", s.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let again = Session::load(&s).unwrap();
+        assert_eq!((again.len(), again.is_complete()), (5, true));
+        let hidden = |d: &Path| fs::read_dir(d).unwrap().filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().starts_with('.')).count();
+        assert_eq!(hidden(&s) + hidden(&s.join("frames")), 0, "no temporary files left");
     }
+}
+
+/// Every regular file under `dir`: relative name and bytes.
+fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    super::session::snapshot(dir).into_iter().map(|(p, b)| (p.strip_prefix(dir).unwrap().to_string_lossy().into_owned(), b)).collect()
+}
+
+#[test]
+fn twenty_interrupts_at_random_moments_leave_no_debris_and_no_torn_output() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(14);
+    // Render: every output, a focus stack of two; the reference run gives the bytes and the time.
+    let (session, sdir) = super::safety::textured();
+    let focus = super::safety::focus().to_string();
+    let inputs = files(sdir.path());
+    let run_render = |out: &Path| {
+        let p = |n: &str| out.join(n).to_str().unwrap().to_owned();
+        let args = ["render", session.dir().to_str().unwrap(), "--focus", &focus, "--out", &p("o.png"), "--focus-stack", "2", "--blend-out", &p("b.png"), "--matte-out", &p("m.png"), "--report", &p("r.json"), "--quiet"];
+        Command::new(env!("CARGO_BIN_EXE_aperture")).args(args).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap()
+    };
+    let reference = tempfile::tempdir().unwrap();
+    let t0 = Instant::now();
+    assert!(run_render(reference.path()).wait().unwrap().success());
+    let took = t0.elapsed();
+    let want = files(reference.path());
+    assert_eq!(want.iter().map(|f| f.0.as_str()).collect::<Vec<_>>(), ["b.png", "m.png", "o-01.png", "o-02.png", "r.json"]);
+    // Import: a folder of frames; the reference session's files.
+    let src = noisy_folder(6, 400, 300);
+    let sources = files(src.path());
+    let import_to = |s: &Path| Command::new(env!("CARGO_BIN_EXE_aperture")).args(["import", src.path().to_str().unwrap(), "--out", s.to_str().unwrap()]).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    let reference_import = tempfile::tempdir().unwrap();
+    let t0 = Instant::now();
+    assert!(import_to(&reference_import.path().join("s")).wait().unwrap().success());
+    let import_took = t0.elapsed();
+    let want_import = files(&reference_import.path().join("s"));
+
+    use std::os::unix::process::ExitStatusExt;
+    let (mut interrupted, mut finished) = (0, 0);
+    for trial in 0..20 {
+        // Render.
+        let out = tempfile::tempdir().unwrap();
+        let mut child = run_render(out.path());
+        std::thread::sleep(took.mul_f64(rng.random_range(0.0..1.2)));
+        signal(&child, libc::SIGINT);
+        let status = child.wait().unwrap();
+        match (status.code(), status.signal()) {
+            (Some(130), _) | (_, Some(libc::SIGINT)) => interrupted += 1,
+            (Some(0), _) => finished += 1,
+            other => panic!("trial {trial}: render ended with {other:?}"),
+        }
+        for (name, bytes) in files(out.path()) {
+            let whole = want.iter().find(|w| w.0 == name).unwrap_or_else(|| panic!("trial {trial}: debris {name}"));
+            if name == "r.json" {
+                let v: serde_json::Value = serde_json::from_slice(&bytes).unwrap_or_else(|e| panic!("trial {trial}: torn report: {e}"));
+                assert_eq!(v["status"], "ok");
+            } else {
+                assert!(bytes == whole.1, "trial {trial}: {name} is torn or differs");
+            }
+        }
+        assert_eq!(files(sdir.path()), inputs, "trial {trial}: the session is unchanged");
+        // Import.
+        let out = tempfile::tempdir().unwrap();
+        let s = out.path().join("s");
+        let mut child = import_to(&s);
+        std::thread::sleep(import_took.mul_f64(rng.random_range(0.0..1.2)));
+        signal(&child, libc::SIGINT);
+        let status = child.wait().unwrap();
+        match status.code() {
+            Some(0) => assert_eq!(files(&s), want_import, "trial {trial}: a finished import is whole"),
+            _ => assert!(!s.exists(), "trial {trial}: an interrupted import leaves nothing ({status:?})"),
+        }
+        assert_eq!(files(src.path()), sources, "trial {trial}: the sources are unchanged");
+    }
+    eprintln!("render: {interrupted} interrupted, {finished} finished");
 }
 
 #[test]
@@ -229,12 +323,136 @@ fn render_refuses_bad_input_and_writes_nothing() {
         aperture(&args)
     };
     assert_error(&render(chess, &["--focus", "1350,0,100,100"]), &["focus region", "outside", "1400x800"]);
-    assert_error(&render(chess, &["--focus", "970,440,90,160", "--plane", "0,790,10,20"]), &["focus region 0,790,10,20", "outside"]);
+    assert_error(&render(chess, &["--focus", "970,440,90,160", "--plane", "0,790,10,20"]), &["--plane region 0,790,10,20", "outside", "bottom edge"]);
     assert_error(&render(chess, &["--focus", "970,440,90,160", "--bokeh", "heart"]), &["bokeh \"heart\"", "disc, hexagon, star"]);
     assert_error(&render(chess, &["--focus", "970,440,90,160", "--bokeh", garbage.to_str().unwrap()]), &["bokeh mask", "mask.png"]);
     assert_error(&render(chess, &["--focus", "970,440,90,160", "--aperture", "0.01"]), &["no registered frame inside the aperture", "24 registered"]);
-    assert_error(&render(flat.to_str().unwrap(), &["--focus", "50,20,60,40"]), &["no registered frame", "0 registered"]);
-    assert_error(&render(chess, &["--focus", "970,440,90,160", "--focus-stack", "1"]), &["focus stack of 1"]);
+    assert_error(&render(flat.to_str().unwrap(), &["--focus", "50,20,60,40"]), &["no frame registered", "too little texture", "choose a more detailed area"]);
+    assert_error(&render(chess, &["--focus", "970,440,90,160", "--focus-stack", "1"]), &["--focus-stack 1: a focus stack has 2 to 64 images"]);
+    assert_error(&render(chess, &["--focus", "970,440,90,160", "--focus-stack", "18446744073709551615"]), &["2 to 64"]);
     assert_eq!(render(chess, &["--focus", "970,440,0,160"]).status.code(), Some(2));
     assert!(!out.exists(), "an image was written");
+}
+
+#[test]
+fn no_command_overwrites_the_capture() {
+    let (session, sdir) = super::safety::textured();
+    let focus = super::safety::focus().to_string();
+    let s = session.dir().to_str().unwrap().to_owned();
+    let before = files(sdir.path());
+    let out = tempfile::tempdir().unwrap();
+    let o = |n: &str| out.path().join(n).to_str().unwrap().to_owned();
+    let j = |n: &str| format!("{s}/{n}");
+    let cases: Vec<Vec<String>> = vec![
+        vec!["render".into(), s.clone(), "--out".into(), j("detail.png")],
+        vec!["render".into(), s.clone(), "--out".into(), j("frames/0001.png")],
+        vec!["render".into(), s.clone(), "--out".into(), o("a.png"), "--report".into(), j("session.json")],
+        vec!["render".into(), s.clone(), "--out".into(), o("a.png"), "--blend-out".into(), o("a.png"), "--matte-out".into(), o("a.png")],
+        vec!["render".into(), s.clone(), "--out".into(), o("d.png"), "--focus-stack".into(), "2".into(), "--blend-out".into(), o("d-01.png")],
+        vec!["render".into(), s.clone(), "--out".into(), j("detail.png"), "--bokeh".into(), j("detail.png")],
+        vec!["register".into(), s.clone(), "--json".into(), j("session.json")],
+        vec!["demo".into(), "--session".into(), s.clone(), "--out".into(), j("detail.png")],
+    ];
+    for mut args in cases {
+        args.extend(["--focus".into(), focus.clone()]);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        assert_error(&aperture(&args), &["is the same file as"]);
+        assert_eq!(files(sdir.path()), before, "{args:?}: the session is unchanged");
+        assert!(fs::read_dir(out.path()).unwrap().next().is_none(), "{args:?}: nothing written");
+    }
+}
+
+#[test]
+fn devices_fifos_and_stdout_are_written_straight() {
+    let (session, _sdir) = super::safety::textured();
+    let focus = super::safety::focus().to_string();
+    let s = session.dir().to_str().unwrap();
+    let o = aperture(&["register", s, "--focus", &focus, "--json", "-"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("stdout is the report alone");
+    assert_eq!(v["frames"].as_array().map(Vec::len), Some(6));
+    assert!(stderr(&o).contains("6 of 6 frames registered"));
+    let o = aperture(&["register", s, "--focus", &focus, "--json", "/dev/null"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::os::unix::fs::FileTypeExt::is_char_device(&fs::metadata("/dev/null").unwrap().file_type()));
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("report");
+    super::session::mkfifo(&fifo);
+    let reader = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || fs::read(fifo).unwrap())
+    };
+    let o = aperture(&["render", s, "--focus", &focus, "--out", dir.path().join("o.png").to_str().unwrap(), "--report", fifo.to_str().unwrap(), "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&reader.join().unwrap()).unwrap();
+    assert_eq!(v["status"], "ok");
+    assert!(std::os::unix::fs::FileTypeExt::is_fifo(&fs::metadata(&fifo).unwrap().file_type()));
+}
+
+#[test]
+fn incomplete_sessions_are_refused_unless_allowed_and_failures_still_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = painted_aperture::synthetic::Scene::new(7, (240, 160), 2, &[(0.03, 6)]);
+    let s = dir.path().join("s");
+    let mut w = painted_aperture::session::SessionWriter::create(&s, painted_aperture::session::Mode::Stream, Default::default(), &scene.detail(), None).unwrap();
+    for i in 0..3 {
+        w.add_frame(&scene.frame(i), Default::default()).unwrap();
+    }
+    drop(w); // a capture that stopped: incomplete, kept
+    let focus = super::safety::focus().to_string();
+    let out = dir.path().join("o.png");
+    let args = ["render", s.to_str().unwrap(), "--focus", &focus, "--out", out.to_str().unwrap(), "--quiet"];
+    assert_error(&aperture(&args), &["incomplete", "--allow-incomplete"]);
+    let o = aperture(&[&args[..], &["--allow-incomplete"]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).lines().next().unwrap().starts_with("warning: ") && stderr(&o).contains("incomplete"), "{}", stderr(&o));
+    // register: exit 1 when no frame registers, with the report written and the reason said.
+    let flat = dir.path().join("flat");
+    let mut w = painted_aperture::session::SessionWriter::create(&flat, painted_aperture::session::Mode::Spots, Default::default(), &Rgb::from_fn(200, 100, |_, _| [90; 3]), None).unwrap();
+    for _ in 0..2 {
+        w.add_frame(&Rgb::from_fn(100, 50, |_, _| [90; 3]), Default::default()).unwrap();
+    }
+    w.finish().unwrap();
+    let json = dir.path().join("r.json");
+    let o = aperture(&["register", flat.to_str().unwrap(), "--focus", "50,20,60,40", "--json", json.to_str().unwrap()]);
+    assert_error(&o, &["no frame registered", "too little texture", "choose a more detailed area"]);
+    let v: serde_json::Value = serde_json::from_str(&fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["frames"][1]["reason"], "little_texture");
+    // render --report: written though the render fails.
+    let report = dir.path().join("render.json");
+    let o = aperture(&["render", flat.to_str().unwrap(), "--focus", "50,20,60,40", "--out", out.to_str().unwrap(), "--report", report.to_str().unwrap(), "--quiet"]);
+    assert_error(&o, &["too little texture"]);
+    let v: serde_json::Value = serde_json::from_str(&fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!((v["status"].as_str(), v["frames"].as_array().map(Vec::len)), (Some("failed"), Some(2)));
+}
+
+#[test]
+fn import_says_what_it_skipped_and_demo_needs_a_focus_for_another_session() {
+    let src = tempfile::tempdir().unwrap();
+    for i in 0..3 {
+        rio::save(&Rgb::from_fn(30, 20, |x, y| [(x * 8) as u8, (y * 12) as u8, i]), &src.path().join(format!("{i}.png"))).unwrap();
+    }
+    fs::write(src.path().join("notes.txt"), "").unwrap();
+    super::session::mkfifo(&src.path().join("pipe.png"));
+    let out = tempfile::tempdir().unwrap();
+    let s = out.path().join("s");
+    let o = aperture(&["import", src.path().to_str().unwrap(), "--out", s.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.lines().any(|l| l.starts_with("skipped ") && l.contains("notes.txt: not an image type")), "{err}");
+    assert!(err.lines().any(|l| l.contains("pipe.png: a named pipe (FIFO)")), "{err}");
+    // Into the photo folder itself: refused, nothing written there.
+    let before = files(src.path());
+    assert_error(&aperture(&["import", src.path().to_str().unwrap(), "--out", src.path().to_str().unwrap()]), &["--out", "choose a new folder"]);
+    assert_eq!(files(src.path()), before);
+    let o = aperture(&["demo", "--session", s.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--focus"), "{}", stderr(&o));
+}
+
+#[test]
+fn cameras_prints_plain_text() {
+    let o = aperture(&["cameras"]);
+    let all = [o.stdout.as_slice(), o.stderr.as_slice()].concat();
+    assert!(!all.contains(&0x1b), "no terminal colour codes: {}", String::from_utf8_lossy(&all));
 }

@@ -2,9 +2,10 @@
 //! the importer, and an interrupted writer.
 
 use std::fs;
+use std::path::{Path, PathBuf};
 
 use painted_aperture::raster::{io as rio, Rgb};
-use painted_aperture::session::{import, FrameEntry, ImportOptions, Mode, Session, SessionError, SessionWriter};
+use painted_aperture::session::{import, FrameEntry, ImportEvent, ImportOptions, Mode, Session, SessionError, SessionWriter};
 use painted_aperture::synthetic::Scene;
 use serde_json::Map;
 
@@ -55,18 +56,26 @@ fn import_scales_frames_and_records_sources() {
     let dest = out.path().join("s");
     let opts = ImportOptions { detail: Some("b_detail.png".into()), frame_width: 300 };
     let mut seen = Vec::new();
-    let s = import(src.path(), &dest, &opts, |i, n| seen.push((i, n))).unwrap();
+    let mut skipped = Vec::new();
+    let s = import(src.path(), &dest, &opts, |e| match e {
+        ImportEvent::Frame { done, total } => seen.push((done, total)),
+        ImportEvent::Skipped { path, reason } => skipped.push((path.file_name().unwrap().to_owned(), reason)),
+        ImportEvent::Warning(w) => panic!("no warning expected: {w}"),
+    })
+    .unwrap();
     assert_eq!(seen, [(1, 3), (2, 3), (3, 3)]);
+    assert_eq!(skipped.len(), 1);
+    assert!(skipped[0].0 == "notes.txt" && skipped[0].1.contains("not an image type"), "{skipped:?}");
     assert_eq!((s.detail_size(), s.frame_size()), ((900, 300), (300, 100)));
     let sources: Vec<_> = s.frames().iter().map(|f| f.source.clone().unwrap()).collect();
     assert_eq!(sources, ["a0.jpg", "c1.png", "c2.png"]);
     assert_eq!(s.meta().detail.source.as_deref(), Some("b_detail.png"));
     // Never enlarged: a wider --frame-width keeps the frames' own size.
     let opts = ImportOptions { frame_width: 5000, ..ImportOptions::default() };
-    let s = import(src.path(), &out.path().join("t"), &opts, |_, _| {}).unwrap();
+    let s = import(src.path(), &out.path().join("t"), &opts, |_| {}).unwrap();
     assert_eq!((s.frame_size(), s.len()), ((900, 300), 3));
     // The same target twice is refused.
-    let e = import(src.path(), &dest, &ImportOptions::default(), |_, _| {}).unwrap_err();
+    let e = import(src.path(), &dest, &ImportOptions::default(), |_| {}).unwrap_err();
     assert!(matches!(e, SessionError::Exists { .. }), "{e}");
 }
 
@@ -74,13 +83,166 @@ fn import_scales_frames_and_records_sources() {
 fn import_refuses_mixed_sizes_and_empty_folders() {
     let src = tempfile::tempdir().unwrap();
     let out = tempfile::tempdir().unwrap();
-    let e = import(src.path(), &out.path().join("s"), &ImportOptions::default(), |_, _| {}).unwrap_err();
-    assert!(e.to_string().contains("no .png or .jpg"), "{e}");
+    let e = import(src.path(), &out.path().join("s"), &ImportOptions::default(), |_| {}).unwrap_err();
+    assert!(e.to_string().contains("no images import reads (.png, .jpg"), "{e}");
     rio::save(&Rgb::new(20, 10), &src.path().join("1.png")).unwrap();
-    let e = import(src.path(), &out.path().join("s"), &ImportOptions::default(), |_, _| {}).unwrap_err();
+    let e = import(src.path(), &out.path().join("s"), &ImportOptions::default(), |_| {}).unwrap_err();
     assert!(e.to_string().contains("besides the detail"), "{e}");
     rio::save(&Rgb::new(20, 10), &src.path().join("2.png")).unwrap();
     rio::save(&Rgb::new(21, 10), &src.path().join("3.png")).unwrap();
-    let e = import(src.path(), &out.path().join("s"), &ImportOptions::default(), |_, _| {}).unwrap_err();
+    let e = import(src.path(), &out.path().join("s"), &ImportOptions::default(), |_| {}).unwrap_err();
     assert!(e.to_string().contains("3.png") && e.to_string().contains("21x10"), "{e}");
+}
+
+/// Every file under `dir` with its bytes, sorted: to show a folder is unchanged.
+pub fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_owned()];
+    while let Some(d) = stack.pop() {
+        for e in fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            let meta = fs::symlink_metadata(&p).unwrap();
+            if meta.is_dir() {
+                stack.push(p.clone());
+                out.push((p, Vec::new()));
+            } else if meta.is_file() {
+                out.push((p.clone(), fs::read(&p).unwrap()));
+            } else {
+                out.push((p, b"(not a regular file)".to_vec()));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+pub fn mkfifo(p: &Path) {
+    let c = std::ffi::CString::new(p.to_str().unwrap()).unwrap();
+    // SAFETY: `c` is a valid NUL-terminated path that outlives the call.
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0, "mkfifo");
+}
+
+/// A textured picture, different for each `k`.
+fn picture(w: usize, h: usize, k: u8) -> Rgb {
+    Rgb::from_fn(w, h, |x, y| [((x * 7 + y * 3) as u8).wrapping_mul(k + 1), ((x ^ y) as u8).wrapping_add(k), (x * y) as u8 ^ k])
+}
+
+fn events(dir: &Path, out: &Path, opts: &ImportOptions) -> (Result<Session, SessionError>, Vec<String>, Vec<String>) {
+    let (mut skipped, mut warnings) = (Vec::new(), Vec::new());
+    let r = import(dir, out, opts, |e| match e {
+        ImportEvent::Skipped { path, reason } => skipped.push(format!("{}: {reason}", path.file_name().unwrap().to_string_lossy())),
+        ImportEvent::Warning(w) => warnings.push(w),
+        ImportEvent::Frame { .. } => {}
+    });
+    (r, skipped, warnings)
+}
+
+#[test]
+fn import_reads_webp_tiff_and_bmp_and_says_what_it_skipped() {
+    let src = tempfile::tempdir().unwrap();
+    let img = picture(24, 16, 1);
+    rio::save(&img, &src.path().join("a.png")).unwrap();
+    for name in ["b.webp", "c.tif", "d.bmp"] {
+        image::save_buffer(src.path().join(name), img.as_slice(), 24, 16, image::ExtendedColorType::Rgb8).unwrap();
+    }
+    fs::write(src.path().join("e.gif"), b"GIF89a").unwrap();
+    fs::create_dir(src.path().join("f.png")).unwrap();
+    mkfifo(&src.path().join("g.png"));
+    let out = tempfile::tempdir().unwrap();
+    let (r, skipped, warnings) = events(src.path(), &out.path().join("s"), &ImportOptions::default());
+    let s = r.unwrap();
+    let sources: Vec<_> = s.frames().iter().map(|f| f.source.clone().unwrap()).collect();
+    assert_eq!(sources, ["b.webp", "c.tif", "d.bmp"]);
+    for i in 0..3 {
+        assert_eq!(s.load_frame(i).unwrap(), img, "lossless formats decode exactly");
+    }
+    assert_eq!(skipped.len(), 3, "{skipped:?}");
+    assert!(skipped[0].starts_with("e.gif: not an image type") && skipped[1] == "f.png: a folder" && skipped[2] == "g.png: a named pipe (FIFO)", "{skipped:?}");
+    assert!(warnings.is_empty(), "{warnings:?}");
+}
+
+#[test]
+fn import_warns_about_a_detail_that_looks_wrong() {
+    let src = tempfile::tempdir().unwrap();
+    for i in 0..2 {
+        rio::save(&picture(40, 30, 3), &src.path().join(format!("view{i}.png"))).unwrap();
+    }
+    // Middlebury's disparity map sorts first: grey, and nothing like the views.
+    rio::save(&Rgb::from_fn(40, 30, |x, _| [(x * 6) as u8; 3]).to_gray(), &src.path().join("disp1.png")).unwrap();
+    rio::save(&picture(60, 30, 3), &src.path().join("wide.png")).unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let (r, _, warnings) = events(src.path(), &out.path().join("s"), &ImportOptions { detail: Some("disp1.png".into()), ..Default::default() });
+    let e = r.unwrap_err();
+    assert!(e.to_string().contains("wide.png") && e.to_string().contains("60x30"), "frames of two sizes: {e}");
+    assert!(!out.path().join("s").exists(), "refused before anything is written");
+    assert!(warnings.is_empty());
+    fs::remove_file(src.path().join("wide.png")).unwrap();
+    let (r, _, warnings) = events(src.path(), &out.path().join("s"), &ImportOptions::default());
+    r.unwrap();
+    assert_eq!(warnings.len(), 2, "{warnings:?}");
+    assert!(warnings[0].contains("disp1.png") && warnings[0].contains("grey"), "{warnings:?}");
+    assert!(warnings[1].contains("looks unlike") && warnings[1].contains("--detail"), "{warnings:?}");
+    rio::save(&picture(60, 30, 3), &src.path().join("wide.png")).unwrap();
+    fs::remove_file(src.path().join("disp1.png")).unwrap();
+    let (r, _, warnings) = events(src.path(), &out.path().join("t"), &ImportOptions { detail: Some("wide.png".into()), ..Default::default() });
+    r.unwrap();
+    assert!(warnings.iter().any(|w| w.contains("60x30") && w.contains("shape")), "{warnings:?}");
+}
+
+#[test]
+fn import_never_writes_into_a_users_folder_and_a_failure_leaves_nothing() {
+    let src = tempfile::tempdir().unwrap();
+    for i in 0..3 {
+        rio::save(&picture(20, 10, i), &src.path().join(format!("{i}.png"))).unwrap();
+    }
+    let before = snapshot(src.path());
+    // Into the photo folder itself, or a folder of the user's holding a detail.png.
+    let e = import(src.path(), src.path(), &ImportOptions::default(), |_| {}).unwrap_err();
+    assert!(e.to_string().contains("--out") && e.to_string().contains("new folder"), "{e}");
+    let theirs = tempfile::tempdir().unwrap();
+    rio::save(&picture(5, 5, 9), &theirs.path().join("detail.png")).unwrap();
+    let theirs_before = snapshot(theirs.path());
+    let e = import(src.path(), theirs.path(), &ImportOptions::default(), |_| {}).unwrap_err();
+    assert!(matches!(e, SessionError::NotOurs { .. }), "{e}");
+    assert_eq!(snapshot(theirs.path()), theirs_before);
+    // A frame whose header is good and whose data is cut short: the import fails part way
+    // and removes what it made, so the retry (once fixed) succeeds.
+    let cut = src.path().join("2.png");
+    let bytes = fs::read(&cut).unwrap();
+    fs::write(&cut, &bytes[..bytes.len() - 30]).unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let s = out.path().join("s");
+    let e = import(src.path(), &s, &ImportOptions::default(), |_| {}).unwrap_err();
+    assert!(e.to_string().contains("2.png"), "{e}");
+    assert!(!s.exists(), "a failed import leaves nothing");
+    fs::write(&cut, &bytes).unwrap();
+    assert_eq!(snapshot(src.path()), before, "sources unchanged");
+    assert_eq!(import(src.path(), &s, &ImportOptions::default(), |_| {}).unwrap().len(), 2);
+}
+
+#[test]
+fn two_imports_into_one_new_folder_never_mix() {
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    for i in 0..4 {
+        rio::save(&picture(16, 12, 10 + i), &a.path().join(format!("{i}.png"))).unwrap();
+        rio::save(&picture(16, 12, 20 + i), &b.path().join(format!("{i}.png"))).unwrap();
+    }
+    let out = tempfile::tempdir().unwrap();
+    for trial in 0..6 {
+        let s = out.path().join(format!("s{trial}"));
+        let results: Vec<Result<Session, SessionError>> = std::thread::scope(|scope| {
+            let runs: Vec<_> = [a.path(), b.path()].into_iter().map(|src| scope.spawn(|| import(src, &s, &ImportOptions::default(), |_| {}))).collect();
+            runs.into_iter().map(|r| r.join().unwrap()).collect()
+        });
+        let won: Vec<usize> = (0..2).filter(|&i| results[i].is_ok()).collect();
+        assert_eq!(won.len(), 1, "trial {trial}: exactly one wins: {:?}", results.iter().map(|r| r.as_ref().err().map(|e| e.to_string())).collect::<Vec<_>>());
+        let loser = results[1 - won[0]].as_ref().unwrap_err();
+        assert!(matches!(loser, SessionError::Busy { .. } | SessionError::Exists { .. }), "trial {trial}: {loser}");
+        let src = [a.path(), b.path()][won[0]];
+        let s = Session::load(&s).unwrap();
+        assert_eq!(s.load_detail().unwrap(), rio::load_rgb(&src.join("0.png")).unwrap(), "trial {trial}: the winner's detail");
+        for i in 0..3 {
+            assert_eq!(s.load_frame(i).unwrap(), rio::load_rgb(&src.join(format!("{}.png", i + 1))).unwrap(), "trial {trial}: the winner's frames");
+        }
+    }
 }
