@@ -148,3 +148,27 @@ pub fn run(scene: &Scene, session: &Session, presets: &[Preset], repeat: usize, 
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_cache_is_never_the_working_folder_and_a_users_session_is_never_replaced() {
+        assert!(default_cache("bench-session").is_absolute());
+        let dir = tempfile::tempdir().unwrap();
+        let detail = Rgb::from_fn(8, 8, |x, y| [x as u8, y as u8, 0]);
+        let mut w = SessionWriter::create(dir.path(), Mode::Spots, Default::default(), &detail, None).unwrap();
+        w.add_frame(&detail, FrameEntry::default()).unwrap();
+        w.finish().unwrap();
+        let before = std::fs::read(dir.path().join("session.json")).unwrap();
+        let e = cached_session(dir.path(), |_| false, || detail.clone(), 1, |_| detail.clone()).unwrap_err();
+        assert!(matches!(e, SessionError::NotACache { .. }), "{e}");
+        assert_eq!(std::fs::read(dir.path().join("session.json")).unwrap(), before);
+        // Its own cache it makes, reuses and remakes.
+        let cache = dir.path().join("cache");
+        assert!(cached_session(&cache, |_| true, || detail.clone(), 2, |_| detail.clone()).unwrap().1);
+        assert!(!cached_session(&cache, |s| s.len() == 2, || detail.clone(), 2, |_| detail.clone()).unwrap().1);
+        assert!(cached_session(&cache, |s| s.len() == 3, || detail.clone(), 3, |_| detail.clone()).unwrap().1);
+    }
+}

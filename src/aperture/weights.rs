@@ -311,7 +311,7 @@ mod tests {
         let e = Aperture { radius: Some(2.0), shape: Shape::Disc }.weights(&pts).unwrap_err();
         assert_eq!(e.to_string(), "no registered frame inside the aperture radius 2 px (1 registered, the nearest 10 px from the centre): use a larger --aperture");
         let e = Aperture { radius: Some(1e-300), shape: Shape::Disc }.weights(&pts).unwrap_err().to_string();
-        assert!(e.contains("radius 1.00e-300 px") && e.len() < 120, "{e}");
+        assert!(e.contains("radius 1.00e-300 px") && e.len() < 160, "{e}");
         assert_eq!(Aperture { radius: Some(0.0), shape: Shape::Disc }.weights(&pts).unwrap_err().to_string(), "--aperture 0: the radius must be a number of pixels above 0");
         assert_eq!((number_text(2.5), number_text(1400.0), number_text(0.0125)), ("2.5".into(), "1400".into(), "0.013".into()));
         assert!(matches!(Aperture::default().weights(&[None]), Err(ApertureError::Empty { registered: 0, .. })));

@@ -20,7 +20,7 @@ pub enum FailureKind {
     NoMatch,
     /// The region's pattern repeats: several places in the frame fit equally well.
     Repeats,
-    /// Features matched, but agree on no single camera motion.
+    /// The feature fit is degenerate (the matches agree on no usable camera motion).
     Inconsistent,
     /// Alignment did not settle, or left a large residual.
     NotAligned,

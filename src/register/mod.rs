@@ -319,6 +319,27 @@ pub struct Reference {
     region: [f64; 4],
     /// Reference pixels to detail pixels.
     to_detail: DMat3,
+    /// Mean absolute intensity step inside the focus region (grey levels a pixel).
+    texture: f64,
+}
+
+/// Below this mean step (grey levels a pixel, horizontal plus vertical) a region is plain:
+/// sensor noise averaged down to frame size stays under it, any visible pattern is above.
+const PLAIN_REGION: f64 = 3.0;
+
+/// Mean of `|I(x+1, y) - I(x, y)| + |I(x, y+1) - I(x, y)|` over the pixels of `[x0, y0, x1,
+/// y1)` (clamped to the image) that have both neighbours.
+fn mean_gradient(img: &Gray, [x0, y0, x1, y1]: [usize; 4]) -> f64 {
+    let (x1, y1) = (x1.min(img.width().saturating_sub(1)), y1.min(img.height().saturating_sub(1)));
+    let (mut sum, mut n) = (0u64, 0u64);
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let v = img.pixel(x, y)[0] as i32;
+            sum += ((img.pixel(x + 1, y)[0] as i32 - v).unsigned_abs() + (img.pixel(x, y + 1)[0] as i32 - v).unsigned_abs()) as u64;
+            n += 1;
+        }
+    }
+    if n == 0 { 0.0 } else { sum as f64 / n as f64 }
 }
 
 /// Pixel-centre scaling from `from` pixels to `to` pixels per axis:
@@ -352,7 +373,8 @@ impl Reference {
         let region = [a.x + 0.5, a.y + 0.5, b.x - 0.5, b.y - 0.5].map(|v| v.max(0.0));
         let r = [region[0].floor() as usize, region[1].floor() as usize, region[2].ceil() as usize + 1, region[3].ceil() as usize + 1];
         let features = describe_all(&small, features::detect(&small, r, &settings.detector), settings.oriented);
-        Reference { pyramid: Pyramid::new(small, 5), features, region, to_detail }
+        let texture = mean_gradient(&small, r);
+        Reference { pyramid: Pyramid::new(small, 5), features, region, to_detail, texture }
     }
 
     /// Reference features inside the focus region.
@@ -480,18 +502,17 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
             let radius = (gate / (1u32 << level) as f64).ceil() as i32 + 1;
             let (start, ncc, runner_up) = align::search_translation(&reference.pyramid, &pyramid, reference.region, to_crop, level, radius);
             if ncc < 0.5 || ncc - runner_up < 0.05 {
-                // The region's own features say whether it has texture at all; a good but not
-                // unique peak is a repeating pattern; otherwise the frame does not show it.
-                let kind = if reference.features.len() < settings.min_matches {
+                // The region's own intensity steps say whether it has texture at all; a good but not
+                // unique peak is a repeating pattern; otherwise the frame does not show it
+                // (however many chance feature matches there were).
+                let kind = if reference.texture < PLAIN_REGION {
                     FailureKind::LittleTexture
                 } else if ncc >= 0.5 {
                     FailureKind::Repeats
-                } else if matches.len() >= settings.min_matches {
-                    FailureKind::Inconsistent
                 } else {
                     FailureKind::NoMatch
                 };
-                let detail = format!("{} features in the region, {why}; direct search found no unique match (best correlation {ncc:.2}, runner-up {runner_up:.2})", reference.features.len());
+                let detail = format!("mean step {:.1} grey levels in the region, {why}; direct search found no unique match (best correlation {ncc:.2}, runner-up {runner_up:.2})", reference.texture);
                 return Err(Failure { kind, detail });
             }
             let not_aligned = |detail| Failure { kind: FailureKind::NotAligned, detail };

@@ -133,12 +133,16 @@ fn an_import_removes_what_it_made_unless_finished_and_a_stopped_one_is_redone() 
     fs::create_dir(&dir).unwrap();
     drop(SessionWriter::create(&dir, Mode::Import, Map::new(), &frame(0), None).unwrap());
     assert_eq!(fs::read_dir(&dir).unwrap().count(), 0);
-    // What a killed import leaves (no destructor ran): a loadable, incomplete session, with
-    // a temporary file; the next import clears it and starts again.
+    // What a killed import leaves (no destructor ran, the kernel dropped the lock): a
+    // loadable, incomplete session, with a temporary file; the next import clears it.
     let mut w = SessionWriter::create(&dir, Mode::Import, Map::new(), &frame(0), None).unwrap();
     w.add_frame(&frame(1), FrameEntry::default()).unwrap();
     w.add_frame(&frame(2), FrameEntry::default()).unwrap();
-    std::mem::forget(w);
+    w.finish().unwrap();
+    let index = dir.join(INDEX);
+    let mut v: Value = serde_json::from_slice(&fs::read(&index).unwrap()).unwrap();
+    v["complete"] = false.into();
+    fs::write(&index, v.to_string()).unwrap();
     fs::write(dir.join("frames/.0003.png.0123456789abcdef.tmp"), b"half").unwrap();
     let s = Session::load(&dir).unwrap();
     assert_eq!((s.len(), s.is_complete()), (2, false));

@@ -157,13 +157,17 @@ fn claim(dir: &Path, discard: bool, undo: &mut Vec<Pending>) -> Result<File, Ses
     if unsafe { libc::flock(lock.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
         let e = io::Error::last_os_error();
         // A folder made here is another writer's now (it locked first): leave it to it.
-        made.map(Pending::keep);
+        if let Some(p) = made {
+            p.keep();
+        }
         return Err(if e.kind() == io::ErrorKind::WouldBlock { SessionError::Busy { path: dir.to_owned() } } else { io(e) });
     }
     // Still the folder that was locked, not one a failed writer removed and another made again.
     let (now, locked) = (fs::metadata(dir).map_err(io)?, lock.metadata().map_err(io)?);
     if (now.dev(), now.ino()) != (locked.dev(), locked.ino()) {
-        made.map(Pending::keep);
+        if let Some(p) = made {
+            p.keep();
+        }
         return Err(SessionError::Busy { path: dir.to_owned() });
     }
     match made {

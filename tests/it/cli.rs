@@ -212,15 +212,19 @@ fn twenty_interrupts_at_random_moments_leave_no_debris_and_no_torn_output() {
 
     use std::os::unix::process::ExitStatusExt;
     let (mut interrupted, mut finished) = (0, 0);
-    for trial in 0..20 {
+    // Twenty SIGINTs, then three SIGTERMs (the same cleanup, exit status 143).
+    for trial in 0..23 {
+        let sig = if trial < 20 { libc::SIGINT } else { libc::SIGTERM };
         // Render.
         let out = tempfile::tempdir().unwrap();
         let mut child = run_render(out.path());
         std::thread::sleep(took.mul_f64(rng.random_range(0.0..1.2)));
-        signal(&child, libc::SIGINT);
+        signal(&child, sig);
         let status = child.wait().unwrap();
         match (status.code(), status.signal()) {
-            (Some(130), _) | (_, Some(libc::SIGINT)) => interrupted += 1,
+            (Some(c), _) if c == 128 + sig => interrupted += 1,
+            // Before the cleanup thread starts, nothing has been made yet.
+            (_, Some(s)) if s == sig => interrupted += 1,
             (Some(0), _) => finished += 1,
             other => panic!("trial {trial}: render ended with {other:?}"),
         }
@@ -239,11 +243,12 @@ fn twenty_interrupts_at_random_moments_leave_no_debris_and_no_torn_output() {
         let s = out.path().join("s");
         let mut child = import_to(&s);
         std::thread::sleep(import_took.mul_f64(rng.random_range(0.0..1.2)));
-        signal(&child, libc::SIGINT);
+        signal(&child, sig);
         let status = child.wait().unwrap();
-        match status.code() {
-            Some(0) => assert_eq!(files(&s), want_import, "trial {trial}: a finished import is whole"),
-            _ => assert!(!s.exists(), "trial {trial}: an interrupted import leaves nothing ({status:?})"),
+        assert!(status.success() || status.code() == Some(128 + sig) || status.signal() == Some(sig), "trial {trial}: import ended with {status:?}");
+        // Whole, or nothing at all (a signal just after the last write finds it whole).
+        if status.success() || s.exists() {
+            assert_eq!(files(&s), want_import, "trial {trial}: the import is whole ({status:?})");
         }
         assert_eq!(files(src.path()), sources, "trial {trial}: the sources are unchanged");
     }

@@ -190,3 +190,12 @@ fn an_aperture_too_small_for_any_frame_says_how_near_the_nearest_is() {
     assert!(matches!(e, RenderError::Aperture(ApertureError::Empty { registered: 6, .. })), "{m}");
     assert!(m.contains("radius 1.00e-300 px") && m.contains("use a larger --aperture") && m.len() < 160, "{m}");
 }
+
+#[test]
+fn a_mask_that_is_a_fifo_is_refused_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("mask.png");
+    super::session::mkfifo(&fifo);
+    let e = painted_aperture::aperture::Shape::parse(fifo.to_str().unwrap()).unwrap_err().to_string();
+    assert!(e.contains("bokeh mask") && e.contains("named pipe"), "{e}");
+}
