@@ -95,6 +95,9 @@ pub fn import(dir: &Path, out: &Path, opts: &ImportOptions, mut on: impl FnMut(I
     if opts.frame_width == 0 {
         return Err(import_err(dir, "--frame-width must be at least 1".into()));
     }
+    // The folders first (--out the photo folder itself, or a folder inside it is fine; the
+    // photo folder inside --out is not), then each source once they are known.
+    fsio::check_paths(&[PathUse::read("the folder to import", dir), PathUse::folder("--out", out)])?;
     let mut files = list(dir, &mut on)?;
     let detail = match &opts.detail {
         None => files.first().cloned().ok_or_else(|| import_err(dir, format!("no images import reads ({}) in the folder", rio::READABLE)))?,

@@ -86,7 +86,7 @@ fn demo_on_broken(edit: impl FnOnce(&Path)) -> Output {
         fs::copy(&p, s.join("frames").join(p.file_name().unwrap())).unwrap();
     }
     edit(&s);
-    aperture(&["demo", "--session", s.to_str().unwrap(), "--out", dir.path().join("o.png").to_str().unwrap()])
+    aperture(&["demo", "--session", s.to_str().unwrap(), "--focus", "970,440,90,160", "--out", dir.path().join("o.png").to_str().unwrap()])
 }
 
 fn edit_json(s: &Path, f: impl FnOnce(&mut serde_json::Value)) {
@@ -105,12 +105,12 @@ fn bad_sessions_exit_1_with_one_line() {
     assert_error(&demo_on_broken(|s| edit_json(s, |v| v["frames"] = serde_json::json!([]))), &["no frames"]);
     assert_error(&demo_on_broken(|s| edit_json(s, |v| v["frames"][3]["file"] = "../../etc/passwd".into())), &["frame 4", "leaves the session folder"]);
     assert_error(&demo_on_broken(|s| fs::write(s.join("frames/0001.png"), b"\x89PNG truncated").unwrap()), &["frame 1", "0001.png"]);
-    let o = aperture(&["demo", "--session", "/nonexistent-session"]);
+    let o = aperture(&["demo", "--session", "/nonexistent-session", "--focus", "1,1,40,40"]);
     assert_error(&o, &["/nonexistent-session/session.json"]);
     // Nothing was written for a bad session.
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("o.png");
-    let o = aperture(&["demo", "--session", "/nonexistent-session", "--out", out.to_str().unwrap()]);
+    let o = aperture(&["demo", "--session", "/nonexistent-session", "--focus", "1,1,40,40", "--out", out.to_str().unwrap()]);
     assert!(!o.status.success() && !out.exists());
 }
 
@@ -211,7 +211,7 @@ fn twenty_interrupts_at_random_moments_leave_no_debris_and_no_torn_output() {
     let want_import = files(&reference_import.path().join("s"));
 
     use std::os::unix::process::ExitStatusExt;
-    let (mut interrupted, mut finished) = (0, 0);
+    let (mut interrupted, mut finished, mut imports_interrupted) = (0, 0, 0);
     // Twenty SIGINTs, then three SIGTERMs (the same cleanup, exit status 143).
     for trial in 0..23 {
         let sig = if trial < 20 { libc::SIGINT } else { libc::SIGTERM };
@@ -246,13 +246,16 @@ fn twenty_interrupts_at_random_moments_leave_no_debris_and_no_torn_output() {
         signal(&child, sig);
         let status = child.wait().unwrap();
         assert!(status.success() || status.code() == Some(128 + sig) || status.signal() == Some(sig), "trial {trial}: import ended with {status:?}");
+        imports_interrupted += !status.success() as usize;
         // Whole, or nothing at all (a signal just after the last write finds it whole).
         if status.success() || s.exists() {
             assert_eq!(files(&s), want_import, "trial {trial}: the import is whole ({status:?})");
         }
         assert_eq!(files(src.path()), sources, "trial {trial}: the sources are unchanged");
     }
-    eprintln!("render: {interrupted} interrupted, {finished} finished");
+    eprintln!("render: {interrupted} interrupted, {finished} finished; import: {imports_interrupted} interrupted");
+    // The moments are spread over each run's length, so both ends happen (seeded: stable).
+    assert!(interrupted >= 3 && finished >= 1 && imports_interrupted >= 3, "the signals must land mid-run");
 }
 
 #[test]
@@ -448,7 +451,7 @@ fn import_says_what_it_skipped_and_demo_needs_a_focus_for_another_session() {
     assert!(err.lines().any(|l| l.contains("pipe.png: a named pipe (FIFO)")), "{err}");
     // Into the photo folder itself: refused, nothing written there.
     let before = files(src.path());
-    assert_error(&aperture(&["import", src.path().to_str().unwrap(), "--out", src.path().to_str().unwrap()]), &["--out", "choose a new folder"]);
+    assert_error(&aperture(&["import", src.path().to_str().unwrap(), "--out", src.path().to_str().unwrap()]), &["--out", "the folder to import"]);
     assert_eq!(files(src.path()), before);
     let o = aperture(&["demo", "--session", s.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));

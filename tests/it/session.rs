@@ -198,7 +198,7 @@ fn import_never_writes_into_a_users_folder_and_a_failure_leaves_nothing() {
     let before = snapshot(src.path());
     // Into the photo folder itself, or a folder of the user's holding a detail.png.
     let e = import(src.path(), src.path(), &ImportOptions::default(), |_| {}).unwrap_err();
-    assert!(e.to_string().contains("--out") && e.to_string().contains("new folder"), "{e}");
+    assert!(e.to_string().contains("--out") && e.to_string().contains("the folder to import"), "{e}");
     let theirs = tempfile::tempdir().unwrap();
     rio::save(&picture(5, 5, 9), &theirs.path().join("detail.png")).unwrap();
     let theirs_before = snapshot(theirs.path());
