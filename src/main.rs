@@ -185,7 +185,7 @@ fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), Box<dyn 
 
 /// Opens a session for a command: an incomplete one only with `allow_incomplete`, and then
 /// with its warning line.
-fn open_session(dir: &Path, allow_incomplete: bool) -> Result<Session, session::SessionError> {
+fn open_session(dir: &Path, allow_incomplete: bool) -> Result<Session, Box<dyn std::error::Error>> {
     let s = Session::open(dir, allow_incomplete)?;
     if let Some(w) = s.incomplete_warning() {
         eprintln!("warning: {w}");

@@ -177,12 +177,10 @@ mod tests {
     #[test]
     fn create_file_is_exclusive_and_never_follows_links() {
         let dir = tempfile::tempdir().unwrap();
-        let victim = dir.path().join("victim");
-        fs::write(&victim, b"keep").unwrap();
-        std::os::unix::fs::symlink(&victim, dir.path().join("link")).unwrap();
+        let victim = super::super::tests::planted_link(dir.path(), "link");
         assert_eq!(Pending::create_file(&dir.path().join("link")).unwrap_err().kind(), io::ErrorKind::AlreadyExists);
         assert_eq!(Pending::create_file(&victim).unwrap_err().kind(), io::ErrorKind::AlreadyExists);
-        assert_eq!(fs::read(&victim).unwrap(), b"keep");
+        assert_eq!(fs::read(&victim).unwrap(), b"precious");
     }
 
     #[test]

@@ -260,8 +260,23 @@ pub fn sync_dir(dir: &Path) -> io::Result<()> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+
+    /// Makes a FIFO at `p`.
+    pub(crate) fn mkfifo(p: &Path) {
+        let c = std::ffi::CString::new(p.as_os_str().as_bytes()).unwrap();
+        // SAFETY: `c` is a valid NUL-terminated path that outlives the call.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0, "mkfifo");
+    }
+
+    /// A file `victim` in `dir` and a symbolic link `link` to it; returns the victim.
+    pub(crate) fn planted_link(dir: &Path, link: &str) -> PathBuf {
+        let victim = dir.join("victim");
+        fs::write(&victim, b"precious").unwrap();
+        std::os::unix::fs::symlink(&victim, dir.join(link)).unwrap();
+        victim
+    }
 
     fn names(dir: &Path) -> Vec<String> {
         let mut v: Vec<String> = fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
@@ -283,9 +298,7 @@ mod tests {
     fn a_planted_temporary_link_is_not_followed() {
         // The old fixed temporary name: a link there must not redirect the write.
         let dir = tempfile::tempdir().unwrap();
-        let victim = dir.path().join("victim");
-        fs::write(&victim, b"precious").unwrap();
-        std::os::unix::fs::symlink(&victim, dir.path().join(".o.png.tmp")).unwrap();
+        let victim = planted_link(dir.path(), ".o.png.tmp");
         write_atomic(&dir.path().join("o.png"), b"new").unwrap();
         assert_eq!(fs::read(&victim).unwrap(), b"precious");
         assert_eq!(fs::read(dir.path().join("o.png")).unwrap(), b"new");
@@ -314,9 +327,7 @@ mod tests {
         write_atomic(Path::new("/dev/null"), b"gone").unwrap();
         assert!(fs::metadata("/dev/null").unwrap().file_type().is_char_device());
         let fifo = dir.path().join("pipe");
-        let c = std::ffi::CString::new(fifo.as_os_str().as_bytes()).unwrap();
-        // SAFETY: `c` is a valid NUL-terminated path that outlives the call.
-        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        mkfifo(&fifo);
         let reader = {
             let fifo = fifo.clone();
             std::thread::spawn(move || fs::read(fifo).unwrap())
@@ -339,9 +350,7 @@ mod tests {
         let e = read_bounded(Path::new("/dev/zero"), 1 << 20, "a test file").unwrap_err();
         assert!(matches!(e, FsError::NotRegular { kind: "a character device", .. }), "{e}");
         let fifo = dir.path().join("p");
-        let c = std::ffi::CString::new(fifo.as_os_str().as_bytes()).unwrap();
-        // SAFETY: `c` is a valid NUL-terminated path that outlives the call.
-        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        mkfifo(&fifo);
         // Returns at once (no writer is ever coming).
         let e = read_bounded(&fifo, 10, "a test file").unwrap_err();
         assert!(e.to_string().contains("named pipe"), "{e}");

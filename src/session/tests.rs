@@ -6,6 +6,7 @@ use std::path::Path;
 use serde_json::{Map, Value};
 
 use super::*;
+use crate::fsio::tests::mkfifo;
 use crate::raster::Rgb;
 
 fn frame(k: u8) -> Rgb {
@@ -239,12 +240,6 @@ fn index_mistakes_are_named_by_field() {
     let text = fs::read(&index).unwrap();
     fs::write(&index, [b"\xEF\xBB\xBF".as_slice(), &text].concat()).unwrap();
     assert_eq!(Session::load(dir.path()).unwrap().len(), 3);
-}
-
-fn mkfifo(p: &Path) {
-    let c = std::ffi::CString::new(p.to_str().unwrap()).unwrap();
-    // SAFETY: `c` is a valid NUL-terminated path that outlives the call.
-    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0, "mkfifo");
 }
 
 #[test]

@@ -230,14 +230,14 @@ fn two_imports_into_one_new_folder_never_mix() {
     let out = tempfile::tempdir().unwrap();
     for trial in 0..6 {
         let s = out.path().join(format!("s{trial}"));
-        let results: Vec<Result<Session, SessionError>> = std::thread::scope(|scope| {
-            let runs: Vec<_> = [a.path(), b.path()].into_iter().map(|src| scope.spawn(|| import(src, &s, &ImportOptions::default(), |_| {}))).collect();
+        let results: Vec<Result<Session, Box<SessionError>>> = std::thread::scope(|scope| {
+            let runs: Vec<_> = [a.path(), b.path()].into_iter().map(|src| scope.spawn(|| import(src, &s, &ImportOptions::default(), |_| {}).map_err(Box::new))).collect();
             runs.into_iter().map(|r| r.join().unwrap()).collect()
         });
         let won: Vec<usize> = (0..2).filter(|&i| results[i].is_ok()).collect();
         assert_eq!(won.len(), 1, "trial {trial}: exactly one wins: {:?}", results.iter().map(|r| r.as_ref().err().map(|e| e.to_string())).collect::<Vec<_>>());
         let loser = results[1 - won[0]].as_ref().unwrap_err();
-        assert!(matches!(loser, SessionError::Busy { .. } | SessionError::Exists { .. }), "trial {trial}: {loser}");
+        assert!(matches!(loser.as_ref(), SessionError::Busy { .. } | SessionError::Exists { .. }), "trial {trial}: {loser}");
         let src = [a.path(), b.path()][won[0]];
         let s = Session::load(&s).unwrap();
         assert_eq!(s.load_detail().unwrap(), rio::load_rgb(&src.join("0.png")).unwrap(), "trial {trial}: the winner's detail");
