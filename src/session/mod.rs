@@ -1,12 +1,18 @@
 //! The on-disk session (DESIGN.md "Session on disk"): `session.json` beside `detail.png` and
 //! `frames/NNNN.png`.
 //!
-//! [`Session::load`] checks everything before any pixel is read: the JSON, the format name and
-//! version, that there are frames, that every path stays inside the session folder, that each
-//! file exists, and that the image headers have the sizes the session needs. Errors say which
-//! entry and file. [`SessionWriter`] is crash-safe: every file goes through
-//! [`crate::fsio::write_atomic`] and `session.json` is rewritten after each frame, so a
-//! killed capture leaves a loadable session holding every finished frame, marked incomplete.
+//! [`Session::load`] checks everything before any pixel is read: the index is a regular file
+//! of at most [`MAX_INDEX`] bytes (a FIFO or `/dev/zero` is refused at once), the JSON, the
+//! format name and version, every required field by name, that there are frames, that every
+//! path stays inside the session folder, that each file exists and is a regular file, and
+//! that the image headers have the sizes the session needs. Errors say which entry and file.
+//! [`Session::open`] is the commands' door: an incomplete session (its capture or import
+//! stopped) only when asked for, with [`Session::incomplete_warning`] to show.
+//!
+//! [`SessionWriter`] is crash-safe: every file goes through [`crate::fsio::write_atomic`] and
+//! `session.json` is rewritten after each frame, so a killed capture leaves a loadable
+//! session holding every finished frame, marked incomplete. It claims its folder first and
+//! never writes into a user's folder; an import undoes itself when it fails (writer docs).
 
 mod format;
 mod import;

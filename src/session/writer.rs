@@ -47,8 +47,9 @@ pub struct SessionWriter {
 
 impl SessionWriter {
     /// Starts a session in `dir` (made if missing; its parent must exist) with its detail
-    /// image. Refused when `dir` holds anything but nothing, an unfinished import, or our own
-    /// temporary files, and when another writer holds it.
+    /// image. An existing `dir` is used only when it is empty, holds only our temporary
+    /// files, or holds an import that stopped (all cleared first); it is refused when another
+    /// writer holds it (see the module docs).
     pub fn create(dir: &Path, mode: Mode, device: Map<String, Value>, detail: &Rgb, detail_source: Option<String>) -> Result<Self, SessionError> {
         let mut undo = Vec::new();
         let lock = claim(dir, mode == Mode::Import, &mut undo)?;
