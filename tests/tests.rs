@@ -4,6 +4,10 @@
 mod it {
     pub mod camera;
     pub mod data;
+    // Touch through real kernel devices (uinput). Under the `device-test` feature (run inside
+    // the emulated device) a missing /dev/uinput fails it; in a plain run it runs where
+    // /dev/uinput exists and prints that it skipped elsewhere.
+    pub mod device_touch;
     pub mod kernels;
     pub mod register;
     pub mod render;
