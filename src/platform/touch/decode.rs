@@ -477,3 +477,77 @@ pub(super) mod tests {
         assert_eq!(out, [TouchEvent { t_ms: 5, kind: Down, x: 5, y: 0 }]);
     }
 }
+
+#[cfg(test)]
+mod proptests {
+    use super::super::map::Rotation;
+    use super::tests::{abs, id, key, mx, my, report, slot, syn};
+    use super::*;
+    use proptest::prelude::*;
+
+    fn event() -> impl Strategy<Value = InputEvent> {
+        prop_oneof![
+            2 => (-2..12i32).prop_map(slot),
+            3 => (-1..4i32).prop_map(id),
+            4 => (-3000..3000i32).prop_map(mx),
+            4 => (-3000..3000i32).prop_map(my),
+            4 => Just(report()),
+            1 => Just(syn(SynchronizationCode::SYN_DROPPED)),
+            1 => (0..3i32).prop_map(|v| key(KeyCode::BTN_TOUCH, v)),
+            1 => (-3000..3000i32).prop_map(|v| abs(AbsoluteAxisCode::ABS_X, v)),
+        ]
+    }
+
+    fn snapshot(slots: usize) -> impl Strategy<Value = Snapshot> {
+        let contact = (-1..4i32, -3000..3000i32, -3000..3000i32).prop_map(|(id, x, y)| Contact { id, x, y });
+        (-1..12i32, proptest::collection::vec(contact, slots))
+            .prop_map(|(slot, contacts)| Snapshot { slot, contacts })
+    }
+
+    proptest! {
+        /// Whatever a device sends, the output is a well-formed touch: down, moves to new
+        /// pixels, up, again; every point on the screen; times as fed.
+        #[test]
+        fn any_event_stream_decodes_to_well_formed_touches(
+            single in any::<bool>(),
+            events in proptest::collection::vec(event(), 0..200),
+            states in proptest::collection::vec(snapshot(4), 1..4),
+            rotate in proptest::sample::select(Rotation::ALL.to_vec()),
+        ) {
+            let protocol = if single {
+                Protocol::SingleTouch { button: KeyCode::BTN_TOUCH }
+            } else {
+                Protocol::MultiTouch { slots: 4 }
+            };
+            let axes = DeviceAxes {
+                protocol,
+                x: AbsRange { min: -1000, max: 2000 },
+                y: AbsRange { min: 5, max: 900 },
+            };
+            let map = Mapping::new("p", axes.x, axes.y, (37, 23), rotate).unwrap();
+            let mut d = Decoder::new(axes, map, &states[0]);
+            let mut out = Vec::new();
+            for (i, e) in events.iter().enumerate() {
+                if d.feed(e, i as u64, &mut out) == Feed::Resync {
+                    d.resync(&states[i % states.len()], i as u64, &mut out);
+                }
+            }
+            let mut down: Option<(i32, i32)> = None;
+            let mut t = 0;
+            for e in &out {
+                prop_assert!((0..37).contains(&e.x) && (0..23).contains(&e.y), "{e:?}");
+                prop_assert!(e.t_ms >= t);
+                t = e.t_ms;
+                match (e.kind, down) {
+                    (TouchKind::Down, None) => down = Some((e.x, e.y)),
+                    (TouchKind::Move, Some(p)) => {
+                        prop_assert_ne!(p, (e.x, e.y));
+                        down = Some((e.x, e.y));
+                    }
+                    (TouchKind::Up, Some(_)) => down = None,
+                    _ => prop_assert!(false, "{:?} out of order in {out:?}", e.kind),
+                }
+            }
+        }
+    }
+}

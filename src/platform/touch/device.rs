@@ -117,8 +117,9 @@ fn open_node(path: &Path) -> Result<RawDevice, TouchError> {
     let path_buf = path.to_owned();
     RawDevice::open(path).map_err(|source| match source.raw_os_error().map(Errno::from_raw) {
         Some(Errno::EACCES | Errno::EPERM) => TouchError::PermissionDenied { path: path_buf },
-        // The evdev ioctls refused: a file, or another kind of device.
-        Some(Errno::ENOTTY | Errno::EINVAL) => TouchError::NotInput { path: path_buf },
+        // The evdev ioctls refused: a file, or another kind of device (ENOSYS is how
+        // qemu's user-mode emulation refuses an ioctl it does not translate).
+        Some(Errno::ENOTTY | Errno::EINVAL | Errno::ENOSYS) => TouchError::NotInput { path: path_buf },
         _ => TouchError::Open { path: path_buf, source },
     })
 }

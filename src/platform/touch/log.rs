@@ -370,3 +370,50 @@ mod tests {
         assert!(matches!(read_log(&fifo, (8, 8)), Err(TouchError::LogNotFile { .. })));
     }
 }
+
+#[cfg(test)]
+mod proptests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn events() -> impl Strategy<Value = Vec<TouchEvent>> {
+        let kind = proptest::sample::select(vec![TouchKind::Down, TouchKind::Move, TouchKind::Up]);
+        let one = (0..100_000u64, kind, 0..640i32, 0..480i32);
+        proptest::collection::vec(one, 0..50).prop_map(|v| {
+            let mut t = 0;
+            v.into_iter()
+                .map(|(dt, kind, x, y)| {
+                    t += dt;
+                    TouchEvent { t_ms: t, kind, x, y }
+                })
+                .collect()
+        })
+    }
+
+    proptest! {
+        #[test]
+        fn written_logs_parse_back_equal(events in events()) {
+            let dir = tempfile::tempdir().unwrap();
+            let path = dir.path().join("touch.log");
+            let mut log = TouchLog::create(&path).unwrap();
+            for e in &events {
+                log.append(e).unwrap();
+            }
+            log.finish().unwrap();
+            prop_assert_eq!(read_log(&path, (640, 480)).unwrap(), events);
+        }
+
+        /// Arbitrary bytes are a one-line error or events that keep the log's rules, never a
+        /// panic.
+        #[test]
+        fn any_bytes_parse_or_fail_cleanly(bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
+            match parse_log(Path::new("f"), &bytes, (640, 480)) {
+                Ok(events) => {
+                    prop_assert!(events.windows(2).all(|w| w[0].t_ms <= w[1].t_ms));
+                    prop_assert!(events.iter().all(|e| (0..640).contains(&e.x) && (0..480).contains(&e.y)));
+                }
+                Err(e) => prop_assert!(!e.to_string().contains('\n'), "{e}"),
+            }
+        }
+    }
+}

@@ -262,3 +262,44 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod proptests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Any range, value, screen and rotation lands on the screen; along each raw axis the
+        /// screen coordinate moves one way only.
+        #[test]
+        fn any_value_maps_onto_the_screen_monotonically(
+            (min, max) in (any::<i32>(), any::<i32>()).prop_filter("a range", |(a, b)| a < b),
+            v in any::<i32>(),
+            dv in 0..1_000_000i32,
+            w in 1..2000usize,
+            h in 1..2000usize,
+            r in proptest::sample::select(Rotation::ALL.to_vec()),
+        ) {
+            let range = AbsRange { min, max };
+            let m = Mapping::new("p", range, range, (w, h), r).unwrap();
+            let (x, y) = m.map(v, v);
+            prop_assert!((0..w as i32).contains(&x) && (0..h as i32).contains(&y));
+            let v2 = v.saturating_add(dv);
+            let (ax, ay) = (m.map(v2, min), m.map(min, v2));
+            let (bx, by) = (m.map(v, min), m.map(min, v));
+            // One raw axis moves one screen coordinate; which one and which way is the
+            // rotation's (its table).
+            let (sx, sy): ((i32, i32), (i32, i32)) = match r {
+                Rotation::R0 => ((1, 0), (0, 1)),
+                Rotation::R90 => ((0, 1), (-1, 0)),
+                Rotation::R180 => ((-1, 0), (0, -1)),
+                Rotation::R270 => ((0, -1), (1, 0)),
+            };
+            let along = |a: (i32, i32), b: (i32, i32), s: (i32, i32)| {
+                (a.0 - b.0) * s.0 + (a.1 - b.1) * s.1 >= 0 && (a.0 - b.0) * s.1 == 0 && (a.1 - b.1) * s.0 == 0
+            };
+            prop_assert!(along(ax, bx, sx), "raw x: {bx:?} -> {ax:?}");
+            prop_assert!(along(ay, by, sy), "raw y: {by:?} -> {ay:?}");
+        }
+    }
+}

@@ -74,7 +74,8 @@ impl<S: EventSource> EvdevTouch<S> {
     /// Decodes what was read into `pending`, stamps capped at `ceiling_ms`.
     fn decode(&mut self, ceiling_ms: u64) -> Result<(), TouchError> {
         let mut out = Vec::new();
-        for (t, ev) in std::mem::take(&mut self.raw).drain(..) {
+        let mut raw = std::mem::take(&mut self.raw);
+        for (t, ev) in raw.drain(..) {
             // Capped (an event read during this call may carry a time after the caller's
             // now) and never before an earlier stamp.
             let t = t.min(ceiling_ms).max(self.last_ms);
@@ -84,6 +85,7 @@ impl<S: EventSource> EvdevTouch<S> {
                 self.decoder.resync(&state, t, &mut out);
             }
         }
+        self.raw = raw;
         self.pending.extend(out);
         Ok(())
     }
