@@ -164,6 +164,9 @@ fn uinput_touchscreen_is_found_mapped_resynced_and_its_removal_reported() {
     while let Some(e) = t.wait(300).unwrap() {
         events.push(e);
     }
+    // 2002 frames unread: fewer events read means the kernel dropped some (SYN_DROPPED).
+    eprintln!("{} events read back after 2002 frames emitted unread", events.len());
+    assert!(events.len() < 2000, "the kernel's queue did not overflow: no resync was exercised");
     // The down was dropped with the rest (the state read back shows a finger new to the
     // decoder) or read before the drop; either way it comes first, the finger is followed to
     // its last place, and nothing lifted it.

@@ -100,12 +100,13 @@ impl<S: EventSource> Touch for EvdevTouch<S> {
     }
 
     fn wait(&mut self, timeout_ms: u64) -> Result<Option<TouchEvent>, TouchError> {
-        let deadline = Instant::now() + Duration::from_millis(timeout_ms);
+        // None: beyond what the clock can hold, as good as for ever.
+        let deadline = Instant::now().checked_add(Duration::from_millis(timeout_ms));
         loop {
             if let Some(e) = self.pending.pop_front() {
                 return Ok(Some(e));
             }
-            let left = deadline.saturating_duration_since(Instant::now());
+            let left = deadline.map_or(Duration::MAX, |d| d.saturating_duration_since(Instant::now()));
             if !self.source.wait(left)? {
                 return Ok(None);
             }
@@ -331,7 +332,8 @@ mod tests {
             .batch(9, &[key(KeyCode::BTN_TOUCH, 1), report()])
             .batch(12, &[key(KeyCode::BTN_TOUCH, 0), report()]);
         let mut t = EvdevTouch::new(script, tablet(), (100, 100), Rotation::R0).unwrap();
-        let e = t.wait(1000).unwrap().unwrap();
+        // Any timeout, however long.
+        let e = t.wait(u64::MAX).unwrap().unwrap();
         assert_eq!((e.t_ms, e.kind, e.x), (9, Down, 10));
         assert_eq!(t.wait(1000).unwrap().map(|e| e.kind), Some(Up));
         assert_eq!(t.wait(1000).unwrap(), None);
