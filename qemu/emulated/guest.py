@@ -43,7 +43,8 @@ class GuestError(Exception):
 
 def qemu_args(image, share=None, qmp=None, display="none", vimc=True, app=False, loop=True, memory=512):
     """The qemu-system-arm command line booting `image` (an image.Image)."""
-    params = ["console=ttyAMA0", "quiet", "loglevel=3", "panic=-1",
+    # The kernel's messages stay on the console (the log) until /init quiets it for the app.
+    params = ["console=ttyAMA0", "panic=-1",
               f"aperture.console={'loop' if loop else 'shell'}", f"aperture.app={int(app)}",
               f"aperture.vimc={int(vimc)}"]
     args = ["qemu-system-arm", "-M", "virt,highmem=off", "-cpu", "cortex-a15", "-m", str(memory),
@@ -63,6 +64,27 @@ def qemu_args(image, share=None, qmp=None, display="none", vimc=True, app=False,
     if qmp is not None:
         args += ["-qmp", f"unix:{qmp},server=on,wait=off"]
     return args + ["-append", " ".join(params)]
+
+
+def boot_script(image, default_display="gtk"):
+    """A shell script that boots `image` (files beside the script) for a person: the app on
+    the screen, the serial console (a root shell) on the terminal."""
+    args = qemu_args(image, display="@DISPLAY@", app=True, loop=False)
+    args[args.index("stdio,id=console,signal=off")] = "stdio,id=console,mux=on,signal=off"
+    line = " ".join(shlex.quote(a) for a in args)
+    line = line.replace(shlex.quote(str(image.vmlinuz)), '"$here/vmlinuz"')
+    line = line.replace(shlex.quote(str(image.initrd)), '"$here/initrd.img"')
+    line = line.replace("@DISPLAY@", '"${1:-%s}"' % default_display)
+    return f"""#!/bin/sh
+# Boots the painted-aperture device image (Debian armmp kernel, initramfs with the app,
+# libcamera and the vimc camera) on qemu-system-arm -M virt: the app comes up on the screen
+# (800x480; touch by clicking), this terminal is the device's console (a root shell).
+#   ./boot [DISPLAY]   DISPLAY: {default_display} (default; Debian: qemu-system-arm and qemu-system-gui),
+#                      sdl, vnc=127.0.0.1:1 (then a VNC viewer on port 5901), none
+# End it with `poweroff -f` in the shell, or Ctrl-A x.
+here=$(cd "$(dirname "$0")" && pwd)
+exec {line}
+"""
 
 
 class Guest:

@@ -11,6 +11,7 @@ the versions that went in, so a second build only appends the app and the script
   base-KEY.cpio              busybox, libraries, libcamera IPA, modules (KEY: a hash of versions)
 """
 
+import fcntl
 import hashlib
 import json
 import re
@@ -251,8 +252,8 @@ def placeholder():
             row += bytes((rgb[2], rgb[1], rgb[0], 0))
         rows.append(bytes(row))
     data = b"".join(rows)
-    CACHE.mkdir(parents=True, exist_ok=True)
-    path.write_bytes(data)
+    path.with_suffix(".part").write_bytes(data)
+    path.with_suffix(".part").rename(path)
     return data
 
 
@@ -268,8 +269,13 @@ def build(out_dir, app=None, compress=False):
     """Writes OUT_DIR/vmlinuz and OUT_DIR/initrd.img: the cached base plus the app (an ARM
     `aperture` binary, optional) and the guest scripts. `compress` gzips the initrd (smaller to
     ship, about a second slower to boot)."""
-    k = kernel()
-    base_path, sonames = base(k)
+    CACHE.mkdir(parents=True, exist_ok=True)
+    # Several worktrees' scripts may build at once: one builds the cache, the others wait.
+    with open(CACHE / "lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        k = kernel()
+        base_path, sonames = base(k)
+        pixels = placeholder()
     if app is not None:
         missing = [s for s in _needed(app) if s not in sonames]
         if missing:
@@ -285,7 +291,7 @@ def build(out_dir, app=None, compress=False):
         a.directory("etc/aperture")
         a.file("etc/aperture/start", (GUEST / "start").read_bytes(), 0o755)
         a.directory("usr/share/aperture")
-        a.file("usr/share/aperture/placeholder.bgrx", placeholder())
+        a.file("usr/share/aperture/placeholder.bgrx", pixels)
         if app is not None:
             a.directory("usr/bin")
             a.file("usr/bin/aperture", Path(app).read_bytes(), 0o755)
