@@ -44,7 +44,8 @@ class GuestError(Exception):
 def qemu_args(image, share=None, qmp=None, display="none", vimc=True, app=False, loop=True, memory=512):
     """The qemu-system-arm command line booting `image` (an image.Image)."""
     # The kernel's messages stay on the console (the log) until /init quiets it for the app.
-    params = ["console=ttyAMA0", "panic=-1",
+    # cryptomgr.notests: the crypto self-tests take 3-5 s of an emulated boot.
+    params = ["console=ttyAMA0", "panic=-1", "cryptomgr.notests",
               f"aperture.console={'loop' if loop else 'shell'}", f"aperture.app={int(app)}",
               f"aperture.vimc={int(vimc)}"]
     args = ["qemu-system-arm", "-M", "virt,highmem=off", "-cpu", "cortex-a15", "-m", str(memory),
@@ -103,6 +104,8 @@ class Guest:
         self._eof = False
         self._proc = None
         self.started = None
+        # When the guest's ready marker arrived (monotonic clock).
+        self.ready_at = None
 
     def __enter__(self):
         self.started = time.monotonic()
@@ -130,6 +133,8 @@ class Guest:
             self._log.flush()
             with self._cond:
                 self._buf += chunk.decode("utf-8", "replace").replace("\r", "")
+                if self.ready_at is None and READY in self._buf[-len(chunk) - len(READY):]:
+                    self.ready_at = time.monotonic()
                 self._cond.notify_all()
         self._proc.wait()
         with self._cond:
@@ -158,7 +163,7 @@ class Guest:
             i = buf.find(READY, self._seen)
             return None if i < 0 else i + len(READY)
         self._seen = self._wait("boot", ready, timeout)
-        return time.monotonic() - self.started
+        return (self.ready_at or time.monotonic()) - self.started
 
     def run(self, command, timeout, step=None, output=None):
         """Runs one shell command in the guest (working directory: the shared folder) and

@@ -294,7 +294,12 @@ def build(out_dir, app=None, compress=False):
         a.file("usr/share/aperture/placeholder.bgrx", pixels)
         if app is not None:
             a.directory("usr/bin")
-            a.file("usr/bin/aperture", Path(app).read_bytes(), 0o755)
+            # Without its DWARF (the release profile keeps line tables): half the initramfs
+            # otherwise, and unpacked on every boot. Symbols stay, for backtraces.
+            stripped = out_dir / "aperture.stripped"
+            _sh(f"{MULTIARCH}-strip --strip-debug -o '{stripped}' '{app}'")
+            a.file("usr/bin/aperture", stripped.read_bytes(), 0o755)
+            stripped.unlink()
         a.close()
     if compress:
         _sh(f"gzip -n -6 < '{initrd.with_suffix('.part')}' > '{initrd}' && rm '{initrd.with_suffix('.part')}'")
