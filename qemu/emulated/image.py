@@ -4,7 +4,8 @@ they need, the drivers the app uses (virtio screen, tablet and 9p, evdev, uinput
 libcamera's virtual camera, built here for that exact kernel (Debian does not ship it).
 
 Everything comes from Debian's packages through apt: the kernel, headers, kbuild and source
-(for vimc), busybox-static and libcamera-ipa are downloaded; the armhf libraries are the
+(for vimc), busybox-static, libcamera-ipa and v4l-utils (v4l2-ctl, media-ctl) with the
+libraries it needs that are not installed are downloaded; the other armhf libraries are the
 multiarch ones cross/setup installed. What takes time is cached under target/device, keyed by
 the versions that went in, so a second build only appends the app and the scripts:
   kernel-ABI_VERSION/        vmlinuz and the selected modules (with vimc.ko)
@@ -30,6 +31,9 @@ GUEST = ROOT / "qemu" / "guest"
 MULTIARCH = "arm-linux-gnueabihf"
 # Drivers /init loads, each with what it depends on (modules.dep decides).
 MODULES = ["virtio_mmio", "virtio_gpu", "virtio_input", "evdev", "uinput", "9pnet_virtio", "9p", "vimc"]
+# Programs from Debian's armhf packages the image carries besides busybox: V4L2 and media
+# controller tools, to look at and measure the camera below libcamera.
+TOOLS = {"v4l-utils": ["usr/bin/v4l2-ctl", "usr/bin/media-ctl"]}
 # The screen the emulated device has (guest.py gives virtio-gpu this size).
 SCREEN = (800, 480)
 # kmod's depmod; /usr/sbin is not on every user's PATH.
@@ -62,25 +66,61 @@ class Kernel:
     modules: Path  # holds lib/modules/ABI
 
 
-def kernel():
-    """The armmp kernel apt would install, with vimc built for it; cached."""
+def _apt_state():
+    """Changes whenever apt's lists or the installed packages do."""
+    files = [Path("/var/lib/dpkg/status"), *sorted(Path("/var/lib/apt/lists").glob("*Packages*"))]
+    return hashlib.sha256(" ".join(f"{f}:{f.stat().st_mtime_ns}" for f in files).encode()).hexdigest()
+
+
+def resolve():
+    """The packages and versions that go into the image, as apt's lists and the installed
+    packages say; remembered until either changes (apt calls are slow, Debian's container
+    images turn apt's cache off)."""
+    memo = CACHE / "resolved.json"
+    state = _apt_state()
+    if memo.exists():
+        r = json.loads(memo.read_text())
+        if r.get("state") == state:
+            return r
     image_pkg = next((d for d in apt.depends("linux-image-armmp:armhf") if d.startswith("linux-image-")), None)
     if image_pkg is None:
         raise ImageError("linux-image-armmp:armhf names no kernel package (apt-get update?)")
     abi = image_pkg[len("linux-image-"):]
-    version = apt.candidate(f"{image_pkg}:armhf")
-    out = CACHE / f"kernel-{abi}_{version}"
-    k = Kernel(abi, version, out / "vmlinuz", out / "modules")
-    if (out / "done").exists():
-        return k
-
     headers = f"linux-headers-{abi}"
     deps = apt.depends(f"{headers}:armhf")
     common = next((d for d in deps if d.endswith("-common")), None)
     kbuild = next((d for d in deps if d.startswith("linux-kbuild-")), None)
     if not common or not kbuild:
         raise ImageError(f"{headers}: no -common or linux-kbuild dependency in apt's lists")
-    source = "linux-source-" + kbuild[len("linux-kbuild-"):]
+    camera_pkg = next((d for d in apt.depends("libcamera-dev:armhf") if d.startswith("libcamera0")), None)
+    camera = camera_pkg and apt.installed(f"{camera_pkg}:armhf")
+    if not camera:
+        raise ImageError("libcamera for armhf is not installed (run cross/setup)")
+    # The tools and what they need that this machine has not installed for armhf.
+    tools, todo = {}, list(TOOLS)
+    while todo:
+        name = todo.pop()
+        if name in tools or (name not in TOOLS and apt.installed(f"{name}:armhf")):
+            continue
+        tools[name] = apt.candidate(f"{name}:armhf")
+        todo += apt.depends(f"{name}:armhf")
+    r = {"state": state, "image": image_pkg, "abi": abi, "kernel": apt.candidate(f"{image_pkg}:armhf"),
+         "headers": headers, "common": common, "kbuild": kbuild, "source": "linux-source-" + kbuild[len("linux-kbuild-"):],
+         "camera": camera, "busybox": apt.candidate("busybox-static:armhf"), "tools": tools}
+    CACHE.mkdir(parents=True, exist_ok=True)
+    memo.write_text(json.dumps(r, indent=1) + "\n")
+    return r
+
+
+def kernel(r):
+    """The armmp kernel apt would install (`r`: resolve()), with vimc built for it; cached."""
+    abi, version, image_pkg = r["abi"], r["kernel"], r["image"]
+    out = CACHE / f"kernel-{abi}_{version}"
+    k = Kernel(abi, version, out / "vmlinuz", out / "modules")
+    if (out / "done").exists():
+        return k
+
+    headers, common, kbuild, source = r["headers"], r["common"], r["kbuild"], r["source"]
     work = CACHE / f"work-{abi}"
     shutil.rmtree(work, ignore_errors=True)
     say(f"downloading kernel {abi} {version} with headers, kbuild and {source} (for vimc)")
@@ -145,14 +185,14 @@ def _needed(path):
 LIB_DIRS = [Path("/usr/lib") / MULTIARCH, Path("/lib") / MULTIARCH]
 
 
-def _library_closure(roots):
-    """soname -> file on this machine, for every library `roots` need, transitively."""
+def _library_closure(roots, dirs):
+    """soname -> file, searched in `dirs`, for every library `roots` need, transitively."""
     found, todo = {}, list(roots)
     while todo:
         for soname in _needed(todo.pop()):
             if soname in found:
                 continue
-            path = next((d / soname for d in LIB_DIRS if (d / soname).exists()), None)
+            path = next((d / soname for d in dirs if (d / soname).exists()), None)
             if path is None:
                 raise ImageError(f"armhf library {soname} not installed (cross/setup installs libcamera-dev:armhf)")
             found[soname] = path.resolve()
@@ -160,30 +200,29 @@ def _library_closure(roots):
     return found
 
 
-def base(k):
-    """The cached initramfs part that changes only with package versions; returns its path and
-    the sonames it holds."""
-    camera_pkg = next((d for d in apt.depends("libcamera-dev:armhf") if d.startswith("libcamera0")), None)
-    camera = camera_pkg and apt.installed(f"{camera_pkg}:armhf")
-    if not camera:
-        raise ImageError("libcamera for armhf is not installed (run cross/setup)")
-    busybox = apt.candidate("busybox-static:armhf")
+def base(r, k):
+    """The cached initramfs part that changes only with package versions (`r`: resolve(), `k`:
+    kernel()); returns its path and the sonames it holds."""
+    camera, busybox = r["camera"], r["busybox"]
     ipa_tree = _unpacked("libcamera-ipa", camera)
     ipa_dir = ipa_tree / "usr/lib" / MULTIARCH / "libcamera"
-    roots = [Path(f"/usr/lib/{MULTIARCH}/libcamera.so.{camera.split('-')[0]}")]
+    trees = {name: _unpacked(name, version) for name, version in sorted(r["tools"].items())}
+    dirs = LIB_DIRS + [t / "usr/lib" / MULTIARCH for t in trees.values()]
+    tools = [trees[name] / path for name, paths in TOOLS.items() for path in paths]
+    roots = [Path(f"/usr/lib/{MULTIARCH}/libcamera.so.{camera.split('-')[0]}"), *tools]
     roots += [p for p in sorted(ipa_dir.iterdir()) if not p.name.endswith(".sign")]
     # What a Rust program links (libc, libm, libgcc_s, the C++ runtime libcamera uses) and
     # glibc's split-off stubs, so any test binary finds them.
-    libs = _library_closure(roots)
+    libs = _library_closure(roots, dirs)
     for extra in ("libc.so.6", "libm.so.6", "libgcc_s.so.1", "libstdc++.so.6", "libpthread.so.0",
                   "libdl.so.2", "librt.so.1", "ld-linux-armhf.so.3"):
         if extra not in libs:
-            path = next((d / extra for d in LIB_DIRS if (d / extra).exists()), None)
+            path = next((d / extra for d in dirs if (d / extra).exists()), None)
             if path is None:
                 raise ImageError(f"armhf {extra} not installed (run cross/setup)")
             libs[extra] = path.resolve()
-            libs.update(_library_closure([libs[extra]]))
-    versions = {"kernel": f"{k.abi} {k.version}", "busybox": busybox, "libcamera": camera,
+            libs.update(_library_closure([libs[extra]], dirs))
+    versions = {"kernel": f"{k.abi} {k.version}", "busybox": busybox, "libcamera": camera, "tools": r["tools"],
                 "libraries": {s: f"{p} {p.stat().st_size} {int(p.stat().st_mtime)}" for s, p in sorted(libs.items())}}
     key = hashlib.sha256(json.dumps(versions, sort_keys=True).encode()).hexdigest()[:12]
     path = CACHE / f"base-{key}.cpio"
@@ -201,6 +240,9 @@ def base(k):
         a.device("dev/console", 5, 1)
         a.symlink("lib", "usr/lib")
         a.file("bin/busybox", (bb_tree / "bin/busybox").read_bytes(), 0o755)
+        a.directory("usr/bin")
+        for tool in tools:
+            a.file(f"usr/bin/{tool.name}", tool.read_bytes(), 0o755)
         for soname, src in sorted(libs.items()):
             a.file(f"usr/lib/{MULTIARCH}/{soname}", src.read_bytes(), 0o755)
         # Armhf programs ask for /lib/ld-linux-armhf.so.3.
@@ -273,8 +315,9 @@ def build(out_dir, app=None, compress=False):
     # Several worktrees' scripts may build at once: one builds the cache, the others wait.
     with open(CACHE / "lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        k = kernel()
-        base_path, sonames = base(k)
+        r = resolve()
+        k = kernel(r)
+        base_path, sonames = base(r, k)
         pixels = placeholder()
     if app is not None:
         missing = [s for s in _needed(app) if s not in sonames]
@@ -290,10 +333,11 @@ def build(out_dir, app=None, compress=False):
         a.file("init", (GUEST / "init").read_bytes(), 0o755)
         a.directory("etc/aperture")
         a.file("etc/aperture/start", (GUEST / "start").read_bytes(), 0o755)
+        a.directory("usr/bin")
+        a.file("usr/bin/vimc-rate", (GUEST / "vimc-rate").read_bytes(), 0o755)
         a.directory("usr/share/aperture")
         a.file("usr/share/aperture/placeholder.bgrx", pixels)
         if app is not None:
-            a.directory("usr/bin")
             # Without its DWARF (the release profile keeps line tables): half the initramfs
             # otherwise, and unpacked on every boot. Symbols stay, for backtraces.
             stripped = out_dir / "aperture.stripped"
