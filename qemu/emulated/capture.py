@@ -17,7 +17,7 @@ from pathlib import Path
 
 from . import image
 from .guest import GuestError
-from .screen import read_ppm
+from .screen import screenshot
 
 RINGS = 1
 STREAM_FRAMES = 6
@@ -46,12 +46,7 @@ def spot_centres(screen, rings):
 
 
 def _shot(g, art, name):
-    ppm = art / f"{name}.ppm"
-    g.screendump(ppm)
-    s = read_ppm(ppm)
-    ppm.unlink()
-    s.save_png(art / f"{name}.png")
-    return s
+    return screenshot(g, art / f"{name}.png")
 
 
 def _wait_screen(g, art, name, step, timeout, unlike=None, running=True):

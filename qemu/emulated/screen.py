@@ -84,3 +84,13 @@ def read_ppm(path):
     if len(rgb) != 3 * w * h:
         raise ValueError(f"{path}: truncated ({len(rgb)} of {3 * w * h} bytes)")
     return Shot(w, h, rgb)
+
+
+def screenshot(g, png):
+    """The guest's screen now (g: a guest.Guest), kept as the PNG `png`."""
+    ppm = Path(png).with_suffix(".ppm")
+    g.screendump(ppm)
+    s = read_ppm(ppm)
+    ppm.unlink()
+    s.save_png(png)
+    return s
