@@ -13,6 +13,7 @@ cortex-a8 (cortex-a15 runs the same Thumb-2 and NEON code); `highmem=off` avoids
 conflict; `-nic none` avoids a missing ROM; without `virtio-mmio.force-legacy=false` no driver
 binds to the virtio-gpu device; `-smp 2` is slower than one CPU under TCG."""
 
+import codecs
 import json
 import os
 import re
@@ -51,7 +52,8 @@ def qemu_args(image, share=None, qmp=None, display="none", vimc=True, app=False,
     args = ["qemu-system-arm", "-M", "virt,highmem=off", "-cpu", "cortex-a15", "-m", str(memory),
             "-nic", "none", "-no-reboot", "-kernel", str(image.vmlinuz), "-initrd", str(image.initrd),
             "-display", display, "-monitor", "none",
-            "-chardev", "stdio,id=console,signal=off", "-serial", "chardev:console",
+            # A person's terminal (loop=False) gets QEMU's Ctrl-A keys; Ctrl-C goes to the guest.
+            "-chardev", f"stdio,id=console,signal=off{'' if loop else ',mux=on'}", "-serial", "chardev:console",
             "-global", "virtio-mmio.force-legacy=false",
             "-device", f"virtio-gpu-device,xres={SCREEN[0]},yres={SCREEN[1]}",
             "-device", "virtio-tablet-device"]
@@ -71,7 +73,6 @@ def boot_script(image, default_display="gtk"):
     """A shell script that boots `image` (files beside the script) for a person: the app on
     the screen, the serial console (a root shell) on the terminal."""
     args = qemu_args(image, display="@DISPLAY@", app=True, loop=False)
-    args[args.index("stdio,id=console,signal=off")] = "stdio,id=console,mux=on,signal=off"
     line = " ".join(shlex.quote(a) for a in args)
     line = line.replace(shlex.quote(str(image.vmlinuz)), '"$here/vmlinuz"')
     line = line.replace(shlex.quote(str(image.initrd)), '"$here/initrd.img"')
@@ -94,7 +95,6 @@ class Guest:
     def __init__(self, image, log, share=None, vimc=True, app=False, display="none"):
         self._dir = tempfile.mkdtemp(prefix="aperture-qmp-")
         self.qmp_path = os.path.join(self._dir, "qmp.sock")
-        self.share = None if share is None else Path(share).resolve()
         self._args = qemu_args(image, share, self.qmp_path, display, vimc, app)
         self._log = open(log, "wb")
         self._buf = ""
@@ -125,6 +125,7 @@ class Guest:
 
     def _read(self):
         fd = self._proc.stdout.fileno()
+        text = codecs.getincrementaldecoder("utf-8")(errors="replace")
         while True:
             chunk = os.read(fd, 65536)
             if not chunk:
@@ -132,7 +133,7 @@ class Guest:
             self._log.write(chunk)
             self._log.flush()
             with self._cond:
-                self._buf += chunk.decode("utf-8", "replace").replace("\r", "")
+                self._buf += text.decode(chunk).replace("\r", "")
                 if self.ready_at is None and READY in self._buf[-len(chunk) - len(READY):]:
                     self.ready_at = time.monotonic()
                 self._cond.notify_all()
