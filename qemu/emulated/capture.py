@@ -17,7 +17,7 @@ from pathlib import Path
 
 from . import image
 from .guest import GuestError
-from .screen import screenshot
+from .screen import clear, screenshot
 
 RINGS = 1
 STREAM_FRAMES = 6
@@ -66,8 +66,10 @@ def _wait_screen(g, art, name, step, timeout, unlike=None, running=True):
         time.sleep(1)
 
 
-def _start(g, step, args, session):
-    """Starts `aperture capture ARGS` in the background in the guest, its status kept."""
+def _start(g, art, step, args, session):
+    """Starts `aperture capture ARGS` in the background in the guest, its status kept, on a
+    black screen (so what shows next is the capture's)."""
+    clear(g, art / f"{step}-cleared.png", step)
     cmd = " ".join(["aperture", "capture", *args])
     g.check(f"rm -rf {session} /tmp/{step}.rc; ({cmd}; echo $? > /tmp/{step}.rc) > /tmp/{step}.log 2>&1 &",
             30, step=step)
@@ -145,7 +147,7 @@ def spots(g, art, times):
     its frame), a tap on a focus region, the preview, the session copied out and rendered."""
     step, session = "spots", "/data/spots"
     started = time.monotonic()
-    _start(g, step, ["--camera", "libcamera", "--mode", "spots", "--out", session, "--rings", str(RINGS),
+    _start(g, art, step, ["--camera", "libcamera", "--mode", "spots", "--out", session, "--rings", str(RINGS),
                      "--screen", "/dev/fb0", "--touch", "auto"], session)
     _wait_screen(g, art, "spots-viewfinder", step, 180)
     times["capture start to live viewfinder"] = round(time.monotonic() - started, 1)
@@ -181,7 +183,7 @@ def spots(g, art, times):
 def stream(g, art, times):
     """STREAM for a handful of frames; its frame times give the viewfinder's rate."""
     step, session = "stream", "/data/stream"
-    _start(g, step, ["--camera", "libcamera", "--mode", "stream", "--out", session, "--frames", str(STREAM_FRAMES),
+    _start(g, art, step, ["--camera", "libcamera", "--mode", "stream", "--out", session, "--frames", str(STREAM_FRAMES),
                      "--screen", "/dev/fb0", "--touch", "auto"], session)
     _wait_screen(g, art, "stream-viewfinder", step, 180)
     _wait_exit(g, step, 300)

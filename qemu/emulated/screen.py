@@ -7,10 +7,14 @@ is one colour. So a screen counts as showing a picture when it has more distinct
 the console palette and no single colour covers nearly all of it."""
 
 import struct
+import time
 import zlib
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
+
+from .guest import GuestError
+from .image import SCREEN
 
 CONSOLE_COLOURS = 16
 # At most this share of the screen in one colour (a picture with a small drawing on a
@@ -94,3 +98,14 @@ def screenshot(g, png):
     ppm.unlink()
     s.save_png(png)
     return s
+
+
+def clear(g, png, step, timeout=15):
+    """Blacks the guest's screen and waits until it shows so (the framebuffer's updates
+    reach the display a little later), so whatever shows next was drawn after this."""
+    g.check(f"head -c {SCREEN[0] * SCREEN[1] * 4} /dev/zero > /dev/fb0", 30, step=step)
+    deadline = time.monotonic() + timeout
+    while screenshot(g, png).verdict() != "blank (one colour)":
+        if time.monotonic() > deadline:
+            raise GuestError(step, f"the screen did not turn black after clearing /dev/fb0 ({png})")
+        time.sleep(0.5)
