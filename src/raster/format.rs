@@ -88,7 +88,7 @@ fn clamp_u8(v: i32) -> u8 {
 }
 
 /// BT.601 limited-range YUV to RGB, Q8 (coefficients 298, 409, 100, 208, 516).
-fn yuv_to_rgb(y: u8, u: u8, v: u8) -> [u8; 3] {
+pub(crate) fn yuv_to_rgb(y: u8, u: u8, v: u8) -> [u8; 3] {
     let c = 298 * (y as i32 - 16) + 128;
     let d = u as i32 - 128;
     let e = v as i32 - 128;
@@ -138,12 +138,7 @@ pub fn to_rgb(format: PixelFormat, width: usize, height: usize, planes: &[Plane<
                 for (s, d) in src.chunks_exact(bpp).zip(dst.chunks_exact_mut(3)) {
                     d.copy_from_slice(&match format {
                         PixelFormat::Bgr888 => [s[0], s[1], s[2]],
-                        PixelFormat::Rgb565 => {
-                            let v = u16::from_le_bytes([s[0], s[1]]);
-                            // Replicate the top bits into the bottom ones, so 31 -> 255 and 0 -> 0.
-                            let (r, g, b) = ((v >> 11) as u8, ((v >> 5) & 63) as u8, (v & 31) as u8);
-                            [r << 3 | r >> 2, g << 2 | g >> 4, b << 3 | b >> 2]
-                        }
+                        PixelFormat::Rgb565 => rgb565_to_rgb(u16::from_le_bytes([s[0], s[1]])),
                         _ => [s[2], s[1], s[0]], // Rgb888 and Xrgb8888: B, G, R in memory.
                     });
                 }
@@ -151,6 +146,38 @@ pub fn to_rgb(format: PixelFormat, width: usize, height: usize, planes: &[Plane<
         }
     }
     Ok(out)
+}
+
+/// One RGB565 value as RGB, each channel's top bits replicated into the bottom ones, so
+/// 31 -> 255 and 0 -> 0.
+pub(crate) fn rgb565_to_rgb(v: u16) -> [u8; 3] {
+    let (r, g, b) = ((v >> 11) as u8, ((v >> 5) & 63) as u8, (v & 31) as u8);
+    [r << 3 | r >> 2, g << 2 | g >> 4, b << 3 | b >> 2]
+}
+
+/// Checks that `planes` hold a `width x height` picture in `format` (plane count, even
+/// dimensions where chroma is subsampled, every row inside its plane), the checks
+/// [`to_rgb`] makes, for code that reads the planes row by row itself.
+pub(crate) fn check_planes(format: PixelFormat, width: usize, height: usize, planes: &[Plane<'_>]) -> Result<(), RasterError> {
+    // rows() checks the sizes as it is called; its iterator is not needed here.
+    let row_px = byte_len(width, format.bytes_per_pixel(), 1)?;
+    match format {
+        PixelFormat::Yuyv => {
+            if !width.is_multiple_of(2) {
+                return Err(RasterError::Layout { format, reason: "width must be even", width, height });
+            }
+            let _ = rows(one_plane(format, planes, width, height)?, row_px, height, "YUYV plane")?;
+        }
+        PixelFormat::Nv12 => {
+            let (luma, chroma) = nv12_planes(planes, width, height)?;
+            let _ = rows(luma, width, height, "NV12 Y plane")?;
+            let _ = rows(chroma, width, height / 2, "NV12 UV plane")?;
+        }
+        PixelFormat::Bgr888 | PixelFormat::Rgb888 | PixelFormat::Rgb565 | PixelFormat::Xrgb8888 => {
+            let _ = rows(one_plane(format, planes, width, height)?, row_px, height, "RGB plane")?;
+        }
+    }
+    Ok(())
 }
 
 fn nv12_planes<'p, 'a>(planes: &'p [Plane<'a>], width: usize, height: usize) -> Result<(&'p Plane<'a>, &'p Plane<'a>), RasterError> {

@@ -1,0 +1,65 @@
+//! The in-memory screen behind `--screen png:DIR[:WxH]`: each presented picture becomes a
+//! numbered PNG, for tests (golden images) and headless use. Numbering continues after the
+//! highest `NNNN.png` already in the folder, so a second run never overwrites the first.
+
+use std::path::{Path, PathBuf};
+
+use super::{Canvas, Screen, ScreenError};
+use crate::raster::{format, io, PixelFormat, Plane};
+
+/// A screen that writes what it shows as `DIR/0001.png`, `DIR/0002.png`, ...
+#[derive(Debug)]
+pub struct PngScreen {
+    dir: PathBuf,
+    canvas: Canvas,
+    next: u32,
+}
+
+impl PngScreen {
+    /// A `width x height` screen writing into `dir` (created if missing).
+    pub fn new(dir: &Path, width: usize, height: usize) -> Result<Self, ScreenError> {
+        let err = |source| ScreenError::PngDir { path: dir.to_owned(), source };
+        std::fs::create_dir_all(dir).map_err(err)?;
+        let mut last = 0;
+        for entry in std::fs::read_dir(dir).map_err(err)? {
+            let name = entry.map_err(err)?.file_name();
+            let number = name.to_str().and_then(|n| n.strip_suffix(".png")).filter(|n| n.bytes().all(|b| b.is_ascii_digit()));
+            if let Some(n) = number.and_then(|n| n.parse::<u32>().ok()) {
+                last = last.max(n);
+            }
+        }
+        Ok(PngScreen { dir: dir.to_owned(), canvas: Canvas::new(width, height), next: last + 1 })
+    }
+
+    /// The folder the pictures go to.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// The file the next presented picture will be written to.
+    pub fn next_path(&self) -> PathBuf {
+        self.dir.join(format!("{:04}.png", self.next))
+    }
+}
+
+impl Screen for PngScreen {
+    fn size(&self) -> (usize, usize) {
+        (self.canvas.width(), self.canvas.height())
+    }
+
+    fn canvas(&mut self) -> &mut Canvas {
+        &mut self.canvas
+    }
+
+    /// Writes the canvas as the next numbered PNG (atomically: a reader never sees half a
+    /// file).
+    fn present(&mut self) -> Result<(), ScreenError> {
+        let path = self.next_path();
+        let (w, h) = self.size();
+        let plane = [Plane { data: self.canvas.as_slice(), stride: w * 4 }];
+        let rgb = format::to_rgb(PixelFormat::Xrgb8888, w, h, &plane).map_err(|source| ScreenError::Png { path: path.clone(), source })?;
+        io::save(&rgb, &path).map_err(|source| ScreenError::Png { path, source })?;
+        self.next += 1;
+        Ok(())
+    }
+}
