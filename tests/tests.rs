@@ -4,6 +4,9 @@
 mod it {
     pub mod camera;
     pub mod data;
+    // The real /dev/fb0, inside the emulated device (qemu/device-test).
+    #[cfg(feature = "device-test")]
+    pub mod device_screen;
     pub mod kernels;
     pub mod register;
     pub mod render;

@@ -14,15 +14,14 @@ use crate::platform::screen::Canvas;
 
 /// Fills the whole canvas with `color`.
 pub fn clear(canvas: &mut Canvas, color: Color) {
-    let px = color.bgrx();
-    for p in canvas.as_mut_slice().as_chunks_mut::<4>().0 {
-        *p = px;
-    }
+    fill_pixels(canvas.as_mut_slice(), color.bgrx());
 }
 
 /// The mix of a colour channel `c` over `p` with `alpha / 255` of `c`, rounded to nearest:
 /// `round((c alpha + p (255 - alpha)) / 255)`, exact for every input (the sum is at most
 /// 255 * 255, where `(t + (t >> 8)) >> 8` with `t = sum + 128` is the rounded division).
+/// The definition [`blend_pixels`] is tested against.
+#[cfg(test)]
 fn mix(c: u8, p: u8, alpha: u8) -> u8 {
     let t = c as u32 * alpha as u32 + p as u32 * (255 - alpha as u32) + 128;
     ((t + (t >> 8)) >> 8) as u8
@@ -30,15 +29,39 @@ fn mix(c: u8, p: u8, alpha: u8) -> u8 {
 
 /// Paints pixels `x0 .. x1` of a canvas row (bounds already clipped).
 fn paint_span(row: &mut [u8], x0: usize, x1: usize, paint: Paint) {
-    let px = row[x0 * 4..x1 * 4].as_chunks_mut::<4>().0;
+    let bytes = &mut row[x0 * 4..x1 * 4];
     match paint {
-        Paint::Solid(c) => px.fill(c.bgrx()),
-        Paint::Blend(c, alpha) => {
-            let c = c.bgrx();
-            for p in px {
-                *p = [mix(c[0], p[0], alpha), mix(c[1], p[1], alpha), mix(c[2], p[2], alpha), 255];
-            }
-        }
+        Paint::Solid(c) => fill_pixels(bytes, c.bgrx()),
+        Paint::Blend(c, alpha) => blend_pixels(bytes, c, alpha),
+    }
+}
+
+/// Mixes `c` over every pixel of `bytes` with `alpha / 255`: [`mix`] on each channel, two
+/// channels at a time in the 16-bit halves of a word (blue and red, then green and X), so
+/// the loop runs in u32 lanes (NEON `vmul.i32`, four pixels a step). Exact: a half holds at
+/// most 255 * 255 + 128 < 2^16, and `(t >> 8) & 0x00ff00ff` is each half's `t >> 8`. X is
+/// set to 255.
+fn blend_pixels(bytes: &mut [u8], c: Color, alpha: u8) {
+    const LOW: u32 = 0x00ff_00ff;
+    const BIAS: u32 = 0x0080_0080;
+    let (a, inv) = (alpha as u32, 255 - alpha as u32);
+    let cw = u32::from_le_bytes(c.bgrx());
+    let (c_br, c_gx) = ((cw & LOW) * a, (cw >> 8 & LOW) * a);
+    for px in bytes.as_chunks_mut::<4>().0 {
+        let p = u32::from_le_bytes(*px);
+        let br = (p & LOW) * inv + c_br + BIAS;
+        let gx = (p >> 8 & LOW) * inv + c_gx + BIAS;
+        let br = (br + (br >> 8 & LOW)) >> 8 & LOW;
+        let gx = (gx + (gx >> 8 & LOW)) & !LOW;
+        *px = (br | gx | 0xff00_0000).to_le_bytes();
+    }
+}
+
+/// Sets every pixel of `bytes` (whole pixels) to `px`, a word at a time.
+pub(crate) fn fill_pixels(bytes: &mut [u8], px: [u8; 4]) {
+    let word = u32::from_le_bytes(px);
+    for p in bytes.as_chunks_mut::<4>().0 {
+        *p = word.to_le_bytes();
     }
 }
 

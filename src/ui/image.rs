@@ -53,13 +53,14 @@ impl FittedImage {
             return draw::clear(canvas, background);
         };
         for y in 0..canvas.height() {
-            let row = canvas.row_mut(y).as_chunks_mut::<4>().0;
+            let row = canvas.row_mut(y);
             if !(y0..y1).contains(&y) {
-                row.fill(bg);
+                draw::fill_pixels(row, bg);
                 continue;
             }
-            row[..x0].fill(bg);
-            row[x1..].fill(bg);
+            draw::fill_pixels(&mut row[..x0 * 4], bg);
+            draw::fill_pixels(&mut row[x1 * 4..], bg);
+            let row = row.as_chunks_mut::<4>().0;
             let sx = (x0 as i64 - r.x as i64) as usize;
             let src = &self.pixels.row((y as i64 - r.y as i64) as usize)[sx * 3..(sx + x1 - x0) * 3];
             for (d, s) in row[x0..x1].iter_mut().zip(src.as_chunks::<3>().0) {

@@ -33,6 +33,20 @@ fn mix_is_rounded_division() {
 }
 
 #[test]
+fn blends_are_mix_on_each_channel() {
+    let bytes: Vec<u8> = (0..4096u32).map(|i| (i.wrapping_mul(2654435761) >> 9) as u8).collect();
+    for alpha in [0u8, 1, 77, 128, 254, 255] {
+        for c in [Color::rgb(0, 0, 0), Color::rgb(255, 255, 255), Color::rgb(13, 200, 99)] {
+            let mut got = bytes.clone();
+            blend_pixels(&mut got, c, alpha);
+            for (p, q) in bytes.chunks_exact(4).zip(got.chunks_exact(4)) {
+                assert_eq!(q, [mix(c.b, p[0], alpha), mix(c.g, p[1], alpha), mix(c.r, p[2], alpha), 255], "alpha {alpha} {c:?}");
+            }
+        }
+    }
+}
+
+#[test]
 fn rectangles_clip() {
     let mut c = Canvas::new(5, 4);
     fill_rect(&mut c, Rect::new(-1, 2, 3, 9), W);

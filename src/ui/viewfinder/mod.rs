@@ -14,6 +14,7 @@ pub mod scalar;
 #[cfg(test)]
 mod tests;
 
+use super::draw::fill_pixels;
 use super::{Color, Fit};
 use crate::platform::screen::Canvas;
 use crate::raster::{format, PixelFormat, Plane, RasterError};
@@ -28,10 +29,8 @@ pub struct Viewfinder {
     ys: Vec<u32>,
     /// A source row converted to canvas pixels (the scaled path).
     row: Vec<u8>,
-    /// Per-pixel Y, U and V of a YUV source row.
-    y: Vec<u8>,
-    u: Vec<u8>,
-    v: Vec<u8>,
+    /// Planar blue, green and red of a YUV source row.
+    planar: [Vec<u8>; 3],
 }
 
 impl Viewfinder {
@@ -41,7 +40,7 @@ impl Viewfinder {
         let r = fit.rect();
         let xs = (0..r.w as i32).map(|i| fit.to_image_clamped(r.x + i, r.y).0 as u32).collect();
         let ys = (0..r.h as i32).map(|j| fit.to_image_clamped(r.x, r.y + j).1 as u32).collect();
-        Viewfinder { fit, xs, ys, row: vec![0; w * 4], y: vec![0; w], u: vec![0; w], v: vec![0; w] }
+        Viewfinder { fit, xs, ys, row: vec![0; w * 4], planar: [vec![0; w], vec![0; w], vec![0; w]] }
     }
 
     /// Where frames go (and the mappings between screen and frame pixels).
@@ -70,13 +69,13 @@ impl Viewfinder {
         let direct = r.w as usize == w && first == 0 && x1 - x0 == w;
         let mut last: Option<(u32, usize)> = None; // source row and canvas row last drawn
         for y in 0..ch {
-            let pixels = canvas.row_mut(y).as_chunks_mut::<4>().0;
+            let row = canvas.row_mut(y);
             if !(y0..y1).contains(&y) {
-                pixels.fill(bg);
+                fill_pixels(row, bg);
                 continue;
             }
-            pixels[..x0].fill(bg);
-            pixels[x1..].fill(bg);
+            fill_pixels(&mut row[..x0 * 4], bg);
+            fill_pixels(&mut row[x1 * 4..], bg);
             let sy = self.ys[(y as i64 - r.y as i64) as usize];
             if let Some((_, above)) = last.filter(|&(s, _)| s == sy) {
                 // An enlarged frame repeats source rows: copy the canvas row already made.
@@ -86,9 +85,9 @@ impl Viewfinder {
             }
             let out = &mut canvas.row_mut(y)[x0 * 4..x1 * 4];
             if direct {
-                convert_row(format, planes, sy as usize, w, [&mut self.y, &mut self.u, &mut self.v], out);
+                convert_row(format, planes, sy as usize, w, &mut self.planar, out);
             } else {
-                convert_row(format, planes, sy as usize, w, [&mut self.y, &mut self.u, &mut self.v], &mut self.row);
+                convert_row(format, planes, sy as usize, w, &mut self.planar, &mut self.row);
                 lanes::gather_columns(&self.row, &self.xs[first..], out);
             }
             last = Some((sy, y));
@@ -98,18 +97,18 @@ impl Viewfinder {
 }
 
 /// Converts source row `sy` (`w` pixels; the planes already checked) into canvas pixels.
-fn convert_row(format: PixelFormat, planes: &[Plane<'_>], sy: usize, w: usize, [y, u, v]: [&mut [u8]; 3], out: &mut [u8]) {
+fn convert_row(format: PixelFormat, planes: &[Plane<'_>], sy: usize, w: usize, [b, g, r]: &mut [Vec<u8>; 3], out: &mut [u8]) {
     fn row<'a>(p: &Plane<'a>, sy: usize, bytes: usize) -> &'a [u8] {
         &p.data[sy * p.stride..][..bytes]
     }
     match format {
         PixelFormat::Yuyv => {
-            lanes::yuyv_split(row(&planes[0], sy, w * 2), y, u, v);
-            lanes::yuv_to_bgrx(y, u, v, out);
+            lanes::yuyv_to_planar(row(&planes[0], sy, w * 2), b, g, r);
+            lanes::planar_to_bgrx(b, g, r, out);
         }
         PixelFormat::Nv12 => {
-            lanes::nv12_split(row(&planes[1], sy / 2, w), u, v);
-            lanes::yuv_to_bgrx(row(&planes[0], sy, w), u, v, out);
+            lanes::nv12_to_planar(row(&planes[0], sy, w), row(&planes[1], sy / 2, w), b, g, r);
+            lanes::planar_to_bgrx(b, g, r, out);
         }
         PixelFormat::Rgb888 => lanes::rgb24_to_bgrx::<false>(row(&planes[0], sy, w * 3), out),
         PixelFormat::Bgr888 => lanes::rgb24_to_bgrx::<true>(row(&planes[0], sy, w * 3), out),

@@ -37,24 +37,39 @@ fn both(format: PixelFormat, w: usize, h: usize, pad: usize, bytes: &[u8], canva
     assert!(want == got, "{format:?} second frame");
 }
 
-#[test]
-fn yuv_kernel_matches_the_session_formula() {
-    let mut u = Vec::new();
-    let mut v = Vec::new();
-    for a in 0..=255u8 {
-        for b in 0..=255u8 {
-            u.push(a);
-            v.push(b);
+/// Runs the YUV pair kernels (NV12 and YUYV layouts) on pixel pairs `(y0, y1, u, v)` and
+/// requires the session's formula for each pixel.
+fn yuv_agree(pairs: &[(u8, u8, u8, u8)]) {
+    let n = pairs.len() * 2;
+    let luma: Vec<u8> = pairs.iter().flat_map(|p| [p.0, p.1]).collect();
+    let uv: Vec<u8> = pairs.iter().flat_map(|p| [p.2, p.3]).collect();
+    let yuyv: Vec<u8> = pairs.iter().flat_map(|p| [p.0, p.2, p.1, p.3]).collect();
+    let (mut b, mut g, mut r) = (vec![0u8; n], vec![0u8; n], vec![0u8; n]);
+    let mut out = vec![0u8; n * 4];
+    for yuyv_layout in [false, true] {
+        if yuyv_layout {
+            lanes::yuyv_to_planar(&yuyv, &mut b, &mut g, &mut r);
+        } else {
+            lanes::nv12_to_planar(&luma, &uv, &mut b, &mut g, &mut r);
+        }
+        lanes::planar_to_bgrx(&b, &g, &r, &mut out);
+        for (i, px) in out.chunks_exact(4).enumerate() {
+            let (y, u, v) = (luma[i], uv[i & !1], uv[i | 1]);
+            let [rr, gg, bb] = yuv_to_rgb(y, u, v);
+            assert_eq!(px, [bb, gg, rr, 255], "y {y} u {u} v {v} (YUYV layout: {yuyv_layout})");
         }
     }
-    let mut out = vec![0u8; u.len() * 4];
-    for luma in [0u8, 1, 15, 16, 17, 100, 128, 200, 234, 235, 236, 254, 255] {
-        let y = vec![luma; u.len()];
-        lanes::yuv_to_bgrx(&y, &u, &v, &mut out);
-        for (i, px) in out.chunks_exact(4).enumerate() {
-            let [r, g, b] = yuv_to_rgb(luma, u[i], v[i]);
-            assert_eq!(px, [b, g, r, 255], "y {luma} u {} v {}", u[i], v[i]);
-        }
+}
+
+#[test]
+fn yuv_kernel_matches_the_session_formula() {
+    // Every chroma pair, with luma at and around the extremes of the range (the bit budget's
+    // worst cases) and in between.
+    let lumas = [0u8, 1, 15, 16, 17, 100, 128, 200, 234, 235, 236, 254, 255];
+    for (k, &y0) in lumas.iter().enumerate() {
+        let y1 = lumas[(k + 5) % lumas.len()];
+        let pairs: Vec<(u8, u8, u8, u8)> = (0..=255u8).flat_map(|u| (0..=255u8).map(move |v| (y0, y1, u, v))).collect();
+        yuv_agree(&pairs);
     }
 }
 
@@ -93,14 +108,8 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
 
     #[test]
-    fn yuv_kernel_at_random(px in proptest::collection::vec(any::<(u8, u8, u8)>(), 1..100)) {
-        let (y, (u, v)): (Vec<u8>, (Vec<u8>, Vec<u8>)) = px.iter().map(|&(a, b, c)| (a, (b, c))).unzip();
-        let mut out = vec![0u8; px.len() * 4];
-        lanes::yuv_to_bgrx(&y, &u, &v, &mut out);
-        for (i, o) in out.chunks_exact(4).enumerate() {
-            let [r, g, b] = yuv_to_rgb(y[i], u[i], v[i]);
-            prop_assert_eq!(o, [b, g, r, 255]);
-        }
+    fn yuv_kernel_at_random(pairs in proptest::collection::vec(any::<(u8, u8, u8, u8)>(), 1..100)) {
+        yuv_agree(&pairs);
     }
 
     #[test]
