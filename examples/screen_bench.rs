@@ -23,7 +23,7 @@ fn spots_overlay(canvas: &mut Canvas, taken: usize, finger: (i32, i32)) {
     for (ring, n) in [(100, 6u32), (200, 12)] {
         for i in 0..n {
             let (ux, uy) = ui::draw::unit_vector(Angle::turns(i, n));
-            let (x, y) = (cx + (ux * ring >> 16) as i32, cy + (uy * ring >> 16) as i32);
+            let (x, y) = (cx + ((ux * ring) >> 16) as i32, cy + ((uy * ring) >> 16) as i32);
             if k < taken {
                 ui::disc(canvas, x, y, 18, Color::GREEN);
             } else {

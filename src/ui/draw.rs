@@ -177,12 +177,12 @@ pub fn unit_vector(a: Angle) -> (i64, i64) {
     let (quadrant, r) = (a >> 14, (a & 0x3fff) as i128);
     // Within the quadrant, reduce to at most an eighth of a turn by symmetry.
     let (r, swap) = if r > 0x2000 { (0x4000 - r, true) } else { (r, false) };
-    let t = r * HALF_PI_Q30 >> 14; // radians, Q30, at most pi / 4
-    let t2 = t * t >> Q;
+    let t = (r * HALF_PI_Q30) >> 14; // radians, Q30, at most pi / 4
+    let t2 = (t * t) >> Q;
     let one = 1i128 << Q;
     // Horner forms: sin t = t (1 - t²/6 (1 - t²/20 (1 - t²/42 (1 - t²/72)))), and cos alike.
-    let step = |acc: i128, k: i128| one - (t2 * acc >> Q) / k;
-    let sin = t * step(step(step(step(one, 72), 42), 20), 6) >> Q;
+    let step = |acc: i128, k: i128| one - ((t2 * acc) >> Q) / k;
+    let sin = (t * step(step(step(step(one, 72), 42), 20), 6)) >> Q;
     let cos = step(step(step(step(step(one, 90), 56), 30), 12), 2);
     let (c, s) = if swap { (sin, cos) } else { (cos, sin) };
     let q16 = |v: i128| ((v + (1 << 13)) >> 14) as i64;

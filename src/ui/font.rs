@@ -81,7 +81,7 @@ const GLYPHS: &[(char, [u8; 7])] = &[
 /// What a character the font lacks is drawn as: a hollow box.
 const MISSING: [u8; 7] = [0b11111, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b11111];
 
-/// The glyph of `c` (lower case as capitals; [`MISSING`] when the font lacks it).
+/// The glyph of `c` (lower case as capitals; a hollow box when the font lacks it).
 pub fn glyph(c: char) -> [u8; 7] {
     let c = c.to_ascii_uppercase();
     GLYPHS.iter().find(|(g, _)| *g == c).map_or(MISSING, |(_, rows)| *rows)

@@ -96,6 +96,24 @@ impl Viewfinder {
     }
 }
 
+/// Pixels a vector step of the YUV kernels covers at most (32: two `vst4.8` of planar
+/// rows), even, so a part boundary never splits a chroma pair.
+const VECTOR_PIXELS: usize = 32;
+
+/// Runs a row kernel `f` over pixels `0..w` without a scalar remainder: on the largest
+/// multiple of [`VECTOR_PIXELS`], then once more on the last `VECTOR_PIXELS` pixels, which
+/// overlap the first part (the kernels are pure functions of their inputs, so the overlap
+/// is written twice with the same values). For 636-pixel rows (vimc) the remainder loop
+/// took a tenth of the frame.
+fn in_whole_vectors(w: usize, mut f: impl FnMut(std::ops::Range<usize>)) {
+    let whole = w - w % VECTOR_PIXELS;
+    if whole == w || w < VECTOR_PIXELS {
+        return f(0..w);
+    }
+    f(0..whole);
+    f(w - VECTOR_PIXELS..w);
+}
+
 /// Converts source row `sy` (`w` pixels; the planes already checked) into canvas pixels.
 fn convert_row(format: PixelFormat, planes: &[Plane<'_>], sy: usize, w: usize, [b, g, r]: &mut [Vec<u8>; 3], out: &mut [u8]) {
     fn row<'a>(p: &Plane<'a>, sy: usize, bytes: usize) -> &'a [u8] {
@@ -103,12 +121,14 @@ fn convert_row(format: PixelFormat, planes: &[Plane<'_>], sy: usize, w: usize, [
     }
     match format {
         PixelFormat::Yuyv => {
-            lanes::yuyv_to_planar(row(&planes[0], sy, w * 2), b, g, r);
-            lanes::planar_to_bgrx(b, g, r, out);
+            let src = row(&planes[0], sy, w * 2);
+            in_whole_vectors(w, |x| lanes::yuyv_to_planar(&src[x.start * 2..x.end * 2], &mut b[x.clone()], &mut g[x.clone()], &mut r[x]));
+            in_whole_vectors(w, |x| lanes::planar_to_bgrx(&b[x.clone()], &g[x.clone()], &r[x.clone()], &mut out[x.start * 4..x.end * 4]));
         }
         PixelFormat::Nv12 => {
-            lanes::nv12_to_planar(row(&planes[0], sy, w), row(&planes[1], sy / 2, w), b, g, r);
-            lanes::planar_to_bgrx(b, g, r, out);
+            let (luma, uv) = (row(&planes[0], sy, w), row(&planes[1], sy / 2, w));
+            in_whole_vectors(w, |x| lanes::nv12_to_planar(&luma[x.clone()], &uv[x.clone()], &mut b[x.clone()], &mut g[x.clone()], &mut r[x]));
+            in_whole_vectors(w, |x| lanes::planar_to_bgrx(&b[x.clone()], &g[x.clone()], &r[x.clone()], &mut out[x.start * 4..x.end * 4]));
         }
         PixelFormat::Rgb888 => lanes::rgb24_to_bgrx::<false>(row(&planes[0], sy, w * 3), out),
         PixelFormat::Bgr888 => lanes::rgb24_to_bgrx::<true>(row(&planes[0], sy, w * 3), out),

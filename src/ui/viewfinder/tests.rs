@@ -82,6 +82,8 @@ fn every_format_one_to_one_and_scaled() {
         // Enlarged (rows repeat), shrunk (columns skipped), odd rectangle sizes, padded strides.
         both(format, 6, 4, 3, &bytes, (17, 11), Rect::new(0, 0, 17, 11));
         both(format, 20, 14, 5, &bytes, (9, 7), Rect::new(0, 0, 9, 7));
+        // Rows longer than a vector step and not a multiple of it (the overlapping last step).
+        both(format, 70, 4, 3, &bytes, (80, 4), Rect::new(0, 0, 80, 4));
         // Partly off the canvas on each side, and wholly off.
         both(format, 8, 6, 1, &bytes, (10, 8), Rect::new(-3, -2, 12, 9));
         both(format, 8, 6, 0, &bytes, (10, 8), Rect::new(4, 3, 12, 9));
