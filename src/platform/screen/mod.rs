@@ -37,7 +37,8 @@ pub trait Screen {
     /// Visible width and height in pixels.
     fn size(&self) -> (usize, usize);
     /// The buffer to draw the next picture into (screen-sized). It keeps what was drawn
-    /// after a present.
+    /// after a present. Replacing it with a canvas of another size is a programming error
+    /// (`present` panics).
     fn canvas(&mut self) -> &mut Canvas;
     /// Shows what was drawn into the canvas.
     fn present(&mut self) -> Result<(), ScreenError>;
