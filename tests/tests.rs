@@ -8,6 +8,9 @@ mod it {
     // the emulated device) a missing /dev/uinput fails it; in a plain run it runs where
     // /dev/uinput exists and prints that it skipped elsewhere.
     pub mod device_touch;
+    // The real /dev/fb0, inside the emulated device (qemu/device-test).
+    #[cfg(feature = "device-test")]
+    pub mod device_screen;
     pub mod kernels;
     pub mod register;
     pub mod render;
