@@ -232,10 +232,11 @@ impl<const C: usize> Raster<C> {
 
 impl Rgb {
     /// Luma by BT.601 weights in Q8 (77, 150, 29: they sum to 256, so white stays 255),
-    /// rounded half up.
+    /// rounded half up ([`luma`], through the vector-friendly row converter).
     pub fn to_gray(&self) -> Gray {
-        let data = self.data.chunks_exact(3).map(|p| luma(p[0], p[1], p[2])).collect();
-        Gray { width: self.width, height: self.height, data }
+        let mut out = Gray::new(self.width, self.height);
+        format::lanes::packed_gray::<3, 0, 2>(&self.data, &mut out.data);
+        out
     }
 }
 
@@ -248,6 +249,7 @@ impl Gray {
 }
 
 /// BT.601 luma of one RGB pixel, Q8 weights, rounded half up; never exceeds 255.
+#[inline(always)]
 pub(crate) fn luma(r: u8, g: u8, b: u8) -> u8 {
     ((77 * r as u32 + 150 * g as u32 + 29 * b as u32 + 128) >> 8) as u8
 }
