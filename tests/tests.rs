@@ -4,6 +4,9 @@
 mod it {
     pub mod camera;
     pub mod data;
+    // The real camera (vimc in the emulated device): run there by qemu/device-run --tests.
+    #[cfg(all(feature = "device-test", feature = "libcamera"))]
+    pub mod device_camera;
     pub mod kernels;
     pub mod register;
     pub mod render;
