@@ -63,5 +63,26 @@ fn features(cr: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, pyramid, resize, features);
+fn convert(cr: &mut Criterion) {
+    // A 640x480 camera frame to RGB (the session) and to grey (registration).
+    use painted_aperture::raster::format::{self, scalar as oracle};
+    use painted_aperture::raster::{PixelFormat, Plane};
+    let (w, h) = (640, 480);
+    for (f, name) in [(PixelFormat::Yuyv, "YUYV"), (PixelFormat::Nv12, "NV12"), (PixelFormat::Xrgb8888, "XRGB8888")] {
+        let data: Vec<(Vec<u8>, usize)> = match f {
+            PixelFormat::Nv12 => vec![(image(w, h, 1), w), (image(w, h / 2, 1), w)],
+            f => vec![(image(w, h, f.bytes_per_pixel()), w * f.bytes_per_pixel())],
+        };
+        let planes: Vec<Plane<'_>> = data.iter().map(|(d, s)| Plane { data: d, stride: *s }).collect();
+        let mut g = cr.benchmark_group(format!("convert 640x480 {name}"));
+        g.throughput(Throughput::Elements((w * h) as u64));
+        g.bench_function("rgb lanes", |b| b.iter(|| format::to_rgb(f, w, h, &planes).unwrap()));
+        g.bench_function("rgb scalar", |b| b.iter(|| oracle::to_rgb(f, w, h, &planes).unwrap()));
+        g.bench_function("gray lanes", |b| b.iter(|| format::to_gray(f, w, h, &planes).unwrap()));
+        g.bench_function("gray scalar", |b| b.iter(|| oracle::to_gray(f, w, h, &planes).unwrap()));
+        g.finish();
+    }
+}
+
+criterion_group!(benches, pyramid, resize, features, convert);
 criterion_main!(benches);

@@ -13,8 +13,11 @@
 //! Faults: the thread answers `open` only after the camera is acquired, so "no camera found"
 //! and "busy" come before the caller creates anything; a request completing with an error or
 //! cancelled, and a camera that delivers nothing for [`STALL_TIMEOUT`] (libcamera 0.0.3 has
-//! no hotplug signal), stop the camera and end the stream with one error. Dropping the source
-//! stops and releases the camera, on every path.
+//! no hotplug signal), end the stream with one error. Dropping the source stops and releases
+//! the camera, on every path but one: libcamera 0.0.3 aborts the process when a camera is
+//! stopped with requests it never gave back (`queuedRequests_.empty()` asserted in
+//! `PipelineHandler::stop`), which is what a device that went away leaves, so the camera is
+//! stopped only once every request is back, and otherwise left alive, leaked (`settle`).
 //!
 //! libcamera allows one camera manager per process (a second one aborts the process), so
 //! managers are serialised by a process-wide lock: a second [`open`] or [`list_cameras`]
@@ -320,11 +323,17 @@ fn camera_thread(index: usize, inbox: Receiver<Event>, forward: Sender<Event>, a
     if answer.send(Reply::Opened(Ok((id.clone(), manager.version().to_owned())))).is_err() {
         return;
     }
-    let mut cam = Camera { cam, id, inbox: &inbox, clock: Clock::new() };
+    let mut cam = Camera { cam, id, inbox: &inbox, clock: Clock::new(), lost: false };
     cam.serve(&answer);
+    if cam.lost {
+        // Stopping or releasing a camera that kept requests aborts the process (see `settle`):
+        // it is left as it is, its memory with it, for as long as the process runs.
+        std::mem::forget(cam);
+    } else {
+        drop(cam);
+    }
     // Objects drop in reverse order: the camera (stopped, released), then the list and the
     // manager, then the slot for the next manager.
-    drop(cam);
     drop(camera);
     drop(cameras);
     drop(manager);
@@ -362,6 +371,8 @@ struct Camera<'c, 'd> {
     id: String,
     inbox: &'c Receiver<Event>,
     clock: Clock,
+    /// Requests the camera never gave back (the device went away): it must not be stopped.
+    lost: bool,
 }
 
 /// A configured, started stream. Its requests are queued in the camera, or `held` here: the
@@ -374,10 +385,16 @@ struct Running {
     fault: Option<CaptureError>,
     /// Whether a frame came yet (the first may take the pipeline's start-up).
     delivered: bool,
+    /// Requests queued in the camera, not yet back.
+    queued: usize,
+    /// Requests back after a fault, kept until the camera is stopped: the last one dropped
+    /// frees the buffers, which a running camera still uses.
+    parked: Vec<Request>,
 }
 
 impl Camera<'_, '_> {
-    /// Answers commands until `Stop` (or the source is gone), then stops the camera.
+    /// Answers commands until `Stop` (or the source is gone, or the camera is lost), then
+    /// stops the camera if it gave back every request.
     fn serve(&mut self, answer: &Sender<Reply>) {
         let mut viewfinder: Option<Running> = None;
         loop {
@@ -413,13 +430,43 @@ impl Camera<'_, '_> {
                     },
                 },
             };
-            if answer.send(reply).is_err() {
+            if answer.send(reply).is_err() || self.lost {
                 break;
             }
+        }
+        if let Some(r) = &mut viewfinder {
+            self.settle(r);
+        }
+        if self.lost {
+            // The camera may still use the buffers: they stay, as the camera does.
+            std::mem::forget(viewfinder);
+            return;
         }
         let _ = self.cam.stop();
         drop(viewfinder);
         self.drain();
+    }
+
+    /// Waits (up to [`STALL_TIMEOUT`]) for every request still in the camera, queueing none
+    /// again. libcamera 0.0.3 aborts the process when a camera is stopped with requests it
+    /// never returned, which is what a device that went away leaves; if they do not come
+    /// back, the camera is `lost` and is never stopped.
+    fn settle(&mut self, r: &mut Running) {
+        let deadline = Instant::now() + STALL_TIMEOUT;
+        while r.queued > 0 {
+            match self.inbox.recv_timeout(deadline.saturating_duration_since(Instant::now())) {
+                Ok(Event::Completed(req)) => {
+                    r.queued -= 1;
+                    r.parked.push(req);
+                }
+                // Already stopping; the source sends nothing else while it waits.
+                Ok(_) => {}
+                Err(_) => {
+                    self.lost = true;
+                    return;
+                }
+            }
+        }
     }
 
     /// Drops every request that has come back (a stopped camera cancels all it held).
@@ -477,7 +524,8 @@ impl Camera<'_, '_> {
     /// Allocates the stream's buffers, one request each, and starts the camera with them all
     /// queued.
     fn start(&mut self, cfg: &CameraConfiguration, info: StreamInfo, what: &'static str) -> Result<Running, CaptureError> {
-        let err = |op, e| CaptureError::Camera { id: self.id.clone(), op, source: os_error(e) };
+        let id = self.id.clone();
+        let err = |op, e| CaptureError::Camera { id: id.clone(), op, source: os_error(e) };
         let stream = cfg.get(0).and_then(|s| s.stream()).ok_or_else(|| CaptureError::Configuration { id: self.id.clone(), stream: what, reason: "no stream after configure" })?;
         let mut alloc = FrameBufferAllocator::new(&self.cam);
         let buffers = alloc.alloc(&stream).map_err(|e| err("allocate buffers", e))?;
@@ -489,14 +537,22 @@ impl Camera<'_, '_> {
             requests.push(req);
         }
         self.cam.start(None).map_err(|e| err(if what == "still" { "start still" } else { "start viewfinder" }, e))?;
+        let mut r = Running { stream, info, held: None, fault: None, delivered: false, queued: 0, parked: Vec::new() };
         for req in requests {
             if let Err(e) = self.cam.queue_request(req) {
-                let _ = self.cam.stop();
-                self.drain();
+                self.settle(&mut r);
+                if self.lost {
+                    std::mem::forget(r);
+                } else {
+                    let _ = self.cam.stop();
+                    drop(r);
+                    self.drain();
+                }
                 return Err(err("queue request", e));
             }
+            r.queued += 1;
         }
-        Ok(Running { stream, info, held: None, fault: None, delivered: false })
+        Ok(r)
     }
 
     fn map_error(&self, e: MemoryMappedFrameBufferError) -> CaptureError {
@@ -515,9 +571,18 @@ impl Camera<'_, '_> {
         })?;
         let mut r = self.start(&cfg, info, "still")?;
         let got = self.next(&mut r, START_TIMEOUT);
-        let _ = self.cam.stop();
-        drop(r);
-        self.drain();
+        // A camera that just delivered is there: stopping cancels the other requests. After
+        // a fault, first see that they all come back.
+        if !matches!(got, Flow::Frame(..)) {
+            self.settle(&mut r);
+        }
+        if self.lost {
+            std::mem::forget(r);
+        } else {
+            let _ = self.cam.stop();
+            drop(r);
+            self.drain();
+        }
         match got {
             Flow::Frame(mut f, ns) => {
                 // The still is t = 0 of the capture.
@@ -536,20 +601,18 @@ impl Camera<'_, '_> {
     }
 
     /// A request came back while nobody was asking: hold it (giving the one held before back
-    /// to the camera unread), or note the fault and stop the camera.
+    /// to the camera unread), or note the fault, after which nothing is queued again.
     fn arrived(&mut self, r: &mut Running, req: Request) {
+        r.queued -= 1;
         if r.fault.is_some() {
-            return; // the stream has ended: the request goes with its buffer
+            return r.parked.push(req); // the stream has ended
         }
         if let Err(e) = self.check(&req, &r.stream) {
             r.fault = Some(e);
         } else if let Some(old) = r.held.replace(req) {
-            if let Err(e) = self.requeue(old) {
+            if let Err(e) = self.requeue(r, old) {
                 r.fault = Some(e);
             }
-        }
-        if r.fault.is_some() {
-            let _ = self.cam.stop();
         }
     }
 
@@ -564,10 +627,16 @@ impl Camera<'_, '_> {
             Some(req) => req,
             None => loop {
                 match self.inbox.recv_timeout(timeout) {
-                    Ok(Event::Completed(req)) => match self.check(&req, &r.stream) {
-                        Ok(()) => break req,
-                        Err(e) => return Flow::Fault(e),
-                    },
+                    Ok(Event::Completed(req)) => {
+                        r.queued -= 1;
+                        match self.check(&req, &r.stream) {
+                            Ok(()) => break req,
+                            Err(e) => {
+                                r.parked.push(req);
+                                return Flow::Fault(e);
+                            }
+                        }
+                    }
                     Ok(Event::Stop) | Err(RecvTimeoutError::Disconnected) => return Flow::Stop,
                     // The source waits for this answer before it sends another command.
                     Ok(_) => {}
@@ -576,7 +645,7 @@ impl Camera<'_, '_> {
             },
         };
         let frame = self.copy(&req, &r.stream, &r.info);
-        if let Err(e) = self.requeue(req) {
+        if let Err(e) = self.requeue(r, req) {
             return Flow::Fault(e);
         }
         r.delivered = true;
@@ -600,9 +669,11 @@ impl Camera<'_, '_> {
         }
     }
 
-    fn requeue(&self, mut req: Request) -> Result<(), CaptureError> {
+    fn requeue(&self, r: &mut Running, mut req: Request) -> Result<(), CaptureError> {
         req.reuse(ReuseFlag::REUSE_BUFFERS);
-        self.cam.queue_request(req).map_err(|e| CaptureError::Camera { id: self.id.clone(), op: "queue request", source: os_error(e) })
+        self.cam.queue_request(req).map_err(|e| CaptureError::Camera { id: self.id.clone(), op: "queue request", source: os_error(e) })?;
+        r.queued += 1;
+        Ok(())
     }
 
     /// Copies a completed request's planes out, `stride x rows` each (the last row only as

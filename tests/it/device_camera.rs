@@ -9,6 +9,7 @@
 //! The tests of one run share the camera, so each holds `CAMERA` while it uses it.
 
 use std::io::{BufRead, BufReader, Read, Write};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::sync::{Mutex, MutexGuard};
 use std::time::Instant;
@@ -30,19 +31,25 @@ fn source() -> Box<dyn FrameSource> {
     open(&first(), Pace::Recorded).unwrap_or_else(|e| panic!("a camera (is vimc loaded?): {e}"))
 }
 
-/// The largest size any format of the first camera's still stream offers, asked of libcamera
-/// directly.
-fn largest_still() -> (usize, usize) {
+/// The largest size any format of the first camera's still stream offers, and what
+/// libcamera makes of it when asked for it (vimc offers up to 4096x2160 and adjusts the
+/// width to its scaler's steps), asked of libcamera directly.
+fn largest_still() -> ((usize, usize), (usize, usize)) {
     with_manager(|m| {
         let cams = m.cameras();
         let cam = cams.get(0).expect("a camera");
-        let cfg = cam.generate_configuration(&[StreamRole::StillCapture]).expect("a still configuration");
-        let sc = cfg.get(0).expect("one stream");
-        let formats = sc.formats();
-        let pixel_formats = formats.pixel_formats();
-        let sizes = pixel_formats.into_iter().flat_map(|f| formats.sizes(f).into_iter().chain([formats.range(f).max]));
-        let s = sizes.max_by_key(|s| s.width as u64 * s.height as u64).expect("sizes");
-        (s.width as usize, s.height as usize)
+        let mut cfg = cam.generate_configuration(&[StreamRole::StillCapture]).expect("a still configuration");
+        let offered = {
+            let sc = cfg.get(0).expect("one stream");
+            let formats = sc.formats();
+            let pixel_formats = formats.pixel_formats();
+            let sizes = pixel_formats.into_iter().flat_map(|f| formats.sizes(f).into_iter().chain([formats.range(f).max]));
+            sizes.max_by_key(|s| s.width as u64 * s.height as u64).expect("sizes")
+        };
+        cfg.get_mut(0).unwrap().set_size(offered);
+        assert!(!cfg.validate().is_invalid(), "the largest size offered is refused");
+        let got = cfg.get(0).unwrap().get_size();
+        ((offered.width as usize, offered.height as usize), (got.width as usize, got.height as usize))
     })
     .expect("libcamera starts")
 }
@@ -57,10 +64,11 @@ fn spread(f: &Frame) -> u8 {
 #[test]
 fn vimc_still_at_the_largest_size_then_viewfinder_frames() {
     let _c = camera();
-    let (lw, lh) = largest_still();
+    let ((ow, oh), (lw, lh)) = largest_still();
+    assert!(lw * lh * 100 >= ow * oh * 99, "{lw}x{lh} is not near the largest offered, {ow}x{oh}");
     let mut src = source();
     let still = src.still().unwrap();
-    assert_eq!((still.width, still.height), (lw, lh), "the still at the largest size offered");
+    assert_eq!((still.width, still.height), (lw, lh), "the still at the largest size the camera gives");
     assert_eq!(still.t_ms, 0);
     assert!(spread(&still) > 100, "the still is not blank");
     let rgb = still.to_rgb().unwrap();
@@ -101,6 +109,8 @@ fn vimc_dropping_the_source_releases_the_camera() {
 
 /// Env var that makes `hold_camera` hold the camera (it is run only as a child of the busy test).
 const HOLD: &str = "APERTURE_TEST_HOLD_CAMERA";
+/// What the child prints once it holds the camera.
+const HOLDING: &str = "@@holding the camera";
 
 #[test]
 fn vimc_a_second_process_gets_busy() {
@@ -114,7 +124,8 @@ fn vimc_a_second_process_gets_busy() {
         .expect("the test binary runs itself");
     let mut out = BufReader::new(child.stdout.take().unwrap());
     let mut line = String::new();
-    while !line.starts_with("holding") {
+    // libtest prints "test ... " before the test's own output, on the same line.
+    while !line.contains(HOLDING) {
         line.clear();
         assert!(out.read_line(&mut line).unwrap() > 0, "the child ended before holding the camera");
     }
@@ -135,10 +146,50 @@ fn hold_camera() {
         return;
     }
     let src = source();
-    println!("holding");
+    println!("{HOLDING}");
     std::io::stdout().flush().unwrap();
     let _ = std::io::stdin().read_to_end(&mut Vec::new());
     drop(src);
+}
+
+/// The camera going away mid-stream: vimc unbound from its driver (root in the device). One
+/// error of kind `Fault`, then the stream has ended; the camera is bound again afterwards,
+/// and registered for libcamera as the device's init does (what udev would record).
+#[test]
+fn vimc_unbound_mid_stream_ends_the_stream() {
+    let _c = camera();
+    let driver = Path::new("/sys/bus/platform/drivers/vimc");
+    let mut src = source();
+    src.start_viewfinder().unwrap();
+    assert!(src.next_frame().unwrap().is_some());
+    std::fs::write(driver.join("unbind"), "vimc.0").expect("unbind vimc");
+    let start = Instant::now();
+    // Frames already captured may still come; then the error.
+    let e = loop {
+        match src.next_frame() {
+            Ok(Some(_)) => assert!(start.elapsed().as_secs() < 30, "frames keep coming from an unbound camera"),
+            Ok(None) => panic!("the stream ended without an error"),
+            Err(e) => break e,
+        }
+    };
+    eprintln!("camera gone after {:?}: {e}", start.elapsed());
+    assert_eq!(e.kind(), ErrorKind::Fault, "{e}");
+    assert!(src.next_frame().unwrap().is_none(), "the stream has ended");
+    drop(src);
+    std::fs::write(driver.join("bind"), "vimc.0").expect("bind vimc again");
+    let media = Path::new("/sys/bus/media/devices");
+    while std::fs::read_dir(media).map_or(true, |mut d| d.next().is_none()) {
+        assert!(start.elapsed().as_secs() < 60, "vimc's media device did not come back");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let usec = std::fs::read_to_string("/proc/uptime").unwrap().split('.').next().unwrap().parse::<u64>().unwrap() * 1_000_000;
+    for class in ["/sys/bus/media/devices", "/sys/class/video4linux"] {
+        for d in std::fs::read_dir(class).unwrap() {
+            let dev = std::fs::read_to_string(d.unwrap().path().join("dev")).unwrap();
+            std::fs::write(format!("/run/udev/data/c{}", dev.trim()), format!("I:{usec}\n")).unwrap();
+        }
+    }
+    drop(source()); // the camera is back
 }
 
 #[test]
