@@ -232,7 +232,7 @@ impl<const C: usize> Raster<C> {
 
 impl Rgb {
     /// Luma by BT.601 weights in Q8 (77, 150, 29: they sum to 256, so white stays 255),
-    /// rounded half up ([`luma`], through the vector-friendly row converter).
+    /// rounded half up (`luma`, through the vector-friendly row converter).
     pub fn to_gray(&self) -> Gray {
         let mut out = Gray::new(self.width, self.height);
         format::lanes::packed_gray::<3, 0, 2>(&self.data, &mut out.data);

@@ -10,16 +10,22 @@
 //! de-interleave, compute per plane, interleave.
 //!
 //! YUV to RGB is the oracle's Q8 arithmetic regrouped to fit i16 lanes exactly (see
-//! [`yuv_pair`]: eight pixels a NEON operation instead of four in i32): luma pairs with
+//! `yuv_pair`: eight pixels a NEON operation instead of four in i32): luma pairs with
 //! their chroma pair in, planar R, G, B out, then packed. Grey needs no colour: the luma
-//! scaling fits u16 lanes exactly (see [`y_gray_u16`]), as does [`crate::raster::luma`].
+//! scaling fits u16 lanes exactly (see `y_gray_u16`), as does `crate::raster::luma`.
 
 use super::Rows;
+
+/// Whether four-byte pixels go through planes ([`deinterleave`]). On 32-bit ARM that is
+/// `vld4`, and it takes XRGB8888 to RGB from 5.2 to 1.9 instructions a pixel; x86 has no
+/// interleaving loads, and there the planes are byte shuffles, slower than the plain loop
+/// (0.57 against 0.36 ms a 640x480 frame to RGB on the host).
+const PLANAR4: bool = cfg!(target_arch = "arm");
 
 /// Pixels a YUV block holds: small enough for the stack, a multiple of every vector width.
 pub const BLOCK: usize = 256;
 
-/// The vector-friendly row converters (see [`Rows`]).
+/// The vector-friendly row converters (see `Rows`).
 pub struct Lanes;
 
 /// Full-range grey of a limited-range luma sample, given as `y - 16` saturated at 0 (in
@@ -167,6 +173,12 @@ pub fn nv12_rgb(y: &[u8], uv: &[u8], dst: &mut [u8]) {
 pub fn packed_rgb<const BPP: usize, const R: usize, const B: usize>(src: &[u8], dst: &mut [u8]) {
     let (s, d) = (src.as_chunks::<BPP>(), dst.as_chunks_mut::<3>());
     assert!(s.1.is_empty() && d.1.is_empty() && s.0.len() == d.0.len(), "packed_rgb row lengths");
+    if BPP == 4 && !PLANAR4 {
+        for (s, d) in s.0.iter().zip(d.0) {
+            *d = [s[R], s[1], s[B]];
+        }
+        return;
+    }
     let mut planes = [[0u8; BLOCK]; BPP];
     for (s, d) in s.0.chunks(BLOCK).zip(d.0.chunks_mut(BLOCK)) {
         deinterleave(s, &mut planes);
@@ -200,7 +212,7 @@ pub fn y_gray(src: &[u8], dst: &mut [u8]) {
 }
 
 /// A packed RGB row to grey; bit-identical to [`super::scalar::packed_gray`] (three bytes
-/// a pixel straight through `vld3`; four through planes, see [`deinterleave`]).
+/// a pixel straight through `vld3`; four through planes on ARM, see `PLANAR4`).
 ///
 /// # Panics
 /// As the oracle.
@@ -208,7 +220,7 @@ pub fn y_gray(src: &[u8], dst: &mut [u8]) {
 pub fn packed_gray<const BPP: usize, const R: usize, const B: usize>(src: &[u8], dst: &mut [u8]) {
     assert_eq!(src.len(), BPP * dst.len(), "packed_gray row lengths");
     let src = src.as_chunks::<BPP>().0;
-    if BPP == 3 {
+    if BPP == 3 || !PLANAR4 {
         for (s, d) in src.iter().zip(dst.iter_mut()) {
             *d = luma_u16(s[R], s[1], s[B]);
         }

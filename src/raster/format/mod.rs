@@ -11,8 +11,8 @@
 //! fit in i32, `>>` is an arithmetic shift (rounds toward minus infinity after the +128
 //! bias, so halves round up) and results saturate to 0..=255.
 //!
-//! The per-pixel formulas ([`yuv_to_rgb`], [`y_to_gray`], [`rgb565_to_rgb`],
-//! [`super::luma`]) are the one definition: [`scalar`], the oracle, applies them pixel by
+//! The per-pixel formulas (`yuv_to_rgb`, `y_to_gray`, `rgb565_to_rgb`,
+//! `super::luma`) are the one definition: [`scalar`], the oracle, applies them pixel by
 //! pixel; [`lanes`], which [`to_rgb`] and [`to_gray`] use, is the same arithmetic laid out for
 //! the vectorizer (row by row, bit-identical, checked by the tests on every target and by
 //! `qemu/neon-check` in the device build). Each converts one row; the frame functions here
@@ -156,7 +156,7 @@ pub fn to_rgb(format: PixelFormat, width: usize, height: usize, planes: &[Plane<
 /// Converts a buffer in `format` to grey, with the vector-friendly row converters
 /// ([`lanes`]); [`scalar::to_gray`] is the oracle. For YUV formats this is the Y plane
 /// expanded from limited to full range (no colour work: the fast path for registration);
-/// for RGB formats it is [`super::luma`] of each pixel, as [`Rgb::to_gray`].
+/// for RGB formats it is `super::luma` of each pixel, as [`Rgb::to_gray`].
 pub fn to_gray(format: PixelFormat, width: usize, height: usize, planes: &[Plane<'_>]) -> Result<Gray, RasterError> {
     convert_gray::<lanes::Lanes>(format, width, height, planes)
 }

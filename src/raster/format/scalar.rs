@@ -4,7 +4,7 @@
 use super::{convert_gray, convert_rgb, rgb565_to_rgb, y_to_gray, yuv_to_rgb, Plane, PixelFormat, Rows};
 use crate::raster::{luma, Gray, RasterError, Rgb};
 
-/// The oracle row converters (see [`Rows`]).
+/// The oracle row converters (see `Rows`).
 pub struct Scalar;
 
 /// [`super::to_rgb`] through the oracle row converters.
