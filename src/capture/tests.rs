@@ -161,3 +161,14 @@ fn without_libcamera_open_says_so() {
     let e = open(&"libcamera".parse().unwrap(), Pace::Recorded).err().expect("no libcamera in this build");
     assert!(matches!(e, CaptureError::NotBuilt) && e.to_string().contains("libcamera"), "{e}");
 }
+
+#[test]
+fn errors_and_specs_suit_clap_and_threads() {
+    // clap's value parser takes FromStr errors that are Send + Sync; a capture loop may run a
+    // source on its own thread.
+    fn send_sync<T: Send + Sync + 'static>() {}
+    fn send<T: Send>() {}
+    send_sync::<CaptureError>();
+    send_sync::<CameraSpec>();
+    send::<Box<dyn FrameSource>>();
+}
