@@ -11,6 +11,9 @@ mod it {
     // The real /dev/fb0, inside the emulated device (qemu/device-test).
     #[cfg(feature = "device-test")]
     pub mod device_screen;
+    // The real camera (vimc in the emulated device): run there by qemu/device-run --tests.
+    #[cfg(all(feature = "device-test", feature = "libcamera"))]
+    pub mod device_camera;
     pub mod kernels;
     pub mod register;
     pub mod render;

@@ -146,7 +146,7 @@ pub fn rgb565_to_bgrx(src: &[u8], out: &mut [u8]) {
     let n = out.len();
     let src = &src[..2 * n];
     for i in 0..n {
-        let [r, g, b] = rgb565_to_rgb(u16::from_le_bytes([src[2 * i], src[2 * i + 1]]));
+        let [r, g, b] = rgb565_to_rgb(src[2 * i], src[2 * i + 1]);
         out[i] = [b, g, r, 255];
     }
 }
