@@ -196,7 +196,7 @@ fn vimc_unbound_mid_stream_ends_the_stream() {
 fn no_camera_found_without_a_camera() {
     let _c = camera();
     let start = Instant::now();
-    let e = open(&first(), Pace::Recorded).err().expect("booted without a camera (qemu/device-run --no-vimc)");
+    let e = open(&first(), Pace::Recorded).err().expect("no camera (vimc unloaded: qemu/device-test runs this in its no-camera step)");
     assert_eq!(e.to_string(), "no camera found");
     assert!(start.elapsed().as_secs() < 10, "took {:?}", start.elapsed());
 }
