@@ -23,6 +23,10 @@ mod backend;
 mod backend;
 mod replay;
 
+pub mod sharpness;
+pub mod spots;
+pub mod stream;
+
 pub use backend::list_cameras;
 #[cfg(feature = "libcamera")]
 pub use backend::{with_manager, LibcameraSource, MANAGER_WAIT};

@@ -20,12 +20,13 @@ pub const JPEG_QUALITY: u8 = 95;
 pub const MAX_IMAGE_FILE: u64 = 384 << 20;
 
 /// The decoders this build has (PNG and JPEG for cameras and outputs; WebP, TIFF and BMP for
-/// photos a desktop user imports), as a list for messages.
-pub const READABLE: &str = ".png, .jpg, .webp, .tif, .bmp";
+/// photos a desktop user imports; PPM, the raw frames a capture records), as a list for
+/// messages.
+pub const READABLE: &str = ".png, .jpg, .webp, .tif, .bmp, .ppm";
 
 /// True when the file name asks for a format this build decodes ([`READABLE`]).
 pub fn readable(path: &Path) -> bool {
-    matches!(ImageFormat::from_path(path), Ok(ImageFormat::Png | ImageFormat::Jpeg | ImageFormat::WebP | ImageFormat::Tiff | ImageFormat::Bmp))
+    matches!(ImageFormat::from_path(path), Ok(ImageFormat::Png | ImageFormat::Jpeg | ImageFormat::WebP | ImageFormat::Tiff | ImageFormat::Bmp | ImageFormat::Pnm))
 }
 
 /// A reader of a regular file of bounded size, its format sniffed from the contents (the
@@ -113,6 +114,16 @@ pub fn encode<const C: usize>(img: &Raster<C>, format: ImageFormat, path: &Path)
     Ok(bytes)
 }
 
+/// Binary PPM (P6) bytes of an RGB image: a short text header, then the pixels as they are
+/// (what a capture records: it costs a copy, where a PNG costs a compression).
+pub fn encode_ppm(img: &Rgb) -> Vec<u8> {
+    let header = format!("P6\n{} {}\n255\n", img.width(), img.height());
+    let mut bytes = Vec::with_capacity(header.len() + img.as_slice().len());
+    bytes.extend_from_slice(header.as_bytes());
+    bytes.extend_from_slice(img.as_slice());
+    bytes
+}
+
 /// Saves as PNG or JPEG, chosen by the file's extension, atomically.
 pub fn save<const C: usize>(img: &Raster<C>, path: &Path) -> Result<(), RasterError> {
     let bytes = encode(img, format_of(path)?, path)?;
@@ -139,6 +150,16 @@ mod tests {
         let gray = img.to_gray();
         save(&gray, &png).unwrap();
         assert_eq!(load_gray(&png).unwrap(), gray);
+    }
+
+    #[test]
+    fn ppm_round_trip() {
+        let dir = tempfile::tempdir().unwrap();
+        let img = Rgb::from_fn(7, 5, |x, y| [x as u8, y as u8, 200]);
+        let p = dir.path().join("a.ppm");
+        std::fs::write(&p, encode_ppm(&img)).unwrap();
+        assert_eq!(dimensions(&p).unwrap(), (7, 5));
+        assert_eq!(load_rgb(&p).unwrap(), img);
     }
 
     #[test]

@@ -283,3 +283,27 @@ fn symlinks_out_of_the_folder_are_refused() {
     });
     assert!(matches!(e, SessionError::PathEscapes { .. }), "{m}");
 }
+
+#[test]
+fn raw_sessions_load_and_compact_to_png() {
+    let dir = tempfile::tempdir().unwrap();
+    let detail = Rgb::from_fn(16, 12, |x, y| [x as u8, y as u8, 9]);
+    let mut w = SessionWriter::create_stored(dir.path(), Mode::Stream, Map::new(), &detail, None, Storage::Raw).unwrap();
+    for k in 0..3 {
+        w.add_frame(&frame(k), FrameEntry { t_ms: Some(k as u64 * 33), ..Default::default() }).unwrap();
+    }
+    let raw = w.finish().unwrap();
+    assert_eq!((raw.meta().detail.file.as_str(), raw.frames()[2].file.as_str()), ("detail.ppm", "frames/0003.ppm"));
+    assert_eq!(raw.load_frame(1).unwrap(), frame(1));
+    let s = compact(&raw).unwrap();
+    assert!(s.is_complete());
+    assert_eq!((s.meta().detail.file.as_str(), s.frames()[2].file.as_str()), ("detail.png", "frames/0003.png"));
+    assert_eq!(s.load_detail().unwrap(), detail);
+    assert_eq!(s.load_frame(2).unwrap(), frame(2));
+    assert_eq!(s.frames()[2].t_ms, Some(66));
+    let mut names: Vec<_> = fs::read_dir(dir.path().join("frames")).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+    names.sort();
+    assert_eq!(names, ["0001.png", "0002.png", "0003.png"]);
+    // Compacting again changes nothing.
+    assert_eq!(compact(&s).unwrap().meta(), s.meta());
+}

@@ -20,6 +20,12 @@
 //! An import ([`Mode::Import`]) removes everything it wrote when it fails or is interrupted
 //! (every file is [`Pending`] until [`SessionWriter::finish`]); a capture keeps every frame
 //! it finished, whatever stops it.
+//!
+//! A capture records with [`Storage::Raw`]: binary PPM, a header and the pixels, because a
+//! PNG costs about 45 M ARM instructions for a 640x366 frame (deflate, filters, checksums),
+//! three frame times of the device, where a PPM costs a copy. The loader reads both, so a
+//! raw session is an ordinary one; [`compact`] turns it into PNGs afterwards, one file at a
+//! time, each step leaving a loadable session.
 
 use std::fs::{self, File};
 use std::io;
@@ -33,12 +39,39 @@ use super::{format, Checker, DetailEntry, FrameEntry, Mode, Session, SessionErro
 use crate::fsio::{self, Pending};
 use crate::raster::{io as rio, Rgb};
 
+/// How a writer stores images.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Storage {
+    /// PNG: small files, slow to write.
+    Png,
+    /// Binary PPM: large files, written at the cost of a copy (capture).
+    Raw,
+}
+
+impl Storage {
+    fn extension(self) -> &'static str {
+        match self {
+            Storage::Png => "png",
+            Storage::Raw => "ppm",
+        }
+    }
+}
+
+/// Writes `img` to `path` in `storage`'s format, atomically.
+fn store(img: &Rgb, path: &Path, storage: Storage) -> Result<(), SessionError> {
+    match storage {
+        Storage::Png => Ok(rio::save(img, path)?),
+        Storage::Raw => fsio::write_atomic(path, &rio::encode_ppm(img)).map_err(|source| SessionError::Io { path: path.to_owned(), source }),
+    }
+}
+
 /// Writes a session frame by frame.
 #[derive(Debug)]
 pub struct SessionWriter {
     dir: PathBuf,
     meta: SessionFile,
     frame_size: Option<(usize, usize)>,
+    storage: Storage,
     /// An import's files and folders, oldest first, removed newest first unless finished.
     undo: Vec<Pending>,
     /// The folder, locked while the session is written.
@@ -49,11 +82,16 @@ impl SessionWriter {
     /// Starts a session in `dir` (made if missing; its parent must exist) with its detail
     /// image. An existing `dir` is used only when it is empty, holds only our temporary
     /// files, or holds an import that stopped (all cleared first); it is refused when another
-    /// writer holds it (see the module docs).
+    /// writer holds it (see the module docs). Images are stored as PNG.
     pub fn create(dir: &Path, mode: Mode, device: Map<String, Value>, detail: &Rgb, detail_source: Option<String>) -> Result<Self, SessionError> {
+        Self::create_stored(dir, mode, device, detail, detail_source, Storage::Png)
+    }
+
+    /// [`SessionWriter::create`], storing the detail and every frame as `storage` says.
+    pub fn create_stored(dir: &Path, mode: Mode, device: Map<String, Value>, detail: &Rgb, detail_source: Option<String>, storage: Storage) -> Result<Self, SessionError> {
         let mut undo = Vec::new();
         let lock = claim(dir, mode == Mode::Import, &mut undo)?;
-        let file = "detail.png".to_owned();
+        let file = format!("detail.{}", storage.extension());
         let meta = SessionFile {
             format: FORMAT_NAME.to_owned(),
             version: VERSION,
@@ -63,14 +101,14 @@ impl SessionWriter {
             frames: Vec::new(),
             complete: false,
         };
-        let mut w = SessionWriter { dir: dir.to_owned(), meta, frame_size: None, undo, _lock: lock };
+        let mut w = SessionWriter { dir: dir.to_owned(), meta, frame_size: None, storage, undo, _lock: lock };
         w.track(INDEX);
         w.write_index()?;
         let frames = dir.join("frames");
         let made = if w.discards() { Pending::create_folder(&frames).map(|p| w.undo.push(p)) } else { fs::create_dir(&frames) };
         made.map_err(|source| SessionError::Io { path: frames.clone(), source })?;
         w.track(&file);
-        rio::save(detail, &dir.join(&file))?;
+        store(detail, &dir.join(&file), storage)?;
         fsio::sync_dir(dir).map_err(|source| SessionError::Io { path: dir.to_owned(), source })?;
         Ok(w)
     }
@@ -91,7 +129,7 @@ impl SessionWriter {
     /// Every frame must have the size of the first.
     pub fn add_frame(&mut self, img: &Rgb, mut entry: FrameEntry) -> Result<usize, SessionError> {
         let i = self.meta.frames.len();
-        entry.file = format!("frames/{:04}.png", i + 1);
+        entry.file = format!("frames/{:04}.{}", i + 1, self.storage.extension());
         let size = (img.width(), img.height());
         if let Some(want) = self.frame_size {
             let check = Checker { dir: &self.dir, index: self.dir.join(INDEX) };
@@ -99,7 +137,7 @@ impl SessionWriter {
             check.size(&format!("frame {}", i + 1), file, size, want, "the size of frame 1")?;
         }
         self.track(&entry.file);
-        rio::save(img, &self.dir.join(&entry.file))?;
+        store(img, &self.dir.join(&entry.file), self.storage)?;
         self.frame_size = Some(size);
         self.meta.frames.push(entry);
         self.write_index()?;
@@ -125,11 +163,37 @@ impl SessionWriter {
     }
 
     fn write_index(&self) -> Result<(), SessionError> {
-        let path = self.dir.join(INDEX);
-        let mut text = serde_json::to_string_pretty(&self.meta).expect("session metadata serializes");
-        text.push('\n');
-        fsio::write_atomic(&path, text.as_bytes()).map_err(|source| SessionError::Io { path, source })
+        write_index(&self.dir, &self.meta)
     }
+}
+
+fn write_index(dir: &Path, meta: &SessionFile) -> Result<(), SessionError> {
+    let path = dir.join(INDEX);
+    let mut text = serde_json::to_string_pretty(meta).expect("session metadata serializes");
+    text.push('\n');
+    fsio::write_atomic(&path, text.as_bytes()).map_err(|source| SessionError::Io { path, source })
+}
+
+/// Rewrites every raw (PPM) image of `session` as PNG: per file, the PNG is written, the
+/// index is rewritten to name it, then the PPM is removed, so a crash at any point leaves a
+/// loadable session (at worst an unlisted PPM beside its PNG). Returns the session reloaded.
+pub fn compact(session: &Session) -> Result<Session, SessionError> {
+    let dir = session.dir();
+    let mut meta = session.meta().clone();
+    for which in std::iter::once(None).chain((0..meta.frames.len()).map(Some)) {
+        let file = match which {
+            None => &mut meta.detail.file,
+            Some(i) => &mut meta.frames[i].file,
+        };
+        let Some(stem) = file.strip_suffix(".ppm") else { continue };
+        let png = format!("{stem}.png");
+        let old = dir.join(&*file);
+        rio::save(&rio::load_rgb(&old)?, &dir.join(&png))?;
+        *file = png;
+        write_index(dir, &meta)?;
+        fs::remove_file(&old).map_err(|source| SessionError::Io { path: old, source })?;
+    }
+    Session::load(dir)
 }
 
 impl Drop for SessionWriter {
@@ -197,7 +261,7 @@ fn adopt(dir: &Path) -> Result<(), SessionError> {
     // A stopped import: only its own names, checked before anything is removed; the index
     // goes last, so a clear that is itself killed still leaves a folder recognisably ours.
     let frames = dir.join("frames");
-    let top = entries(dir, |name, is_dir| if is_dir { name == "frames" } else { name == "detail.png" || name == INDEX || fsio::is_temp_name(name.as_ref()) })?;
+    let top = entries(dir, |name, is_dir| if is_dir { name == "frames" } else { name == "detail.png" || name == "detail.ppm" || name == INDEX || fsio::is_temp_name(name.as_ref()) })?;
     let inner = if frames.is_dir() { entries(&frames, |name, is_dir| !is_dir && (is_frame_name(name) || fsio::is_temp_name(name.as_ref())))? } else { Vec::new() };
     remove_all(&frames, &inner)?;
     let (last, rest): (Vec<String>, Vec<String>) = top.into_iter().partition(|n| n == INDEX);
@@ -205,9 +269,9 @@ fn adopt(dir: &Path) -> Result<(), SessionError> {
     remove_all(dir, &last)
 }
 
-/// `NNNN.png`, the writer's frame names.
+/// `NNNN.png` or `NNNN.ppm`, the writer's frame names.
 fn is_frame_name(name: &str) -> bool {
-    name.strip_suffix(".png").is_some_and(|n| n.len() >= 4 && n.bytes().all(|b| b.is_ascii_digit()))
+    name.strip_suffix(".png").or_else(|| name.strip_suffix(".ppm")).is_some_and(|n| n.len() >= 4 && n.bytes().all(|b| b.is_ascii_digit()))
 }
 
 /// The names in `dir`, each `ours(name, is_folder)`; the first that is not refuses the folder.
