@@ -394,13 +394,14 @@ struct Registered {
     scores: Vec<(ModelClass, Option<f64>)>,
 }
 
-/// The report of `session`'s frame `index` (grey, frame size) against `reference`: its file,
-/// [`register_frame`]'s answer (a failure as [`FrameReport::failed`]) and the time that took.
-pub fn frame_report(reference: &Reference, frame: &Gray, settings: &Settings, session: &Session, index: usize) -> FrameReport {
+/// The report of frame number `index`, named `file`, (grey, frame size) against
+/// `reference`: [`register_frame`]'s answer (a failure as [`FrameReport::failed`]) and the
+/// time that took.
+pub fn frame_report(reference: &Reference, frame: &Gray, settings: &Settings, file: &str, index: usize) -> FrameReport {
     let t0 = Instant::now();
     let mut f = register_frame(reference, frame, settings, index).unwrap_or_else(FrameReport::failed);
     f.time_ms = t0.elapsed().as_secs_f64() * 1e3;
-    f.file = session.frames()[index].file.clone();
+    f.file = file.to_owned();
     f
 }
 
@@ -537,7 +538,7 @@ pub fn register(session: &Session, focus: Region, settings: &Settings, mut progr
     let mut total_ms = started.elapsed().as_secs_f64() * 1e3;
     for i in 0..session.len() {
         let gray = session.load_frame(i)?.to_gray();
-        let f = frame_report(&reference, &gray, settings, session, i);
+        let f = frame_report(&reference, &gray, settings, &session.frames()[i].file, i);
         total_ms += f.time_ms;
         frames.push(f);
         progress(i + 1, session.len());

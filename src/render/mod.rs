@@ -17,6 +17,7 @@ pub mod bench;
 mod files;
 mod report;
 
+use std::borrow::Cow;
 use std::time::{Duration, Instant};
 
 use glam::{DMat3, DVec3};
@@ -158,8 +159,91 @@ pub type Sink<'a> = &'a mut dyn FnMut(usize, Rgb) -> Result<(), RenderError>;
 /// The frame-to-reference maps of one blend: per frame, reference pixels to frame pixels.
 type Maps = Vec<Option<DMat3>>;
 
+/// The frames a render reads: a session on disk, or the frames a capture keeps in memory for
+/// its preview ([`InMemory`]: decoding them again would cost more than the render itself).
+pub trait Frames {
+    /// Detail image width and height.
+    fn detail_size(&self) -> (usize, usize);
+    /// Width and height shared by all frames.
+    fn frame_size(&self) -> (usize, usize);
+    /// Number of frames.
+    fn len(&self) -> usize;
+    /// Always false for frames a render can use.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Frame `i`'s name in reports (a session's frame file).
+    fn name(&self, i: usize) -> &str;
+    /// The detail image.
+    fn detail(&self) -> Result<Rgb, SessionError>;
+    /// Frame `i` (0-based).
+    fn frame(&self, i: usize) -> Result<Cow<'_, Rgb>, SessionError>;
+}
+
+impl Frames for Session {
+    fn detail_size(&self) -> (usize, usize) {
+        Session::detail_size(self)
+    }
+    fn frame_size(&self) -> (usize, usize) {
+        Session::frame_size(self)
+    }
+    fn len(&self) -> usize {
+        Session::len(self)
+    }
+    fn name(&self, i: usize) -> &str {
+        &self.frames()[i].file
+    }
+    fn detail(&self) -> Result<Rgb, SessionError> {
+        self.load_detail()
+    }
+    fn frame(&self, i: usize) -> Result<Cow<'_, Rgb>, SessionError> {
+        self.load_frame(i).map(Cow::Owned)
+    }
+}
+
+/// A detail image and frames held in memory, all frames of one size.
+#[derive(Debug, Clone)]
+pub struct InMemory {
+    detail: Rgb,
+    frames: Vec<Rgb>,
+    names: Vec<String>,
+}
+
+impl InMemory {
+    /// The detail and the frames, each named `names[i]` in reports.
+    ///
+    /// # Panics
+    /// When the frames differ in size, or `names` is not one a frame.
+    pub fn new(detail: Rgb, frames: Vec<Rgb>, names: Vec<String>) -> InMemory {
+        assert_eq!(frames.len(), names.len(), "one name a frame");
+        assert!(frames.windows(2).all(|w| (w[0].width(), w[0].height()) == (w[1].width(), w[1].height())), "frames of one size");
+        InMemory { detail, frames, names }
+    }
+}
+
+impl Frames for InMemory {
+    fn detail_size(&self) -> (usize, usize) {
+        (self.detail.width(), self.detail.height())
+    }
+    fn frame_size(&self) -> (usize, usize) {
+        self.frames.first().map_or((0, 0), |f| (f.width(), f.height()))
+    }
+    fn len(&self) -> usize {
+        self.frames.len()
+    }
+    fn name(&self, i: usize) -> &str {
+        &self.names[i]
+    }
+    fn detail(&self) -> Result<Rgb, SessionError> {
+        Ok(self.detail.clone())
+    }
+    fn frame(&self, i: usize) -> Result<Cow<'_, Rgb>, SessionError> {
+        Ok(Cow::Borrowed(&self.frames[i]))
+    }
+}
+
 /// Renders `session` with `settings`, keeping every image.
-pub fn render(session: &Session, settings: &RenderSettings, progress: Progress) -> Result<Rendered, RenderError> {
+pub fn render(session: &dyn Frames, settings: &RenderSettings, progress: Progress) -> Result<Rendered, RenderError> {
     let mut images = Vec::new();
     let registered = register_planes(session, settings, progress)?;
     let (blend, matte, report) = registered.finish(progress, &mut |_, img| {
@@ -171,7 +255,7 @@ pub fn render(session: &Session, settings: &RenderSettings, progress: Progress) 
 
 /// A render after its first pass: every frame registered on every focal plane.
 pub struct Registered<'a> {
-    session: &'a Session,
+    session: &'a dyn Frames,
     settings: &'a RenderSettings,
     regions: Vec<Region>,
     detail: Rgb,
@@ -185,12 +269,12 @@ pub struct Registered<'a> {
 
 /// Pass 1 of a render: checks the settings ([`RenderSettings::check`]), then registers
 /// every frame on each focal plane.
-pub fn register_planes<'a>(session: &'a Session, settings: &'a RenderSettings, progress: Progress) -> Result<Registered<'a>, RenderError> {
+pub fn register_planes<'a>(session: &'a dyn Frames, settings: &'a RenderSettings, progress: Progress) -> Result<Registered<'a>, RenderError> {
     let started = Instant::now();
     let (fw, fh) = session.frame_size();
     settings.check(session.detail_size(), (fw, fh))?;
     let regions = settings.regions();
-    let detail = session.load_detail()?;
+    let detail = session.detail()?;
     let reference = resize(&detail, fw, fh, Filter::Area);
     let reference_gray = reference.to_gray();
     let references: Vec<Reference> = {
@@ -201,9 +285,9 @@ pub fn register_planes<'a>(session: &'a Session, settings: &'a RenderSettings, p
     let t = Instant::now();
     let mut reports: Vec<Vec<FrameReport>> = vec![Vec::with_capacity(session.len()); regions.len()];
     for i in 0..session.len() {
-        let gray = session.load_frame(i)?.to_gray();
+        let gray = session.frame(i)?.to_gray();
         for (p, reference) in references.iter().enumerate() {
-            reports[p].push(register::frame_report(reference, &gray, &settings.register, session, i));
+            reports[p].push(register::frame_report(reference, &gray, &settings.register, session.name(i), i));
         }
         progress("register", i + 1, session.len());
     }
@@ -259,7 +343,7 @@ impl Registered<'_> {
                 if quantized[i] == 0 || group.iter().all(|&j| jobs[j][i].is_none()) {
                     continue;
                 }
-                let frame = session.load_frame(i)?;
+                let frame = session.frame(i)?;
                 for (acc, &j) in accs.iter_mut().zip(group) {
                     if let Some(map) = &jobs[j][i] {
                         acc.add(&frame, map, quantized[i]);

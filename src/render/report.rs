@@ -6,6 +6,7 @@ use serde::Serialize;
 use crate::aperture::{Aperture, Weights};
 use crate::compose::Matte;
 use crate::register::{FrameReport, Region, Size};
+use super::Frames;
 use crate::session::Session;
 
 /// A frame's place in the aperture.
@@ -42,8 +43,8 @@ pub struct ApertureReport {
 }
 
 impl ApertureReport {
-    /// The report of `weights` over the session's frames.
-    pub fn new(aperture: &Aperture, weights: &Weights, positions: &[Option<[f64; 2]>], session: &Session) -> Self {
+    /// The report of `weights` over `frames`.
+    pub fn new(aperture: &Aperture, weights: &Weights, positions: &[Option<[f64; 2]>], frames: &dyn Frames) -> Self {
         let (centre, rms_radius) = weights.moments(positions);
         ApertureReport {
             radius: aperture.radius,
@@ -53,7 +54,7 @@ impl ApertureReport {
             rms_radius,
             used: weights.share.iter().filter(|&&w| w > 0.0).count(),
             effective_frames: 1.0 / weights.share.iter().map(|w| w * w).sum::<f64>(),
-            frames: session.frames().iter().zip(positions).zip(&weights.share).map(|((f, &position), &weight)| ApertureFrame { file: f.file.clone(), position, weight }).collect(),
+            frames: positions.iter().zip(&weights.share).enumerate().map(|(i, (&position, &weight))| ApertureFrame { file: frames.name(i).to_owned(), position, weight }).collect(),
         }
     }
 }
