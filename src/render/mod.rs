@@ -15,6 +15,7 @@
 
 pub mod bench;
 mod files;
+pub mod preview;
 mod report;
 
 use std::borrow::Cow;

@@ -1,0 +1,142 @@
+//! The preview shown on the device right after capture: the same render, at screen size.
+//!
+//! The device has about three seconds between the last frame and the preview (1.8 G ARM
+//! instructions for 64 frames). Decoding the session's frames again would cost more than that
+//! alone, so the capture keeps each frame as it takes it, scaled down, in a [`PreviewSet`].
+//! Sizes: the detail is scaled to fit the screen (never enlarged), and the frames to half
+//! of that (never enlarged): the blend is enlarged two times into the composite anyway, and
+//! registration at half size costs a quarter. Registration uses the `fast` preset.
+
+use super::{render, InMemory, RenderError, RenderSettings, Rendered};
+use crate::raster::{resize, Filter, Rgb};
+use crate::register::{ModelChoice, Preset, Region, Settings};
+
+/// Frames kept for the preview, at preview size, with the detail at screen size.
+#[derive(Debug, Clone)]
+pub struct PreviewSet {
+    detail: Rgb,
+    full_detail: (usize, usize),
+    frame_size: (usize, usize),
+    frames: Vec<Rgb>,
+    names: Vec<String>,
+}
+
+/// `size` scaled by `s` (at most 1), each side at least 1 pixel.
+fn scaled(size: (usize, usize), s: f64) -> (usize, usize) {
+    let s = s.min(1.0);
+    (((size.0 as f64 * s).round() as usize).max(1), ((size.1 as f64 * s).round() as usize).max(1))
+}
+
+impl PreviewSet {
+    /// A set for frames of `frame_size` against `detail`, shown on a `screen` of that size.
+    pub fn new(detail: &Rgb, frame_size: (usize, usize), screen: (usize, usize)) -> PreviewSet {
+        let full = (detail.width(), detail.height());
+        let fit = (screen.0 as f64 / full.0 as f64).min(screen.1 as f64 / full.1 as f64);
+        let shown = scaled(full, fit);
+        let small = if shown == full { detail.clone() } else { resize(detail, shown.0, shown.1, Filter::Area) };
+        let half = (shown.0 as f64 / 2.0 / frame_size.0 as f64).min(shown.1 as f64 / 2.0 / frame_size.1 as f64);
+        PreviewSet { detail: small, full_detail: full, frame_size: scaled(frame_size, half), frames: Vec::new(), names: Vec::new() }
+    }
+
+    /// The size frames are kept at.
+    pub fn frame_size(&self) -> (usize, usize) {
+        self.frame_size
+    }
+
+    /// The detail at preview size.
+    pub fn detail(&self) -> &Rgb {
+        &self.detail
+    }
+
+    /// Frames kept.
+    pub fn len(&self) -> usize {
+        self.frames.len()
+    }
+
+    /// True before the first frame.
+    pub fn is_empty(&self) -> bool {
+        self.frames.is_empty()
+    }
+
+    /// Keeps `frame` (full frame size), named `name` in the report.
+    pub fn add(&mut self, frame: &Rgb, name: String) {
+        let (w, h) = self.frame_size;
+        self.frames.push(if (frame.width(), frame.height()) == (w, h) { frame.clone() } else { resize(frame, w, h, Filter::Area) });
+        self.names.push(name);
+    }
+
+    /// `focus` (full detail pixels) in preview detail pixels: scaled by the preview's factor,
+    /// rounded outwards so the region never shrinks below what was asked.
+    pub fn to_preview(&self, focus: Region) -> Region {
+        let (sx, sy) = (self.detail.width() as f64 / self.full_detail.0 as f64, self.detail.height() as f64 / self.full_detail.1 as f64);
+        let x0 = (focus.x as f64 * sx).floor();
+        let y0 = (focus.y as f64 * sy).floor();
+        let x1 = (((focus.x + focus.w) as f64 * sx).ceil()).min(self.detail.width() as f64);
+        let y1 = (((focus.y + focus.h) as f64 * sy).ceil()).min(self.detail.height() as f64);
+        Region { x: x0 as u32, y: y0 as u32, w: (x1 - x0).max(1.0) as u32, h: (y1 - y0).max(1.0) as u32 }
+    }
+
+    /// Renders the preview focused on `focus` (full detail pixels): the `fast` preset, every
+    /// other setting a render's default. Consumes the frames (the capture is over).
+    pub fn render(self, focus: Region) -> Result<Rendered, RenderError> {
+        let region = self.to_preview(focus);
+        let set = InMemory::new(self.detail, self.frames, self.names);
+        let settings = RenderSettings::new(region, Settings::preset(Preset::Fast, ModelChoice::Auto, 1));
+        render(&set, &settings, &mut |_, _, _| {})
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synthetic::Scene;
+
+    #[test]
+    fn sizes_fit_the_screen_and_are_never_enlarged() {
+        let p = PreviewSet::new(&Rgb::new(2592, 1944), (640, 480), (800, 480));
+        assert_eq!((p.detail().width(), p.detail().height(), p.frame_size()), (640, 480, (320, 240)));
+        let p = PreviewSet::new(&Rgb::new(480, 272), (480, 272), (800, 480));
+        assert_eq!((p.detail().width(), p.detail().height(), p.frame_size()), (480, 272, (240, 136)));
+        let p = PreviewSet::new(&Rgb::new(200, 100), (50, 25), (800, 480));
+        assert_eq!(p.frame_size(), (50, 25), "frames smaller than half the preview stay as they are");
+        assert_eq!(p.to_preview(Region { x: 10, y: 10, w: 20, h: 20 }), Region { x: 10, y: 10, w: 20, h: 20 });
+        let p = PreviewSet::new(&Rgb::new(2592, 1944), (640, 480), (800, 480));
+        assert_eq!(p.to_preview(Region { x: 1001, y: 999, w: 405, h: 405 }), Region { x: 247, y: 246, w: 101, h: 101 });
+    }
+
+    #[test]
+    fn the_preview_focuses_where_the_render_does() {
+        // The synthetic scene's box plane in focus: the preview's box region is as sharp as the
+        // preview's detail there, the background blurred.
+        let scene = Scene::new(9, (640, 480), 2, &[(0.03, 8), (0.06, 8)]);
+        let detail = scene.detail();
+        let mut set = PreviewSet::new(&detail, scene.frame_size(), (800, 480));
+        for i in 0..scene.offsets.len() {
+            set.add(&scene.frame(i), format!("frames/{:04}.ppm", i + 1));
+        }
+        let [x, y, w, h] = scene.plane_region(1, 128, 128).expect("the box has room");
+        let focus = Region { x: x as u32, y: y as u32, w: w as u32, h: h as u32 };
+        let small = set.to_preview(focus);
+        let set_frames = set.frame_size();
+        let reference = set.detail().clone();
+        let [x, y, w, h] = scene.plane_region(2, 64, 64).expect("background has room");
+        let back = set.to_preview(Region { x: x as u32, y: y as u32, w: w as u32, h: h as u32 });
+        let out = set.render(focus).unwrap();
+        let img = &out.images[0];
+        assert_eq!((img.width(), img.height(), set_frames), (640, 480, (320, 240)));
+        assert_eq!(out.report.frames.iter().filter(|f| f.status == "ok").count(), 16, "every frame registers at preview size");
+        let diff = |r: Region| {
+            let mut d = 0u64;
+            for yy in r.y..r.y + r.h {
+                for xx in r.x..r.x + r.w {
+                    let (a, b) = (img.pixel(xx as usize, yy as usize), reference.pixel(xx as usize, yy as usize));
+                    d += (0..3).map(|c| a[c].abs_diff(b[c]) as u64).sum::<u64>();
+                }
+            }
+            d as f64 / (3 * r.w * r.h) as f64
+        };
+        let inner = Region { x: small.x + small.w / 4, y: small.y + small.h / 4, w: small.w / 2, h: small.h / 2 };
+        assert!(diff(inner) < 3.0, "focus region off the detail by {}", diff(inner));
+        assert!(diff(back) > 3.0 * diff(inner), "background not blurred: {} against {}", diff(back), diff(inner));
+    }
+}
