@@ -10,6 +10,10 @@ use painted_aperture::fsio::{self, PathUse};
 use painted_aperture::geometry::ModelClass;
 use painted_aperture::register::{self, ModelChoice, Preset, Region};
 use painted_aperture::session::{ImportEvent, Session};
+use painted_aperture::capture::run::{CaptureMode, Devices};
+use painted_aperture::platform::screen::{self, ScreenSpec};
+use painted_aperture::platform::touch::{self, Rotation, TouchSpec};
+use painted_aperture::render::preview::PreviewSet;
 use painted_aperture::{aperture, bench, capture, compose, demo, render, session};
 
 #[derive(Parser)]
@@ -94,6 +98,24 @@ enum Command {
         #[arg(long, value_name = "N", requires = "render")]
         warp_passes: Option<usize>,
     },
+    /// Take a session with the camera: the detail still, then frames (SPOTS or STREAM), then
+    /// pick the focus region and see the preview.
+    #[command(long_about = CAPTURE_HELP)]
+    Capture(CaptureArgs),
+    /// Show a session's preview on a screen: the render with the `fast` preset at screen size.
+    Preview {
+        /// The session folder.
+        session: PathBuf,
+        /// Focus region X,Y,W,H in detail-image pixels.
+        #[arg(long)]
+        focus: Region,
+        /// Where to show it: an fbdev device, or numbered PNGs in a folder (default size 800x480).
+        #[arg(long, value_name = "/dev/fbN|png:DIR[:WxH]")]
+        screen: ScreenSpec,
+        /// Preview a session whose capture or import stopped before the end.
+        #[arg(long)]
+        allow_incomplete: bool,
+    },
     /// List the cameras libcamera sees.
     Cameras,
 }
@@ -161,6 +183,74 @@ struct RenderArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+}
+
+const CAPTURE_HELP: &str = "Take a session with the camera.
+
+First the detail still, at the camera's largest size. Then viewfinder frames, in one of two modes:
+
+  spots   Spots on concentric rings over the live viewfinder. Keep a finger still in space on the
+          screen and move the camera: the touch point slides over the screen, and when it enters
+          a spot not yet taken, the next sharp frame is taken and the spot fills. Done when every
+          spot is taken, or on a tap on DONE (top right).
+  stream  Frames as fast as the camera gives them while you move the camera in circles. Blurred
+          frames are dropped; a ring of sectors shows which directions still want frames (red:
+          none, yellow: some, green: enough). Stops at --frames, when every direction has enough,
+          or on DONE. A tap on the viewfinder moves the region the coverage is measured on.
+
+Every frame is in the session on disk as it is taken: a crash or a pulled battery loses nothing
+already taken. Then the detail still is shown: tap the subject (or drag a box around it) to pick
+the focus region, and a preview of the render appears. The session is complete on disk for
+`aperture render` (on the device or a desktop).";
+
+#[derive(clap::Args)]
+struct CaptureArgs {
+    /// The camera: `libcamera` (the first), `libcamera:N`, or `replay:SESSION` (a recorded
+    /// session played as a camera).
+    #[arg(long, default_value = "libcamera", value_name = "libcamera[:N]|replay:SESSION")]
+    camera: capture::CameraSpec,
+    /// How frames are taken.
+    #[arg(long, value_enum)]
+    mode: ModeArg,
+    /// The session folder to make (new, or an empty folder).
+    #[arg(long)]
+    out: PathBuf,
+    /// SPOTS: rings of spots around the centre spot (6, 12, ... spots a ring).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=capture::spots::MAX_RINGS as i64))]
+    rings: u32,
+    /// STREAM: frames to take at most.
+    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..=MAX_STREAM_FRAMES as i64))]
+    frames: u32,
+    /// The touchscreen: `auto` (the first with touch axes), a device (/dev/input/eventN),
+    /// `none` (STREAM only), or `replay:LOG` (a touch.log played back).
+    #[arg(long, default_value = "auto", value_name = "auto|DEVICE|none|replay:LOG")]
+    touch: TouchSpec,
+    /// The touch panel is mounted turned this many degrees clockwise.
+    #[arg(long, default_value = "0", value_name = "0|90|180|270")]
+    rotate: Rotation,
+    /// Where to show the viewfinder: an fbdev device, or numbered PNGs in a folder (default
+    /// size 800x480).
+    #[arg(long, default_value = "/dev/fb0", value_name = "/dev/fbN|png:DIR[:WxH]")]
+    screen: ScreenSpec,
+    /// With `replay:`: frames at their recorded times, or as fast as they can be read.
+    #[arg(long, value_enum, default_value_t = PaceArg::Recorded)]
+    pace: PaceArg,
+}
+
+/// Most frames a STREAM capture takes: about half a minute of a 30 fps camera, and 1 GB of
+/// raw 640x480 frames on disk.
+const MAX_STREAM_FRAMES: u32 = 1000;
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ModeArg {
+    Spots,
+    Stream,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum PaceArg {
+    Recorded,
+    Fast,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -327,6 +417,17 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             }
         }
         Command::Render(a) => render_cmd(a)?,
+        Command::Capture(a) => capture_cmd(a)?,
+        Command::Preview { session, focus, screen, allow_incomplete } => {
+            let s = open_session(&session, allow_incomplete)?;
+            focus.check("focus region", s.detail_size(), s.frame_size())?;
+            let mut screen = screen::open(&screen)?;
+            let mut set = PreviewSet::new(&s.load_detail()?, s.frame_size(), screen.size());
+            for i in 0..s.len() {
+                set.add(&s.load_frame(i)?, s.frames()[i].file.clone());
+            }
+            capture::run::show_preview(screen.as_mut(), set, focus)?;
+        }
         Command::Cameras => {
             let cams = capture::list_cameras()?;
             println!("{} camera(s)", cams.len());
@@ -335,6 +436,41 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             }
         }
     }
+    Ok(())
+}
+
+fn capture_cmd(a: CaptureArgs) -> Result<(), Box<dyn std::error::Error>> {
+    // Inputs (a replayed session and touch log) and the new session folder must not meet;
+    // everything is opened before anything is written, so a missing device writes nothing.
+    let mut uses = vec![PathUse::folder("--out", &a.out)];
+    if let capture::CameraSpec::Replay { session } = &a.camera {
+        uses.push(PathUse::read("--camera replay:", session.join(session::INDEX)));
+    }
+    if let TouchSpec::Replay(log) = &a.touch {
+        uses.push(PathUse::read("--touch replay:", log));
+    }
+    fsio::check_paths(&uses)?;
+    let mode = match a.mode {
+        ModeArg::Spots => CaptureMode::Spots { rings: a.rings },
+        ModeArg::Stream => CaptureMode::Stream { frames: a.frames as usize },
+    };
+    let pace = match a.pace {
+        PaceArg::Recorded => capture::Pace::Recorded,
+        PaceArg::Fast => capture::Pace::Fast,
+    };
+    let camera = capture::open(&a.camera, pace)?;
+    let screen = screen::open(&a.screen)?;
+    let touch_start = std::time::Instant::now();
+    let touch = match &a.touch {
+        TouchSpec::None => None,
+        spec => Some(touch::open(spec, screen.size(), a.rotate, touch_start)?),
+    };
+    let touch_replayed = matches!(a.touch, TouchSpec::Replay(_));
+    let devices = Devices { camera, touch: touch.map(|t| t as Box<dyn touch::Touch>), screen, touch_start, touch_replayed };
+    let c = capture::run::capture(devices, mode, &a.out)?;
+    let (fw, fh) = c.session.frame_size();
+    let (dw, dh) = c.session.detail_size();
+    println!("{}: detail {dw}x{dh}, {} frames of {fw}x{fh}, focus {}", a.out.display(), c.session.len(), c.focus);
     Ok(())
 }
 

@@ -3,6 +3,7 @@
 
 mod it {
     pub mod camera;
+    pub mod capture;
     pub mod data;
     // Touch through real kernel devices (uinput). Under the `device-test` feature (run inside
     // the emulated device) a missing /dev/uinput fails it; in a plain run it runs where

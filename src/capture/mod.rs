@@ -23,6 +23,7 @@ mod backend;
 mod backend;
 mod replay;
 
+pub mod run;
 pub mod sharpness;
 pub mod spots;
 pub mod stream;

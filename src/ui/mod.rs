@@ -14,6 +14,7 @@ mod fit;
 pub mod font;
 mod image;
 pub mod viewfinder;
+pub mod views;
 
 pub use draw::{clear, disc, fill_rect, rect_outline, ring, sector, Angle};
 pub use fit::Fit;
