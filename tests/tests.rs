@@ -26,4 +26,6 @@ mod it {
     // everything they reach is also tested in-process above, on both targets.
     #[cfg(not(target_arch = "arm"))]
     pub mod cli;
+    #[cfg(not(target_arch = "arm"))]
+    pub mod cli_capture;
 }

@@ -7,20 +7,20 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use painted_aperture::capture::run::{capture, CaptureMode, Captured, Devices};
+use painted_aperture::capture::run::{capture, CaptureMode, Captured, Devices, RunError};
 use painted_aperture::capture::spots::Layout;
 use painted_aperture::capture::{Pace, ReplaySource};
 use painted_aperture::platform::screen::PngScreen;
 use painted_aperture::platform::touch::{ReplayTouch, Touch};
 use painted_aperture::raster::{io as rio, Rgb};
 use painted_aperture::register::Region;
-use painted_aperture::session::{FrameEntry, Mode, SessionWriter};
+use painted_aperture::session::{FrameEntry, Mode, Session, SessionWriter};
 use painted_aperture::synthetic::Scene;
 
 use super::util::data;
 
-/// The test screen: small, so its PNGs are cheap to write and to keep as goldens.
-const SCREEN: (usize, usize) = (400, 240);
+/// The test screen (`png:DIR:400x240`): small, so its PNGs are cheap to write and to keep as goldens.
+pub const SCREEN: (usize, usize) = (400, 240);
 /// Frame spacing of the recording, ms (30 fps).
 const FRAME_MS: u64 = 33;
 
@@ -87,14 +87,25 @@ fn golden(actual: &Path, name: &str) {
     assert!(mean < 1.0 && far <= 0.005, "{name}: mean difference {mean:.3}, {:.2}% far off (screen {})", far * 100.0, actual.display());
 }
 
-#[test]
-fn spots_from_a_replayed_session_and_touch_log() {
-    let tmp = tempfile::tempdir().unwrap();
-    let (recording, screens, out) = (tmp.path().join("rec"), tmp.path().join("screens"), tmp.path().join("s"));
+/// A SPOTS recording for one ring of spots and its touch log: the finger lands on the centre
+/// spot before frame 1, then visits every spot, one frame each; frame 4 (spot 3) is blurred,
+/// so the finger stays there for frame 5 too; then a tap on the box (the scene's plane 1).
+pub struct SpotsFixture {
+    /// The recorded session.
+    pub recording: PathBuf,
+    /// The touch log.
+    pub log: PathBuf,
+    /// Its text.
+    pub log_text: String,
+    /// The spots.
+    pub layout: Layout,
+    /// Where the tap lands, detail pixels.
+    pub tapped: (usize, usize),
+}
+
+pub fn spots_fixture(dir: &Path) -> SpotsFixture {
     let layout = Layout::new(SCREEN, 1);
     let (cx, cy) = layout.centre();
-    // The finger lands on the centre spot before frame 1, then visits every spot, one frame
-    // each; frame 4 (spot 3) is blurred, so the finger stays there for frame 5 too.
     let mut path: Vec<usize> = (0..layout.len()).collect();
     path.insert(4, 3);
     let mut offsets = vec![[0.0, 0.0]];
@@ -108,15 +119,23 @@ fn spots_from_a_replayed_session_and_touch_log() {
     }
     let end = offsets.len() as u64 * FRAME_MS;
     log += &format!("{end} up {} {}\n", cx.round(), cy.round());
-    // The pick: a tap on the box (the scene's plane 1), shown 1:1 at the screen's left edge
-    // after the letterbox: the detail is 640x480 fitted into 400x240 (scale 1/2, x from 40).
+    // The detail, 640x480, is shown fitted into 400x240: scale 1/2, from x = 40.
+    let recording = dir.join("rec");
     let scene = record(&recording, offsets, &[4]);
     let [bx, by, bw, bh] = scene.plane_region(1, 96, 96).expect("the box has room");
-    let (tx, ty) = (40 + (bx + bw / 2) / 2, (by + bh / 2) / 2);
+    let tapped = (bx + bw / 2, by + bh / 2);
+    let (tx, ty) = (40 + tapped.0 / 2, tapped.1 / 2);
     log += &format!("{} down {tx} {ty}\n{} up {tx} {ty}\n", end + 500, end + 600);
-    let log_path = tmp.path().join("touch.log");
+    let log_path = dir.join("touch.log");
     fs::write(&log_path, &log).unwrap();
+    SpotsFixture { recording, log: log_path, log_text: log, layout, tapped }
+}
 
+#[test]
+fn spots_from_a_replayed_session_and_touch_log() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (screens, out) = (tmp.path().join("screens"), tmp.path().join("s"));
+    let SpotsFixture { recording, log: log_path, log_text: log, layout, tapped } = spots_fixture(tmp.path());
     let c = run(&recording, Some(&log_path), CaptureMode::Spots { rings: 1 }, &out, &screens);
     let s = &c.session;
     assert!(s.is_complete());
@@ -135,7 +154,7 @@ fn spots_from_a_replayed_session_and_touch_log() {
         assert_eq!(source, if i < 3 { i + 1 } else { i + 2 }, "frame {i} came from recording frame {source}");
     }
     assert_eq!(fs::read_to_string(out.join("touch.log")).unwrap(), log, "every touch used, logged as replayed");
-    let want = Region { x: (bx + bw / 2) as u32 - 80, y: (by + bh / 2) as u32 - 80, w: 160, h: 160 };
+    let want = Region { x: tapped.0 as u32 - 80, y: tapped.1 as u32 - 80, w: 160, h: 160 };
     assert!(c.focus.x.abs_diff(want.x) <= 2 && c.focus.y.abs_diff(want.y) <= 2 && c.focus.w == 160, "focus {:?}, tapped around {want:?}", c.focus);
     // One screen a frame (the recording has 1 + 8 frames), the pick, the preview.
     let shown: Vec<PathBuf> = (1..=11).map(|k| screens.join(format!("{k:04}.png"))).collect();
@@ -160,4 +179,75 @@ fn stream_drops_exactly_the_blurred_frames() {
     let want: Vec<usize> = (0..16).filter(|i| !blurred.contains(i)).collect();
     assert_eq!(kept, want);
     assert!(c.session.is_complete() && c.session.frames().iter().all(|f| f.spot.is_none() && f.sharpness.is_some()));
+}
+
+/// A recording of `n` sharp frames on a ring.
+pub fn ring_recording(dir: &Path, n: usize) {
+    let offsets = (0..n).map(|k| {
+        let a = std::f64::consts::TAU * k as f64 / n as f64;
+        [0.03 * a.cos(), 0.03 * a.sin()]
+    });
+    record(dir, offsets.collect(), &[]);
+}
+
+/// What a stopped capture left: its error line and the session, loaded as incomplete.
+fn stopped(e: RunError, out: &Path) -> (String, Session) {
+    let msg = e.to_string();
+    assert!(matches!(e, RunError::Stopped { .. }) && !msg.contains('\n'), "{msg}");
+    let s = Session::open(out, true).unwrap();
+    assert!(!s.is_complete(), "a stopped capture is marked incomplete");
+    (msg, s)
+}
+
+#[test]
+fn camera_faults_stop_the_capture_and_keep_what_was_taken() {
+    let tmp = tempfile::tempdir().unwrap();
+    let recording = tmp.path().join("rec");
+    ring_recording(&recording, 8);
+    for (k, vanish) in [(3, false), (5, true)] {
+        let out = tmp.path().join(format!("s{k}"));
+        let camera = ReplaySource::open(&recording, Pace::Fast).unwrap();
+        let camera = if vanish { camera.disappear_at(k) } else { camera.fail_request_at(k) };
+        let devices = Devices {
+            camera: Box::new(camera),
+            touch: None,
+            screen: Box::new(PngScreen::new(&tmp.path().join(format!("screens{k}")), SCREEN.0, SCREEN.1).unwrap()),
+            touch_start: Instant::now(),
+            touch_replayed: true,
+        };
+        let (msg, s) = stopped(capture(devices, CaptureMode::Stream { frames: 64 }, &out).unwrap_err(), &out);
+        assert!(msg.contains("capture stopped") && msg.contains(&format!("the {k} frames taken are kept")), "{msg}");
+        assert_eq!(s.len(), k, "every frame before the fault");
+        for i in 0..k {
+            assert_eq!(s.load_frame(i).unwrap().width(), 320);
+        }
+    }
+}
+
+#[test]
+fn a_touchscreen_that_disappears_stops_the_capture_and_keeps_the_frames() {
+    use painted_aperture::platform::touch::{AbsRange, DeviceAxes, EvdevTouch, Protocol, Rotation, ScriptedEvents, Snapshot};
+    let tmp = tempfile::tempdir().unwrap();
+    let (recording, out) = (tmp.path().join("rec"), tmp.path().join("s"));
+    ring_recording(&recording, 8);
+    // A single-touch panel whose raw range is the screen's: a finger lands on the centre spot
+    // before frame 1, and the device is gone after the batch of frame 3's time.
+    let (cx, cy) = Layout::new(SCREEN, 1).centre();
+    let ev = |t, c, v| evdev::InputEvent::new(t, c, v);
+    let (key, abs, syn) = (evdev::EventType::KEY.0, evdev::EventType::ABSOLUTE.0, evdev::EventType::SYNCHRONIZATION.0);
+    let down = [ev(key, evdev::KeyCode::BTN_TOUCH.0, 1), ev(abs, evdev::AbsoluteAxisCode::ABS_X.0, cx as i32), ev(abs, evdev::AbsoluteAxisCode::ABS_Y.0, cy as i32), ev(syn, 0, 0)];
+    let script = ScriptedEvents::new(Snapshot::empty(1)).batch(10, &down).batch(90, &[ev(syn, 0, 0)]).then_gone("/dev/input/event7");
+    let axes = DeviceAxes { protocol: Protocol::SingleTouch { button: evdev::KeyCode::BTN_TOUCH }, x: AbsRange { min: 0, max: SCREEN.0 as i32 - 1 }, y: AbsRange { min: 0, max: SCREEN.1 as i32 - 1 } };
+    let touch = EvdevTouch::new(script, axes, SCREEN, Rotation::R0).unwrap();
+    let devices = Devices {
+        camera: Box::new(ReplaySource::open(&recording, Pace::Fast).unwrap()),
+        touch: Some(Box::new(touch)),
+        screen: Box::new(PngScreen::new(&tmp.path().join("screens"), SCREEN.0, SCREEN.1).unwrap()),
+        touch_start: Instant::now(),
+        touch_replayed: true,
+    };
+    let (msg, s) = stopped(capture(devices, CaptureMode::Spots { rings: 1 }, &out).unwrap_err(), &out);
+    assert!(msg.contains("/dev/input/event7") && msg.contains("disappeared"), "{msg}");
+    assert_eq!(s.len(), 1, "the centre spot's frame, taken before the panel went");
+    assert_eq!(s.frames()[0].spot, Some(0));
 }

@@ -1,0 +1,96 @@
+//! `aperture capture` and `aperture preview` as a user runs them: no camera, a replayed
+//! capture rendered afterwards, the preview alone, bad options.
+
+use std::path::Path;
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+use painted_aperture::session::Session;
+
+use super::capture::{ring_recording, spots_fixture};
+
+fn aperture(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_aperture")).args(args).output().expect("run aperture")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn without_a_camera_capture_says_so_at_once_and_makes_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (out, screens) = (tmp.path().join("s"), tmp.path().join("screens"));
+    let started = Instant::now();
+    let o = aperture(&["capture", "--camera", "libcamera", "--mode", "stream", "--touch", "none", "--out", s(&out), "--screen", &format!("png:{}", s(&screens))]);
+    assert!(started.elapsed() < Duration::from_secs(10), "took {:?}", started.elapsed());
+    assert_eq!((o.status.code(), stderr(&o).as_str()), (Some(1), "error: no camera found\n"));
+    assert!(!out.exists() && !screens.exists(), "nothing made");
+}
+
+#[test]
+fn a_replayed_capture_renders_and_previews() {
+    let tmp = tempfile::tempdir().unwrap();
+    let f = spots_fixture(tmp.path());
+    let (out, screens) = (tmp.path().join("s"), tmp.path().join("screens"));
+    let o = aperture(&["capture", "--camera", &format!("replay:{}", s(&f.recording)), "--pace", "fast", "--mode", "spots", "--rings", "1", "--touch", &format!("replay:{}", s(&f.log)), "--screen", &format!("png:{}:400x240", s(&screens)), "--out", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let said = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(said.starts_with(&format!("{}: detail 640x480, 7 frames of 320x240, focus ", s(&out))), "{said}");
+    let focus = said.trim().rsplit(' ').next().unwrap().to_owned();
+    let session = Session::load(&out).unwrap();
+    assert!(session.is_complete() && session.len() == f.layout.len());
+    let rendered = tmp.path().join("r.png");
+    let o = aperture(&["render", s(&out), "--focus", &focus, "--out", s(&rendered), "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let shown = tmp.path().join("shown");
+    let o = aperture(&["preview", s(&out), "--focus", &focus, "--screen", &format!("png:{}:200x120", s(&shown))]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(shown.join("0001.png").exists() && !shown.join("0002.png").exists());
+    // The same capture into the same folder is refused: a take is never replaced.
+    let o = aperture(&["capture", "--camera", &format!("replay:{}", s(&f.recording)), "--pace", "fast", "--mode", "stream", "--touch", "none", "--screen", &format!("png:{}", s(&screens)), "--out", s(&out)]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert_eq!(Session::load(&out).unwrap().meta(), session.meta());
+}
+
+#[test]
+fn bad_capture_options_are_refused_before_anything_is_made() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = tmp.path().join("rec");
+    ring_recording(&rec, 4);
+    let out = tmp.path().join("s");
+    let camera = format!("replay:{}", s(&rec));
+    let screen = format!("png:{}", s(&tmp.path().join("screens")));
+    for (args, code, needle) in [
+        (vec!["--mode", "spots", "--rings", "0"], 2, "rings"),
+        (vec!["--mode", "stream", "--frames", "0"], 2, "frames"),
+        (vec!["--mode", "sideways"], 2, "mode"),
+        (vec!["--mode", "spots", "--rotate", "45"], 2, "rotate"),
+        (vec!["--mode", "spots"], 1, "--mode spots needs a touchscreen"),
+        (vec!["--mode", "stream", "--camera", "replay:/nonexistent"], 1, "/nonexistent"),
+        (vec!["--mode", "stream", "--camera", "webcam"], 2, "webcam"),
+        (vec!["--mode", "stream", "--pace", "slow"], 2, "pace"),
+    ] {
+        let mut all = vec!["capture", "--touch", "none", "--screen", &screen, "--out", s(&out)];
+        if !args.contains(&"--camera") {
+            all.extend_from_slice(&["--camera", &camera]);
+        }
+        all.extend_from_slice(&args);
+        let o = aperture(&all);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(code), "{args:?}: {err}");
+        assert!(err.contains(needle) && !err.contains("panicked"), "{args:?}: {err}");
+        if code == 1 {
+            assert_eq!(err.lines().count(), 1, "{args:?}: one line: {err}");
+        }
+        assert!(!out.exists(), "{args:?} made the session folder");
+    }
+    let help = String::from_utf8_lossy(&aperture(&["capture", "--help"]).stdout).into_owned();
+    for word in ["spots", "stream", "--rings", "--frames", "--touch", "--rotate", "--screen", "replay:SESSION", "DONE"] {
+        assert!(help.contains(word), "capture --help lacks {word}");
+    }
+}
