@@ -3,6 +3,7 @@
 
 mod it {
     pub mod camera;
+    pub mod capture;
     pub mod data;
     // Touch through real kernel devices (uinput). Under the `device-test` feature (run inside
     // the emulated device) a missing /dev/uinput fails it; in a plain run it runs where
@@ -25,4 +26,6 @@ mod it {
     // everything they reach is also tested in-process above, on both targets.
     #[cfg(not(target_arch = "arm"))]
     pub mod cli;
+    #[cfg(not(target_arch = "arm"))]
+    pub mod cli_capture;
 }
