@@ -6,8 +6,7 @@ host. Written against DESIGN.md's command line
       [--rings N] [--frames N] [--touch auto|DEVICE|none|replay:LOG] [--rotate 0|90|180|270]
       [--screen /dev/fbN|png:DIR[:WxH]]
 
-and the SPOTS layout of src/capture/spots.rs (mirrored in `spot_centres`); off in device-test
-until the command exists."""
+and the SPOTS layout of src/capture/spots.rs (mirrored in `spot_centres`)."""
 
 import json
 import math
@@ -186,6 +185,18 @@ def stream(g, art, times):
     _start(g, art, step, ["--camera", "libcamera", "--mode", "stream", "--out", session, "--frames", str(STREAM_FRAMES),
                      "--screen", "/dev/fb0", "--touch", "auto"], session)
     _wait_screen(g, art, "stream-viewfinder", step, 180)
+    deadline = time.monotonic() + 120
+    while _frames(g, session, step) < STREAM_FRAMES:
+        if time.monotonic() > deadline:
+            raise CaptureError(step, f"{_frames(g, session, step)} of {STREAM_FRAMES} frames after 120 s")
+        time.sleep(0.3)
+    # The frames taken, the detail still waits for the focus tap.
+    time.sleep(2)
+    picking = _shot(g, art, "stream-pick")
+    cx, cy = image.SCREEN[0] // 2, image.SCREEN[1] // 2
+    g.touch(cx, cy, True)
+    g.touch(cx, cy, False)
+    _wait_screen(g, art, "stream-preview", step, 600, unlike=picking, running=False)
     _wait_exit(g, step, 300)
     g.check(f"cp -r {session} {art}/stream-session", 120, step=step)
     s = check_session(art / "stream-session", "stream", STREAM_FRAMES, step)

@@ -269,8 +269,8 @@ def _unpacked(name, version):
 
 
 def placeholder():
-    """A test card in the screen's format (B,G,R,X, 800x480): what the device shows until the
-    app can draw: colour bars over a grey ramp, and an aperture of rings in the middle."""
+    """A test card in the screen's format (B,G,R,X, 800x480), which device-test's screen step
+    writes to /dev/fb0 and reads back: colour bars over a grey ramp, an aperture of rings."""
     path = CACHE / "placeholder-1.bgrx"
     if path.exists():
         return path.read_bytes()
