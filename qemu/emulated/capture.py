@@ -25,6 +25,12 @@ STREAM_FRAMES = 6
 VIMC_LARGEST = (4092, 2160)
 
 
+# The focus region, detail pixels: the top left corner of the colour squares (scene), about
+# one and a half squares each way, so that the pattern's repeat (one square along the
+# diagonal) takes it out of the frame and it fits in one place only.
+FOCUS = (16, 16, 760, 400)
+
+
 class CaptureError(GuestError):
     """A capture check failed."""
 
@@ -42,6 +48,30 @@ def spot_centres(screen, rings):
         centres += [(cx + step * k * math.cos(phase + 2 * math.pi * i / n),
                      cy + step * k * math.sin(phase + 2 * math.pi * i / n)) for i in range(n)]
     return centres
+
+
+def scene(g, step):
+    """The scene in front of vimc's camera: 100% colour squares without the sensor's text. The
+    squares are drawn relative to the frame size, so the still (4092x2160) and the viewfinder
+    frames (636x480) show one scene and the frames register on the still; the default colour
+    bars have no texture up and down, and the text is drawn at a fixed pixel size, so a still
+    and a frame showing it are not one picture at two sizes."""
+    g.check('d=$(media-ctl -d /dev/media0 -e "Sensor B") && v4l2-ctl -d "$d" -c test_pattern=4 -c show_information=2',
+            30, step=step)
+
+
+def drag_focus(g):
+    """Drags a box around FOCUS on the detail still, as the pick screen shows it (fitted to the
+    screen, centred)."""
+    scale = min(image.SCREEN[0] / VIMC_LARGEST[0], image.SCREEN[1] / VIMC_LARGEST[1])
+    ox, oy = (image.SCREEN[0] - VIMC_LARGEST[0] * scale) / 2, (image.SCREEN[1] - VIMC_LARGEST[1] * scale) / 2
+    x, y, w, h = FOCUS
+    (x0, y0), (x1, y1) = ((ox + x * scale, oy + y * scale), (ox + (x + w) * scale, oy + (y + h) * scale))
+    g.touch(x0, y0, True)
+    for k in range(1, 11):
+        g.touch(x0 + (x1 - x0) * k / 10, y0 + (y1 - y0) * k / 10, True)
+        time.sleep(0.02)
+    g.touch(x1, y1, False)
 
 
 def _shot(g, art, name):
@@ -133,8 +163,7 @@ def render(folder, out, step):
     """`aperture render` of the session on the host (the dev build qemu/test made)."""
     host = image.ROOT / "target" / "debug" / "aperture"
     subprocess.run(["cargo", "build", "--locked", "--bin", "aperture"], cwd=image.ROOT, check=True)
-    w, h = VIMC_LARGEST
-    focus = f"{w * 3 // 8},{h * 3 // 8},{w // 4},{h // 4}"
+    focus = ",".join(map(str, FOCUS))
     r = subprocess.run([str(host), "render", str(folder), "--focus", focus, "--out", str(out), "--preset", "fast",
                         "--quiet"], capture_output=True, text=True, timeout=900)
     if r.returncode != 0 or _png_size(out) != VIMC_LARGEST:
@@ -145,6 +174,7 @@ def spots(g, art, times):
     """SPOTS: the viewfinder with the spots, a touch path entering every spot (each waits for
     its frame), a tap on a focus region, the preview, the session copied out and rendered."""
     step, session = "spots", "/data/spots"
+    scene(g, step)
     started = time.monotonic()
     _start(g, art, step, ["--camera", "libcamera", "--mode", "spots", "--out", session, "--rings", str(RINGS),
                      "--screen", "/dev/fb0", "--touch", "auto"], session)
@@ -168,9 +198,7 @@ def spots(g, art, times):
             _shot(g, art, "spots-half")
     g.touch(x, y, False)
     taken = _shot(g, art, "spots-taken")
-    cx, cy = image.SCREEN[0] // 2, image.SCREEN[1] // 2
-    g.touch(cx, cy, True)  # a tap on the focus region
-    g.touch(cx, cy, False)
+    drag_focus(g)
     # The preview may be the capture's last picture: its exit does not fail this wait.
     _wait_screen(g, art, "spots-preview", step, 600, unlike=taken, running=False)
     _wait_exit(g, step, 120)
@@ -182,6 +210,7 @@ def spots(g, art, times):
 def stream(g, art, times):
     """STREAM for a handful of frames; its frame times give the viewfinder's rate."""
     step, session = "stream", "/data/stream"
+    scene(g, step)
     _start(g, art, step, ["--camera", "libcamera", "--mode", "stream", "--out", session, "--frames", str(STREAM_FRAMES),
                      "--screen", "/dev/fb0", "--touch", "auto"], session)
     _wait_screen(g, art, "stream-viewfinder", step, 180)
@@ -193,9 +222,7 @@ def stream(g, art, times):
     # The frames taken, the detail still waits for the focus tap.
     time.sleep(2)
     picking = _shot(g, art, "stream-pick")
-    cx, cy = image.SCREEN[0] // 2, image.SCREEN[1] // 2
-    g.touch(cx, cy, True)
-    g.touch(cx, cy, False)
+    drag_focus(g)
     _wait_screen(g, art, "stream-preview", step, 600, unlike=picking, running=False)
     _wait_exit(g, step, 300)
     g.check(f"cp -r {session} {art}/stream-session", 120, step=step)
