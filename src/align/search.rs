@@ -3,7 +3,8 @@
 use glam::{DMat3, DVec2, DVec3};
 
 use super::level_matrix;
-use crate::raster::Pyramid;
+use crate::kernels::dot_u8;
+use crate::raster::{Gray, Pyramid};
 
 /// Exhaustive search for the shift of `region` (reference level-0 pixels, `[x0, y0, x1, y1]`)
 /// that best matches the frame, on pyramid level `level`, over +-`radius` pixels of that level
@@ -11,55 +12,164 @@ use crate::raster::Pyramid;
 /// feature fit is there to give one: Lucas-Kanade only converges from within about a pixel of
 /// the answer at its coarsest level, and a low-texture region's coarse levels carry little.
 /// Returns `init` with its translation replaced (level-0 pixels), the best correlation, and
-/// the best correlation more than 2 pixels (of that level) away from it: a runner-up close to
-/// the best means the region's texture repeats or is too weak to say where it is.
+/// the runner-up ([`peaks`]): a runner-up close to the best means the region's texture repeats
+/// or is too weak to say where it is.
 pub fn search_translation(template: &Pyramid<1>, image: &Pyramid<1>, region: [f64; 4], init: DMat3, level: usize, radius: i32) -> (DMat3, f64, f64) {
-    let l = level.min(template.len() - 1).min(image.len() - 1);
-    let (t, img) = (template.level(l), image.level(l));
-    let lm = level_matrix(l);
-    let a = lm * DVec3::new(region[0], region[1], 1.0);
-    let b = lm * DVec3::new(region[2], region[3], 1.0);
-    let (x0, y0) = (a.x.ceil().max(0.0) as usize, a.y.ceil().max(0.0) as usize);
-    let (x1, y1) = ((b.x.floor() as usize).min(t.width() - 1), (b.y.floor() as usize).min(t.height() - 1));
-    let tv: Vec<(i64, i64, f64)> = (y0..=y1).flat_map(|y| (x0..=x1).map(move |x| (x as i64, y as i64, t.row(y)[x] as f64))).collect();
-    let base = lm * init * lm.inverse() * DVec3::new((x0 + x1) as f64 / 2.0, (y0 + y1) as f64 / 2.0, 1.0);
-    let centre_shift = (base.x / base.z - (x0 + x1) as f64 / 2.0, base.y / base.z - (y0 + y1) as f64 / 2.0);
-    let (sx, sy) = (centre_shift.0.round() as i64, centre_shift.1.round() as i64);
-    let (w, h) = (img.width() as i64, img.height() as i64);
-    let mut scores = Vec::new();
-    for dy in -radius as i64..=radius as i64 {
-        for dx in -radius as i64..=radius as i64 {
-            let (ox, oy) = (sx + dx, sy + dy);
-            let (mut n, mut st, mut si, mut stt, mut sii, mut sti) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-            for &(x, y, v) in &tv {
-                let (u, w2) = (x + ox, y + oy);
-                if u < 0 || w2 < 0 || u >= w || w2 >= h {
+    let grid = Grid::new(template, image, region, init, level);
+    let scores = grid.scores(radius);
+    grid.answer(&scores, radius, region, init)
+}
+
+/// Where a search looks: the template's pixels on its level and the shift it starts from.
+pub(super) struct Grid<'a> {
+    /// The template's and the frame's level.
+    pub t: &'a Gray,
+    pub img: &'a Gray,
+    level: usize,
+    /// The template pixels searched, inclusive (an empty range when the region misses it).
+    pub x: (usize, usize),
+    pub y: (usize, usize),
+    /// The shift the search is centred on, in level pixels.
+    pub start: (i64, i64),
+}
+
+impl<'a> Grid<'a> {
+    pub(super) fn new(template: &'a Pyramid<1>, image: &'a Pyramid<1>, region: [f64; 4], init: DMat3, level: usize) -> Grid<'a> {
+        let l = level.min(template.len() - 1).min(image.len() - 1);
+        let (t, img) = (template.level(l), image.level(l));
+        let lm = level_matrix(l);
+        let a = lm * DVec3::new(region[0], region[1], 1.0);
+        let b = lm * DVec3::new(region[2], region[3], 1.0);
+        let (x0, y0) = (a.x.ceil().max(0.0) as usize, a.y.ceil().max(0.0) as usize);
+        let (x1, y1) = ((b.x.floor() as usize).min(t.width() - 1), (b.y.floor() as usize).min(t.height() - 1));
+        let base = lm * init * lm.inverse() * DVec3::new((x0 + x1) as f64 / 2.0, (y0 + y1) as f64 / 2.0, 1.0);
+        let centre_shift = (base.x / base.z - (x0 + x1) as f64 / 2.0, base.y / base.z - (y0 + y1) as f64 / 2.0);
+        let start = (centre_shift.0.round() as i64, centre_shift.1.round() as i64);
+        Grid { t, img, level: l, x: (x0, x1), y: (y0, y1), start }
+    }
+
+    /// The NCC of every shift, row by row (`2 radius + 1` square, `dy` outer); `-inf` where the
+    /// shift keeps less than half of the template inside the frame.
+    ///
+    /// A shift is scored on the part of the template it keeps inside the frame. The sums are
+    /// exact integers: the template's and the frame's sums and sums of squares from summed-area
+    /// tables, the cross term a dot product of byte rows ([`dot_u8`]); the score is formed in
+    /// f64 as the definition does (`tests::scores_by_definition`, a sum over every pixel), so
+    /// the two agree bit for bit.
+    pub(super) fn scores(&self, radius: i32) -> Vec<f64> {
+        let ((x0, x1), (y0, y1), (t, img)) = (self.x, self.y, (self.t, self.img));
+        let (w, h) = (img.width() as i64, img.height() as i64);
+        let (ts, is) = (Sums::new(t), Sums::new(img));
+        let total = if x1 >= x0 && y1 >= y0 { (x1 - x0 + 1) * (y1 - y0 + 1) } else { 0 };
+        let mut scores = Vec::with_capacity((2 * radius as usize + 1).pow(2));
+        for dy in -radius as i64..=radius as i64 {
+            for dx in -radius as i64..=radius as i64 {
+                let (ox, oy) = (self.start.0 + dx, self.start.1 + dy);
+                // The template pixels this shift keeps inside the frame: a rectangle.
+                let (xa, xb) = ((x0 as i64).max(-ox), (x1 as i64).min(w - 1 - ox));
+                let (ya, yb) = ((y0 as i64).max(-oy), (y1 as i64).min(h - 1 - oy));
+                let count = if xb >= xa && yb >= ya { ((xb - xa + 1) * (yb - ya + 1)) as usize } else { 0 };
+                if count == 0 {
+                    // The definition's 0 / 0 is 0 for an empty region, too little otherwise.
+                    scores.push(if total == 0 { 0.0 } else { f64::NEG_INFINITY });
                     continue;
                 }
-                let iv = img.as_slice()[(w2 * w + u) as usize] as f64;
-                n += 1.0;
-                st += v;
-                si += iv;
-                stt += v * v;
-                sii += iv * iv;
-                sti += v * iv;
+                if (count as f64) < total as f64 * 0.5 {
+                    scores.push(f64::NEG_INFINITY);
+                    continue;
+                }
+                let (xa, xb, ya, yb) = (xa as usize, xb as usize, ya as usize, yb as usize);
+                let (u, v) = ((xa as i64 + ox) as usize, (ya as i64 + oy) as usize);
+                let (st, stt) = ts.rect(xa, ya, xb - xa + 1, yb - ya + 1);
+                let (si, sii) = is.rect(u, v, xb - xa + 1, yb - ya + 1);
+                let sti: u64 = (ya..=yb).map(|y| dot_u8(&t.row(y)[xa..=xb], &img.row((y as i64 + oy) as usize)[u..])).sum();
+                scores.push(ncc(count as f64, [st, si, stt, sii, sti].map(|v| v as f64)));
             }
-            if n < tv.len() as f64 * 0.5 {
-                continue;
-            }
-            let cov = sti - st * si / n;
-            let den = ((stt - st * st / n) * (sii - si * si / n)).sqrt();
-            let ncc = if den > 0.0 { cov / den } else { 0.0 };
-            scores.push((ncc, ox, oy));
         }
+        scores
     }
-    let best = scores.iter().copied().fold((f64::NEG_INFINITY, sx, sy), |b, s| if s.0 > b.0 { s } else { b });
-    let second = scores.iter().filter(|s| (s.1 - best.1).abs() > 2 || (s.2 - best.2).abs() > 2).map(|s| s.0).fold(f64::NEG_INFINITY, f64::max);
-    let scale = (1u64 << l) as f64;
-    let shift = DVec2::new(best.1 as f64, best.2 as f64) * scale;
-    // Replace the shift of the region's centre, keeping the rest of `init`.
-    let c0 = DVec2::new((region[0] + region[2]) / 2.0, (region[1] + region[3]) / 2.0);
-    let now = init * c0.extend(1.0);
-    let delta = c0 + shift - DVec2::new(now.x / now.z, now.y / now.z);
-    (DMat3::from_translation(delta) * init, best.0, second)
+
+    /// `init` with the best shift of `scores`, the best score and the runner-up.
+    pub(super) fn answer(&self, scores: &[f64], radius: i32, region: [f64; 4], init: DMat3) -> (DMat3, f64, f64) {
+        let (best, runner_up) = peaks(scores, 2 * radius as usize + 1);
+        let (score, (dx, dy)) = match best {
+            Some(i) => (scores[i], ((i % (2 * radius as usize + 1)) as i64 - radius as i64, (i / (2 * radius as usize + 1)) as i64 - radius as i64)),
+            None => (f64::NEG_INFINITY, (0, 0)),
+        };
+        let scale = (1u64 << self.level) as f64;
+        let shift = DVec2::new((self.start.0 + dx) as f64, (self.start.1 + dy) as f64) * scale;
+        // Replace the shift of the region's centre, keeping the rest of `init`.
+        let c0 = DVec2::new((region[0] + region[2]) / 2.0, (region[1] + region[3]) / 2.0);
+        let now = init * c0.extend(1.0);
+        let delta = c0 + shift - DVec2::new(now.x / now.z, now.y / now.z);
+        (DMat3::from_translation(delta) * init, score, runner_up)
+    }
+}
+
+/// The normalised cross-correlation of `n` pixel pairs from their sums `[t, i, tt, ii, ti]`;
+/// 0 where either side is flat.
+pub(super) fn ncc(n: f64, [st, si, stt, sii, sti]: [f64; 5]) -> f64 {
+    let cov = sti - st * si / n;
+    let den = ((stt - st * st / n) * (sii - si * si / n)).sqrt();
+    if den > 0.0 {
+        cov / den
+    } else {
+        0.0
+    }
+}
+
+/// The best cell of a `side`-wide score grid (the first in row order among equals; `None` when
+/// no cell was scored) and the runner-up: the best other local maximum (a cell no lower than
+/// its eight neighbours) more than 2 cells from it, `-inf` when there is none. A repeating
+/// texture gives a second peak; a coarse, smooth one only a broad single peak, whose slopes
+/// are not another place the region fits.
+fn peaks(scores: &[f64], side: usize) -> (Option<usize>, f64) {
+    let best = scores.iter().enumerate().filter(|(_, s)| s.is_finite()).fold(None, |b: Option<(usize, f64)>, (i, &s)| match b {
+        Some((_, v)) if v >= s => b,
+        _ => Some((i, s)),
+    });
+    let Some((bi, _)) = best else { return (None, f64::NEG_INFINITY) };
+    let (bx, by) = ((bi % side) as i64, (bi / side) as i64);
+    let at = |x: i64, y: i64| if x < 0 || y < 0 || x >= side as i64 || y >= side as i64 { f64::NEG_INFINITY } else { scores[y as usize * side + x as usize] };
+    let runner_up = (0..scores.len())
+        .map(|i| ((i % side) as i64, (i / side) as i64, scores[i]))
+        .filter(|&(x, y, s)| s.is_finite() && ((x - bx).abs() > 2 || (y - by).abs() > 2))
+        .filter(|&(x, y, s)| (-1..=1).all(|dy| (-1..=1).all(|dx| at(x + dx, y + dy) <= s)))
+        .map(|(_, _, s)| s)
+        .fold(f64::NEG_INFINITY, f64::max);
+    (Some(bi), runner_up)
+}
+
+/// Summed-area tables of an image's values and squares (exact in u64).
+struct Sums {
+    stride: usize,
+    sum: Vec<u64>,
+    squares: Vec<u64>,
+}
+
+impl Sums {
+    fn new(g: &Gray) -> Sums {
+        let stride = g.width() + 1;
+        let (mut sum, mut squares) = (vec![0u64; stride * (g.height() + 1)], vec![0u64; stride * (g.height() + 1)]);
+        for y in 0..g.height() {
+            let (mut s, mut q) = (0u64, 0u64);
+            for (x, &v) in g.row(y).iter().enumerate() {
+                s += v as u64;
+                q += v as u64 * v as u64;
+                let i = (y + 1) * stride + x + 1;
+                sum[i] = sum[i - stride] + s;
+                squares[i] = squares[i - stride] + q;
+            }
+        }
+        Sums { stride, sum, squares }
+    }
+
+    /// The sum and the sum of squares over the `w x h` rectangle at `(x, y)`.
+    fn rect(&self, x: usize, y: usize, w: usize, h: usize) -> (u64, u64) {
+        let at = |t: &[u64]| {
+            let (a, b) = (y * self.stride + x, (y + h) * self.stride + x);
+            t[b + w] + t[a] - t[a + w] - t[b]
+        };
+        (at(&self.sum), at(&self.squares))
+    }
 }

@@ -1,6 +1,7 @@
 //! Direct alignment on the synthetic scene, whose maps are exact.
 
 use glam::{DMat3, DVec2};
+use rand::{Rng, SeedableRng};
 
 use super::*;
 use crate::geometry::{corner_error, Transform};
@@ -161,5 +162,72 @@ fn fixed_point_steps_are_within_their_bound_of_f64() {
             assert!(diff <= 0.01, "{class:?}: steps differ by {diff} px");
             assert!((got.residual - residual).abs() <= 0.005, "{class:?}: residual {} vs {residual}", got.residual);
         }
+    }
+}
+
+/// The scores [`search::Grid::scores`] must equal: every template pixel summed in f64 for every
+/// shift (sums of integers, so exact), the pixels outside the frame left out.
+fn scores_by_definition(g: &search::Grid, radius: i32) -> Vec<f64> {
+    let ((x0, x1), (y0, y1)) = (g.x, g.y);
+    let tv: Vec<(i64, i64, f64)> = (y0..=y1).flat_map(|y| (x0..=x1).map(move |x| (x as i64, y as i64, g.t.row(y)[x] as f64))).collect();
+    let (w, h) = (g.img.width() as i64, g.img.height() as i64);
+    let mut scores = Vec::new();
+    for dy in -radius as i64..=radius as i64 {
+        for dx in -radius as i64..=radius as i64 {
+            let (ox, oy) = (g.start.0 + dx, g.start.1 + dy);
+            let mut sums = [0.0; 5];
+            let mut n = 0.0;
+            for &(x, y, v) in &tv {
+                let (u, w2) = (x + ox, y + oy);
+                if u < 0 || w2 < 0 || u >= w || w2 >= h {
+                    continue;
+                }
+                let iv = g.img.row(w2 as usize)[u as usize] as f64;
+                n += 1.0;
+                for (s, add) in sums.iter_mut().zip([v, iv, v * v, iv * iv, v * iv]) {
+                    *s += add;
+                }
+            }
+            scores.push(if tv.is_empty() { 0.0 } else if n < tv.len() as f64 * 0.5 { f64::NEG_INFINITY } else { search::ncc(n, sums) });
+        }
+    }
+    scores
+}
+
+#[test]
+fn search_scores_equal_their_definition() {
+    let s = setup();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+    let mut partial = 0;
+    for i in [0, 4, 7] {
+        let frame = Pyramid::new(s.scene.frame(i).to_gray(), 3);
+        for _ in 0..12 {
+            // Regions anywhere, partly outside the image too, and starts far enough off that
+            // some shifts leave the frame.
+            let (x0, y0) = (rng.random_range(-40.0..300.0), rng.random_range(-40.0..220.0));
+            let r = [x0, y0, x0 + rng.random_range(0.0..90.0), y0 + rng.random_range(0.0..70.0)];
+            let init = DMat3::from_translation(DVec2::new(rng.random_range(-30.0..30.0), rng.random_range(-30.0..30.0)));
+            let (level, radius) = (rng.random_range(0..4), rng.random_range(0..7));
+            let g = search::Grid::new(&s.template, &frame, r, init, level);
+            let (got, want) = (g.scores(radius), scores_by_definition(&g, radius));
+            let bits = |v: &[f64]| v.iter().map(|s| s.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want), "frame {i} region {r:?} level {level} radius {radius}");
+            partial += got.iter().filter(|s| s.is_infinite()).count();
+        }
+    }
+    assert!(partial > 0, "no shift left the frame: the border cases went untested");
+}
+
+#[test]
+fn a_broad_peak_is_unique_and_a_repeat_is_not() {
+    // A smooth blob: one broad peak. Stripes with a period of 8 pixels: peaks 8 apart.
+    let blob = Gray::from_fn(160, 120, |x, y| [(255.0 * (-((x as f64 - 80.0).powi(2) + (y as f64 - 60.0).powi(2)) / 800.0).exp()) as u8]);
+    let stripes = Gray::from_fn(160, 120, |x, y| [if (x / 4) % 2 == 0 { 200 } else { 40 + (y / 30) as u8 * 20 }]);
+    for (image, unique) in [(blob, true), (stripes, false)] {
+        let p = Pyramid::new(image, 1);
+        let (m, best, runner_up) = search_translation(&p, &p, [50.0, 30.0, 110.0, 90.0], DMat3::IDENTITY, 0, 10);
+        // Stripes fit as well one period off (the first such shift wins).
+        assert!((best - 1.0).abs() < 1e-9 && (!unique || m.abs_diff_eq(DMat3::IDENTITY, 1e-12)), "found {m:?} at {best}");
+        assert_eq!(best - runner_up >= 0.05, unique, "best {best}, runner-up {runner_up}");
     }
 }

@@ -3,7 +3,7 @@
 //! on the device). No `unsafe`: bounds checks are hoisted by slicing rows to their exact
 //! length before each loop.
 
-use super::{pyr_down_size, scalar, warp_q8, warp_weights, Descriptor, Span, Taps, WarpRow, BRIEF_BITS, DOT_LANES, DOT_ROUNDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, SAMPLE_BIAS, SAMPLE_MAX, SAMPLE_SHIFT, SD_MAX, V_SHIFT, WARP_FRAC_BITS, WIDEN_LANE};
+use super::{pyr_down_size, scalar, warp_q8, warp_weights, Descriptor, Span, Taps, WarpRow, BRIEF_BITS, DOT_LANES, DOT_ROUNDS, DOT_U8_ROUNDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, SAMPLE_BIAS, SAMPLE_MAX, SAMPLE_SHIFT, SD_MAX, V_SHIFT, WARP_FRAC_BITS, WIDEN_LANE};
 
 /// `out[j] = f([rows[0][j], .., rows[K - 1][j]])` for every `j` of `out`, in
 /// [`WIDEN_LANE`]-byte lanes, then the odd byte left over.
@@ -569,6 +569,19 @@ pub fn dots(a: &[i16], planes: &[&[i16]], out: &mut [i64]) {
         debug_assert!(p.iter().all(|&v| (v as i32).abs() <= SD_MAX), "dots: a plane value exceeds SD_MAX");
         *o = blocked_sum(a, p, &mut acc, |v, w| v as i32 * w as i32);
     }
+}
+
+/// The sum of `a[i] * b[i]` over the shorter of the two; equal to [`super::scalar::dot_u8`].
+/// A u32 sum over blocks of [`DOT_U8_ROUNDS`] products (LLVM's reduction: `vmlal.u16` into
+/// u32 lanes), each block widened into the u64 total.
+#[inline(never)]
+pub fn dot_u8(a: &[u8], b: &[u8]) -> u64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    a.chunks(DOT_U8_ROUNDS)
+        .zip(b.chunks(DOT_U8_ROUNDS))
+        .map(|(x, y)| x.iter().zip(y).map(|(&p, &q)| p as u32 * q as u32).sum::<u32>() as u64)
+        .sum()
 }
 
 /// The sum of `f(a[i], b[i])`: blocks of `DOT_LANES * DOT_ROUNDS` terms accumulated

@@ -188,6 +188,11 @@ pub fn bilinear_shift(src: &[u8], width: usize, height: usize, (x, y): (i32, i32
     }
 }
 
+/// The sum of `a[i] * b[i]` over the shorter of the two, exact.
+pub fn dot_u8(a: &[u8], b: &[u8]) -> u64 {
+    a.iter().zip(b).map(|(&x, &y)| x as u64 * y as u64).sum()
+}
+
 /// Sums of products: `out[0]` is the sum of `a`, `out[1 + j]` the sum of `a[i] * planes[j][i]`,
 /// all in i64 (exact).
 ///

@@ -2,8 +2,9 @@
 //! (1-pixel, odd, even, wider than a vector) and random contents. Runs on every target.
 
 use proptest::prelude::*;
+use rand::{Rng, SeedableRng};
 
-use super::{lanes, pyr_down_size, scalar, Taps, BRIEF_BITS};
+use super::{lanes, pyr_down_size, scalar, Taps, BRIEF_BITS, DOT_U8_ROUNDS};
 use crate::raster::resize::taps;
 use crate::raster::Filter;
 
@@ -276,6 +277,18 @@ proptest! {
     })) {
         let planes = [&a[..], &p[..], &q[..]];
         agree::<i64>(4, |o| scalar::dots(&a, &planes, o), |o| lanes::dots(&a, &planes, o), &format!("dots of {}", a.len()));
+    }
+}
+
+#[test]
+fn dot_u8_agrees_on_every_length_and_at_its_budget() {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+    for n in (0..200).chain([DOT_U8_ROUNDS - 1, DOT_U8_ROUNDS, 3 * DOT_U8_ROUNDS + 17]) {
+        let a: Vec<u8> = (0..n).map(|_| rng.random()).collect();
+        let b: Vec<u8> = (0..n + n % 3).map(|_| rng.random()).collect();
+        assert_eq!(lanes::dot_u8(&a, &b), scalar::dot_u8(&a, &b), "random, {n}");
+        let full = vec![255u8; n];
+        assert_eq!(lanes::dot_u8(&full, &full), 65025 * n as u64, "every product at its largest, {n}");
     }
 }
 
