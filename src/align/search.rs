@@ -12,8 +12,11 @@ use crate::raster::{Gray, Pyramid};
 /// feature fit is there to give one: Lucas-Kanade only converges from within about a pixel of
 /// the answer at its coarsest level, and a low-texture region's coarse levels carry little.
 /// Returns `init` with its translation replaced (level-0 pixels), the best correlation, and
-/// the runner-up ([`peaks`]): a runner-up close to the best means the region's texture repeats
-/// or is too weak to say where it is.
+/// the runner-up: a runner-up close to the best means the region's texture repeats or is too
+/// weak to say where it is. For a strong best (at least [`STRONG_PEAK`]) the runner-up is the
+/// best other peak ([`peaks`]), so a coarse, smooth texture's broad peak counts as one place;
+/// below, it is the best shift more than 2 pixels away, so a weak match must stand out from
+/// everything around it (a detail of another scene, or turned, correlates up to 0.9 with some shift, on a hill).
 pub fn search_translation(template: &Pyramid<1>, image: &Pyramid<1>, region: [f64; 4], init: DMat3, level: usize, radius: i32) -> (DMat3, f64, f64) {
     let grid = Grid::new(template, image, region, init, level);
     let scores = grid.scores(radius);
@@ -118,23 +121,26 @@ pub(super) fn ncc(n: f64, [st, si, stt, sii, sti]: [f64; 5]) -> f64 {
     }
 }
 
+/// A best correlation at least this strong needs only to be the one peak of the search.
+pub const STRONG_PEAK: f64 = 0.95;
+
 /// The best cell of a `side`-wide score grid (the first in row order among equals; `None` when
-/// no cell was scored) and the runner-up: the best other local maximum (a cell no lower than
-/// its eight neighbours) more than 2 cells from it, `-inf` when there is none. A repeating
-/// texture gives a second peak; a coarse, smooth one only a broad single peak, whose slopes
-/// are not another place the region fits.
+/// no cell was scored) and the runner-up more than 2 cells from it (`-inf` when there is
+/// none): for a best of at least [`STRONG_PEAK`] the best other local maximum (a cell no lower
+/// than its eight neighbours), otherwise the best cell. A repeating texture gives a second
+/// peak; a coarse, smooth one a broad single peak, whose slopes are not another place.
 fn peaks(scores: &[f64], side: usize) -> (Option<usize>, f64) {
     let best = scores.iter().enumerate().filter(|(_, s)| s.is_finite()).fold(None, |b: Option<(usize, f64)>, (i, &s)| match b {
         Some((_, v)) if v >= s => b,
         _ => Some((i, s)),
     });
-    let Some((bi, _)) = best else { return (None, f64::NEG_INFINITY) };
+    let Some((bi, top)) = best else { return (None, f64::NEG_INFINITY) };
     let (bx, by) = ((bi % side) as i64, (bi / side) as i64);
     let at = |x: i64, y: i64| if x < 0 || y < 0 || x >= side as i64 || y >= side as i64 { f64::NEG_INFINITY } else { scores[y as usize * side + x as usize] };
     let runner_up = (0..scores.len())
         .map(|i| ((i % side) as i64, (i / side) as i64, scores[i]))
         .filter(|&(x, y, s)| s.is_finite() && ((x - bx).abs() > 2 || (y - by).abs() > 2))
-        .filter(|&(x, y, s)| (-1..=1).all(|dy| (-1..=1).all(|dx| at(x + dx, y + dy) <= s)))
+        .filter(|&(x, y, s)| top < STRONG_PEAK || (-1..=1).all(|dy| (-1..=1).all(|dx| at(x + dx, y + dy) <= s)))
         .map(|(_, _, s)| s)
         .fold(f64::NEG_INFINITY, f64::max);
     (Some(bi), runner_up)

@@ -220,7 +220,7 @@ fn search_scores_equal_their_definition() {
 
 #[test]
 fn a_broad_peak_is_unique_and_a_repeat_is_not() {
-    // A smooth blob: one broad peak. Stripes with a period of 8 pixels: peaks 8 apart.
+    // A smooth blob: one broad, strong peak. Stripes with a period of 8 pixels: peaks 8 apart.
     let blob = Gray::from_fn(160, 120, |x, y| [(255.0 * (-((x as f64 - 80.0).powi(2) + (y as f64 - 60.0).powi(2)) / 800.0).exp()) as u8]);
     let stripes = Gray::from_fn(160, 120, |x, y| [if (x / 4) % 2 == 0 { 200 } else { 40 + (y / 30) as u8 * 20 }]);
     for (image, unique) in [(blob, true), (stripes, false)] {
