@@ -80,7 +80,7 @@ fn preview(session: &Path, region: Region, baseline: bool) -> Result<(), String>
     let fields = Fields { red: Field::new(16, 8), green: Field::new(8, 8), blue: Field::new(0, 8), transp: Field::default() };
     let mut screen = MemoryFramebuffer::new(MemoryFb::new(FbInfo::packed(800, 480, 3200, 32, fields))).map_err(|e| e.to_string())?;
     if !baseline {
-        painted_aperture::capture::run::show_preview(&mut screen, set, region)?;
+        painted_aperture::capture::run::show_preview(&mut screen, &set, region).map_err(|e| e.to_string())?;
     }
     Ok(())
 }

@@ -426,7 +426,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             for i in 0..s.len() {
                 set.add(&s.load_frame(i)?, s.frames()[i].file.clone());
             }
-            capture::run::show_preview(screen.as_mut(), set, focus)?;
+            capture::run::show_preview(screen.as_mut(), &set, focus)?;
         }
         Command::Cameras => {
             let cams = capture::list_cameras()?;

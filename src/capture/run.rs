@@ -21,7 +21,8 @@ use super::{CaptureError, Frame, FrameSource};
 use crate::platform::screen::Screen;
 use crate::platform::touch::{Touch, TouchError, TouchEvent, TouchKind, TouchLog};
 use crate::raster::{Gray, RasterError};
-use crate::register::{self, Region};
+use crate::register::{self, FailureKind, Region, RegisterError};
+use crate::render::RenderError;
 use crate::render::preview::PreviewSet;
 use crate::session::{self, FrameEntry, Mode, Session, SessionError, SessionWriter, Storage};
 use crate::ui::{views, Fit, FittedImage, Rect, Viewfinder};
@@ -142,24 +143,60 @@ pub fn capture(mut d: Devices, mode: CaptureMode, out: &Path) -> Result<Captured
     let fitted = FittedImage::new(&detail, Fit::screen(detail.width(), detail.height(), sw, sh));
     drop(detail);
     let focus = match d.touch.as_deref_mut() {
-        Some(touch) => pick(touch, d.screen.as_mut(), &mut log, &fitted, default, skew).map_err(after)?,
-        None => default,
+        Some(touch) => pick_and_preview(touch, d.screen.as_mut(), &mut log, &fitted, &preview, default, skew).map_err(after)?,
+        None => show_preview(d.screen.as_mut(), &preview, default).map(|()| default).map_err(|e| after(e.to_string()))?,
     };
     log.finish().map_err(|e| after(e.to_string()))?;
-    show_preview(d.screen.as_mut(), preview, focus).map_err(after)?;
+    drop(preview);
     let session = session::compact(&session)?;
     Ok(Captured { session, focus })
 }
 
+/// Why a preview is not on the screen.
+#[derive(Debug, thiserror::Error)]
+pub enum PreviewError {
+    /// The render failed (no frame registered on the region, say).
+    #[error("preview: {0}")]
+    Render(#[from] RenderError),
+    /// The screen failed.
+    #[error("{0}")]
+    Screen(String),
+}
+
 /// Renders the preview focused on `focus` (detail pixels) and shows it.
-pub fn show_preview(screen: &mut dyn Screen, preview: PreviewSet, focus: Region) -> Result<(), String> {
+pub fn show_preview(screen: &mut dyn Screen, preview: &PreviewSet, focus: Region) -> Result<(), PreviewError> {
     let (sw, sh) = screen.size();
-    let preview_focus = preview.to_preview(focus);
-    let rendered = preview.render(focus).map_err(|e| format!("preview: {e}"))?;
+    let rendered = preview.render(focus)?;
     let image = &rendered.images[0];
     let shown = FittedImage::new(image, Fit::screen(image.width(), image.height(), sw, sh));
-    views::preview(screen.canvas(), &shown, preview_focus);
-    screen.present().map_err(|e| e.to_string())
+    views::preview(screen.canvas(), &shown, preview.to_preview(focus));
+    screen.present().map_err(|e| PreviewError::Screen(e.to_string()))
+}
+
+/// The user picks the focus region and sees its preview. A region no frame registers on is
+/// said on the pick screen, in a few words, and the user picks again: on the device there is
+/// no terminal to read the error in. When the user does not pick within [`PICK_WAIT_MS`],
+/// `default` is previewed, and its failure is the error.
+fn pick_and_preview(touch: &mut dyn Touch, screen: &mut dyn Screen, log: &mut TouchLog, detail: &FittedImage, preview: &PreviewSet, default: Region, skew: u64) -> Result<Region, String> {
+    let mut hint = "TAP THE SUBJECT";
+    loop {
+        let picked = pick(touch, screen, log, detail, hint, skew)?;
+        let focus = picked.unwrap_or(default);
+        match show_preview(screen, preview, focus) {
+            Ok(()) => return Ok(focus),
+            Err(PreviewError::Render(RenderError::Register(RegisterError::NoneRegistered { kind, .. }))) if picked.is_some() => hint = pick_again(kind),
+            Err(e) => return Err(e.to_string()),
+        }
+    }
+}
+
+/// The pick screen's words after a region did not register (short: one line on a phone).
+fn pick_again(kind: FailureKind) -> &'static str {
+    match kind {
+        FailureKind::LittleTexture => "TOO PLAIN: TAP A DETAILED AREA",
+        FailureKind::Repeats => "PATTERN REPEATS: TAP ANOTHER AREA",
+        _ => "CANNOT ALIGN THERE: TAP ANOTHER AREA",
+    }
 }
 
 /// The parts of a running capture that keep what it takes.
@@ -295,34 +332,34 @@ const PICK_WAIT_MS: u64 = 5 * 60 * 1000;
 /// The focus region: a tap on the shown detail (a square around it, as STREAM's regions) or a
 /// dragged box; `default` when there is no touch, the log ends, or no one touches the screen
 /// for [`PICK_WAIT_MS`].
-fn pick(touch: &mut dyn Touch, screen: &mut dyn Screen, log: &mut TouchLog, detail: &FittedImage, default: Region, skew: u64) -> Result<Region, String> {
+fn pick(touch: &mut dyn Touch, screen: &mut dyn Screen, log: &mut TouchLog, detail: &FittedImage, hint: &str, skew: u64) -> Result<Option<Region>, String> {
     let fit = *detail.fit();
     let dsize = fit.image_size();
-    views::pick(screen.canvas(), detail, None);
+    views::pick(screen.canvas(), detail, None, hint);
     screen.present().map_err(|e| e.to_string())?;
     let mut landed: Option<(i32, i32)> = None;
     let started = Instant::now();
     loop {
         let left = PICK_WAIT_MS.saturating_sub(started.elapsed().as_millis() as u64);
-        let Some(e) = touch.wait(left).map_err(|e| e.to_string())? else { return Ok(default) };
+        let Some(e) = touch.wait(left).map_err(|e| e.to_string())? else { return Ok(None) };
         let e = TouchEvent { t_ms: e.t_ms.saturating_sub(skew), ..e };
         log.append(&e).map_err(|e| e.to_string())?;
         match (e.kind, landed) {
             (TouchKind::Down, _) => landed = Some((e.x, e.y)),
             (TouchKind::Move, Some((x, y))) => {
                 let r = Rect::new(x.min(e.x), y.min(e.y), x.abs_diff(e.x), y.abs_diff(e.y));
-                views::pick(screen.canvas(), detail, Some(r));
+                views::pick(screen.canvas(), detail, Some(r), hint);
                 screen.present().map_err(|e| e.to_string())?;
             }
             (TouchKind::Up, Some((x, y))) => {
                 landed = None;
                 if (e.x - x).abs().max((e.y - y).abs()) < DRAG {
                     if let Some((ix, iy)) = fit.to_image(x, y) {
-                        return Ok(stream::region_at(dsize, ix as f64, iy as f64));
+                        return Ok(Some(stream::region_at(dsize, ix as f64, iy as f64)));
                     }
                 } else {
                     let (x0, y0, w, h) = fit.rect_to_image(Rect::new(x.min(e.x), y.min(e.y), x.abs_diff(e.x), y.abs_diff(e.y)));
-                    return Ok(dragged(dsize, x0, y0, w, h));
+                    return Ok(Some(dragged(dsize, x0, y0, w, h)));
                 }
             }
             _ => {}

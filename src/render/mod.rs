@@ -220,6 +220,21 @@ impl InMemory {
         assert!(frames.windows(2).all(|w| (w[0].width(), w[0].height()) == (w[1].width(), w[1].height())), "frames of one size");
         InMemory { detail, frames, names }
     }
+
+    /// Adds a frame named `name`.
+    ///
+    /// # Panics
+    /// When it differs in size from the frames before it.
+    pub fn push(&mut self, frame: Rgb, name: String) {
+        assert!(self.frames.first().is_none_or(|f| (f.width(), f.height()) == (frame.width(), frame.height())), "frames of one size");
+        self.frames.push(frame);
+        self.names.push(name);
+    }
+
+    /// The detail image.
+    pub fn detail_image(&self) -> &Rgb {
+        &self.detail
+    }
 }
 
 impl Frames for InMemory {

@@ -7,18 +7,16 @@
 //! of that (never enlarged): the blend is enlarged two times into the composite anyway, and
 //! registration at half size costs a quarter. Registration uses the `fast` preset.
 
-use super::{render, InMemory, RenderError, RenderSettings, Rendered};
+use super::{render, Frames, InMemory, RenderError, RenderSettings, Rendered};
 use crate::raster::{resize, Filter, Rgb};
 use crate::register::{ModelChoice, Preset, Region, Settings};
 
 /// Frames kept for the preview, at preview size, with the detail at screen size.
-#[derive(Debug, Clone)]
 pub struct PreviewSet {
-    detail: Rgb,
+    /// The detail at preview size and the frames kept.
+    set: InMemory,
     full_detail: (usize, usize),
     frame_size: (usize, usize),
-    frames: Vec<Rgb>,
-    names: Vec<String>,
 }
 
 /// `size` scaled by `s` (at most 1), each side at least 1 pixel.
@@ -35,7 +33,7 @@ impl PreviewSet {
         let shown = scaled(full, fit);
         let small = if shown == full { detail.clone() } else { resize(detail, shown.0, shown.1, Filter::Area) };
         let half = (shown.0 as f64 / 2.0 / frame_size.0 as f64).min(shown.1 as f64 / 2.0 / frame_size.1 as f64);
-        PreviewSet { detail: small, full_detail: full, frame_size: scaled(frame_size, half), frames: Vec::new(), names: Vec::new() }
+        PreviewSet { set: InMemory::new(small, Vec::new(), Vec::new()), full_detail: full, frame_size: scaled(frame_size, half) }
     }
 
     /// The size frames are kept at.
@@ -45,44 +43,42 @@ impl PreviewSet {
 
     /// The detail at preview size.
     pub fn detail(&self) -> &Rgb {
-        &self.detail
+        self.set.detail_image()
     }
 
     /// Frames kept.
     pub fn len(&self) -> usize {
-        self.frames.len()
+        self.set.len()
     }
 
     /// True before the first frame.
     pub fn is_empty(&self) -> bool {
-        self.frames.is_empty()
+        self.set.len() == 0
     }
 
     /// Keeps `frame` (full frame size), named `name` in the report.
     pub fn add(&mut self, frame: &Rgb, name: String) {
         let (w, h) = self.frame_size;
-        self.frames.push(if (frame.width(), frame.height()) == (w, h) { frame.clone() } else { resize(frame, w, h, Filter::Area) });
-        self.names.push(name);
+        self.set.push(if (frame.width(), frame.height()) == (w, h) { frame.clone() } else { resize(frame, w, h, Filter::Area) }, name);
     }
 
     /// `focus` (full detail pixels) in preview detail pixels: scaled by the preview's factor,
     /// rounded outwards so the region never shrinks below what was asked.
     pub fn to_preview(&self, focus: Region) -> Region {
-        let (sx, sy) = (self.detail.width() as f64 / self.full_detail.0 as f64, self.detail.height() as f64 / self.full_detail.1 as f64);
+        let detail = self.detail();
+        let (sx, sy) = (detail.width() as f64 / self.full_detail.0 as f64, detail.height() as f64 / self.full_detail.1 as f64);
         let x0 = (focus.x as f64 * sx).floor();
         let y0 = (focus.y as f64 * sy).floor();
-        let x1 = (((focus.x + focus.w) as f64 * sx).ceil()).min(self.detail.width() as f64);
-        let y1 = (((focus.y + focus.h) as f64 * sy).ceil()).min(self.detail.height() as f64);
+        let x1 = (((focus.x + focus.w) as f64 * sx).ceil()).min(detail.width() as f64);
+        let y1 = (((focus.y + focus.h) as f64 * sy).ceil()).min(detail.height() as f64);
         Region { x: x0 as u32, y: y0 as u32, w: (x1 - x0).max(1.0) as u32, h: (y1 - y0).max(1.0) as u32 }
     }
 
     /// Renders the preview focused on `focus` (full detail pixels): the `fast` preset, every
-    /// other setting a render's default. Consumes the frames (the capture is over).
-    pub fn render(self, focus: Region) -> Result<Rendered, RenderError> {
-        let region = self.to_preview(focus);
-        let set = InMemory::new(self.detail, self.frames, self.names);
-        let settings = RenderSettings::new(region, Settings::preset(Preset::Fast, ModelChoice::Auto, 1));
-        render(&set, &settings, &mut |_, _, _| {})
+    /// other setting a render's default.
+    pub fn render(&self, focus: Region) -> Result<Rendered, RenderError> {
+        let settings = RenderSettings::new(self.to_preview(focus), Settings::preset(Preset::Fast, ModelChoice::Auto, 1));
+        render(&self.set, &settings, &mut |_, _, _| {})
     }
 }
 

@@ -88,12 +88,12 @@ pub fn stream(canvas: &mut Canvas, vf: &mut Viewfinder, frame: &Frame, s: &Strea
 }
 
 /// The detail still, with a hint, and the box being dragged (screen pixels) if any.
-pub fn pick(canvas: &mut Canvas, detail: &FittedImage, dragging: Option<Rect>) {
+pub fn pick(canvas: &mut Canvas, detail: &FittedImage, dragging: Option<Rect>, hint: &str) {
     detail.draw(canvas, Color::BLACK);
     if let Some(r) = dragging {
         rect_outline(canvas, r, line(canvas), Color::YELLOW);
     }
-    caption(canvas, "TAP THE SUBJECT");
+    caption(canvas, hint);
 }
 
 /// The preview, with its focus region (preview image pixels) outlined.

@@ -39,9 +39,16 @@ fn motion_blur(img: &Rgb) -> Rgb {
 /// A recording: the scene's detail, then frame `i` at `i * FRAME_MS` with the camera at
 /// `offsets[i]`, the frames in `blurred` smeared.
 fn record(dir: &Path, offsets: Vec<[f64; 2]>, blurred: &[usize]) -> Scene {
+    record_with(dir, offsets, blurred, |_| {})
+}
+
+/// [`record`], the detail changed by `edit` first.
+fn record_with(dir: &Path, offsets: Vec<[f64; 2]>, blurred: &[usize], edit: impl FnOnce(&mut Rgb)) -> Scene {
     let mut scene = Scene::new(21, (640, 480), 2, &[]);
     scene.offsets = offsets;
-    let mut w = SessionWriter::create(dir, Mode::Stream, Default::default(), &scene.detail(), None).unwrap();
+    let mut detail = scene.detail();
+    edit(&mut detail);
+    let mut w = SessionWriter::create(dir, Mode::Stream, Default::default(), &detail, None).unwrap();
     for i in 0..scene.offsets.len() {
         let f = scene.frame(i);
         let f = if blurred.contains(&i) { motion_blur(&f) } else { f };
@@ -179,6 +186,44 @@ fn stream_drops_exactly_the_blurred_frames() {
     let want: Vec<usize> = (0..16).filter(|i| !blurred.contains(i)).collect();
     assert_eq!(kept, want);
     assert!(c.session.is_complete() && c.session.frames().iter().all(|f| f.spot.is_none() && f.sharpness.is_some()));
+}
+
+#[test]
+fn a_region_that_does_not_register_is_said_on_the_pick_screen_and_picked_again() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (recording, screens, out) = (tmp.path().join("rec"), tmp.path().join("screens"), tmp.path().join("s"));
+    // The detail's left quarter is a plain wall; the frames are the scene as it is.
+    let offsets = (0..8).map(|k| {
+        let a = std::f64::consts::TAU * k as f64 / 8.0;
+        [0.03 * a.cos(), 0.03 * a.sin()]
+    });
+    let scene = record_with(&recording, offsets.collect(), &[], |d| {
+        for y in 0..d.height() {
+            d.row_mut(y)[..3 * 160].fill(120);
+        }
+    });
+    // A tap on the wall, then one on the box (detail 640x480 fitted into 400x240 from x = 40).
+    let [bx, by, bw, bh] = scene.plane_region(1, 96, 96).expect("the box has room");
+    let (wall, boxed) = ((40 + 40, 120), (40 + (bx + bw / 2) / 2, (by + bh / 2) / 2));
+    let log = tmp.path().join("touch.log");
+    fs::write(&log, format!("1000 down {} {}
+1100 up {} {}
+1500 down {} {}
+1600 up {} {}
+", wall.0, wall.1, wall.0, wall.1, boxed.0, boxed.1, boxed.0, boxed.1)).unwrap();
+    let c = run(&recording, Some(&log), CaptureMode::Stream { frames: 8 }, &out, &screens);
+    assert!(c.session.is_complete() && c.session.len() == 8);
+    let centre = (c.focus.x + c.focus.w / 2, c.focus.y + c.focus.h / 2);
+    assert!(centre.0.abs_diff((bx + bw / 2) as u32) <= 2 && centre.1.abs_diff((by + bh / 2) as u32) <= 2, "focus {:?}", c.focus);
+    // The screens: 8 viewfinders, the pick, the pick again with the reason, the preview.
+    let shown: Vec<Rgb> = (1..=11).map(|i| rio::load_rgb(&screens.join(format!("{i:04}.png"))).unwrap()).collect();
+    assert!(!screens.join("0012.png").exists(), "one screen too many");
+    let (pick, again) = (&shown[8], &shown[9]);
+    // The same detail, another caption (the top 20 rows hold it at this screen size).
+    let rows = |img: &Rgb, r: std::ops::Range<usize>| r.flat_map(|y| img.row(y).to_vec()).collect::<Vec<u8>>();
+    assert_eq!(rows(pick, 20..SCREEN.1), rows(again, 20..SCREEN.1), "the detail stays as it was");
+    assert_ne!(rows(pick, 0..20), rows(again, 0..20), "the pick screen says why the region did not register");
+    assert_ne!(shown[10], *again, "then the preview");
 }
 
 /// A recording of `n` sharp frames on a ring.
