@@ -200,7 +200,8 @@ First the detail still, at the camera's largest size. Then viewfinder frames, in
 
 Every frame is in the session on disk as it is taken: a crash or a pulled battery loses nothing
 already taken. Then the detail still is shown: tap the subject (or drag a box around it) to pick
-the focus region, and a preview of the render appears. The session is complete on disk for
+the focus region, and a preview of the render appears (where no frame can be aligned, the screen
+says so: pick another area). The session is complete on disk for
 `aperture render` (on the device or a desktop).";
 
 #[derive(clap::Args)]
