@@ -94,3 +94,94 @@ fn bad_capture_options_are_refused_before_anything_is_made() {
         assert!(help.contains(word), "capture --help lacks {word}");
     }
 }
+
+/// Hidden files (temporary names) and the other files under `dir`, recursively.
+fn names(dir: &Path) -> (Vec<String>, Vec<String>) {
+    let mut all = Vec::new();
+    let mut stack = vec![dir.to_owned()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                all.push(p.strip_prefix(dir).unwrap().to_string_lossy().into_owned());
+            }
+        }
+    }
+    all.into_iter().partition(|n| n.rsplit('/').next().unwrap().starts_with('.'))
+}
+
+#[test]
+fn twenty_kills_at_random_moments_keep_every_finished_frame() {
+    use rand::{Rng, SeedableRng};
+    // A STREAM capture replayed at its recorded pace (16 frames 33 ms apart, then the preview
+    // and the frames made PNGs), killed outright (SIGKILL: no handler, no destructor runs) at
+    // seeded moments over its length.
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = tmp.path().join("rec");
+    ring_recording(&rec, 16);
+    let start = |out: &Path, screens: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_aperture"))
+            .args(["capture", "--camera", &format!("replay:{}", s(&rec)), "--mode", "stream", "--frames", "16", "--touch", "none"])
+            .args(["--screen", &format!("png:{}:200x120", s(screens)), "--out", s(out)])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    let t0 = Instant::now();
+    assert!(start(&tmp.path().join("whole"), &tmp.path().join("whole-screens")).wait().unwrap().success());
+    let took = t0.elapsed();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+    let (mut before, mut during, mut after) = (0, 0, 0);
+    for trial in 0..20 {
+        let (out, screens) = (tmp.path().join(format!("s{trial}")), tmp.path().join(format!("screens{trial}")));
+        let mut child = start(&out, &screens);
+        std::thread::sleep(took.mul_f64(rng.random_range(0.0..1.1)));
+        child.kill().unwrap();
+        child.wait().unwrap();
+        if !out.join("session.json").exists() {
+            // Killed before the session was made: a capture into the same folder goes ahead.
+            before += 1;
+            let o = aperture(&["capture", "--camera", &format!("replay:{}", s(&rec)), "--pace", "fast", "--mode", "stream", "--touch", "none", "--screen", &format!("png:{}", s(&screens)), "--out", s(&out)]);
+            assert!(o.status.success(), "trial {trial}: {}", stderr(&o));
+            continue;
+        }
+        let session = match Session::open(&out, true) {
+            Ok(s) => s,
+            Err(e) => {
+                // Killed between the index and the first frame: said as such.
+                assert!(e.to_string().contains("capture stopped before the first frame"), "trial {trial}: {e}");
+                before += 1;
+                continue;
+            }
+        };
+        for i in 0..session.len() {
+            session.load_frame(i).unwrap_or_else(|e| panic!("trial {trial}: frame {i}: {e}"));
+        }
+        session.load_detail().unwrap_or_else(|e| panic!("trial {trial}: the detail: {e}"));
+        // Nothing but the index, the touch log, the detail and whole frames under their own
+        // names; at most the one frame being indexed is on disk but not yet listed (and, once
+        // the frames are being made PNGs, one frame's other form).
+        let (_, visible) = names(&out);
+        let listed: Vec<&str> = session.frames().iter().map(|f| f.file.as_str()).collect();
+        let extra: Vec<&String> = visible.iter().filter(|n| !listed.contains(&n.as_str()) && !["session.json", "touch.log", "detail.ppm", "detail.png"].contains(&n.as_str())).collect();
+        assert!(extra.len() <= 1, "trial {trial}: files the index does not list: {extra:?}");
+        if session.is_complete() {
+            after += 1;
+        } else {
+            during += 1;
+            // A stopped take is never replaced: the next capture into it is refused, in one line.
+            let o = aperture(&["capture", "--camera", &format!("replay:{}", s(&rec)), "--pace", "fast", "--mode", "stream", "--touch", "none", "--screen", &format!("png:{}", s(&screens)), "--out", s(&out)]);
+            assert_eq!(o.status.code(), Some(1), "trial {trial}");
+            assert_eq!(stderr(&o).trim().lines().count(), 1, "trial {trial}: {}", stderr(&o));
+        }
+        // Nothing a kill leaves trips a new capture.
+        let fresh = tmp.path().join(format!("fresh{trial}"));
+        let o = aperture(&["capture", "--camera", &format!("replay:{}", s(&rec)), "--pace", "fast", "--mode", "stream", "--touch", "none", "--screen", &format!("png:{}", s(&screens)), "--out", s(&fresh)]);
+        assert!(o.status.success(), "trial {trial}: {}", stderr(&o));
+    }
+    eprintln!("killed: {before} before the session, {during} during the capture, {after} after it was complete");
+    assert!(during >= 5, "the kills must land mid-capture: {before} before, {during} during, {after} after");
+}
