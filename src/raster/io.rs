@@ -7,6 +7,7 @@ use std::fs::File;
 use std::io::{BufReader, Cursor};
 use std::path::Path;
 
+use image::metadata::Orientation;
 use image::{DynamicImage, ImageFormat, ImageReader};
 
 use super::{Gray, Raster, RasterError, Rgb};
@@ -44,8 +45,37 @@ fn reader(path: &Path) -> Result<ImageReader<BufReader<File>>, RasterError> {
     Ok(r)
 }
 
+/// Decodes the whole file, turned upright by its EXIF orientation (phones save pictures as
+/// the sensor read them and say in the tag how to show them).
 fn decode(path: &Path) -> Result<DynamicImage, RasterError> {
-    reader(path)?.decode().map_err(|source| RasterError::Decode { path: path.to_owned(), source })
+    let err = |source| RasterError::Decode { path: path.to_owned(), source };
+    let mut decoder = reader(path)?.into_decoder().map_err(err)?;
+    let turn = orientation(&mut decoder);
+    // The allocation limit `ImageReader::decode` checks before it decodes.
+    image::Limits::default().reserve(image::ImageDecoder::total_bytes(&decoder)).map_err(err)?;
+    let mut img = DynamicImage::from_decoder(decoder).map_err(err)?;
+    img.apply_orientation(turn);
+    Ok(img)
+}
+
+/// A decoder's EXIF orientation; none where the file has no tag or an unreadable one (the
+/// picture is then shown as stored, as every viewer does).
+fn orientation(decoder: &mut impl image::ImageDecoder) -> Orientation {
+    decoder.orientation().unwrap_or(Orientation::NoTransforms)
+}
+
+/// How a file was turned to show it upright, in words for the session (`None`: as stored).
+fn turned(o: Orientation) -> Option<&'static str> {
+    match o {
+        Orientation::NoTransforms => None,
+        Orientation::Rotate90 => Some("rotated 90 degrees clockwise"),
+        Orientation::Rotate180 => Some("rotated 180 degrees"),
+        Orientation::Rotate270 => Some("rotated 90 degrees anticlockwise"),
+        Orientation::FlipHorizontal => Some("mirrored left to right"),
+        Orientation::FlipVertical => Some("mirrored top to bottom"),
+        Orientation::Rotate90FlipH => Some("rotated 90 degrees clockwise and mirrored left to right"),
+        Orientation::Rotate270FlipH => Some("rotated 90 degrees anticlockwise and mirrored left to right"),
+    }
 }
 
 /// Reads an image file as RGB (grey and alpha are converted; 16-bit is reduced to 8).
@@ -71,15 +101,21 @@ pub struct Header {
     pub height: usize,
     /// Grey (with or without alpha), not colour.
     pub grey: bool,
+    /// How the pixels are turned to show the picture upright (its EXIF orientation), in
+    /// words; `None` when they are shown as stored. Width and height are the upright ones.
+    pub turned: Option<&'static str>,
 }
 
 /// The header of an image file, without decoding the pixels.
 pub fn header(path: &Path) -> Result<Header, RasterError> {
     let err = |source| RasterError::Decode { path: path.to_owned(), source };
-    let decoder = reader(path)?.into_decoder().map_err(err)?;
+    let mut decoder = reader(path)?.into_decoder().map_err(err)?;
     let (w, h) = image::ImageDecoder::dimensions(&decoder);
     let grey = matches!(image::ImageDecoder::color_type(&decoder), image::ColorType::L8 | image::ColorType::La8 | image::ColorType::L16 | image::ColorType::La16);
-    Ok(Header { width: w as usize, height: h as usize, grey })
+    let turn = orientation(&mut decoder);
+    let quarter = matches!(turn, Orientation::Rotate90 | Orientation::Rotate270 | Orientation::Rotate90FlipH | Orientation::Rotate270FlipH);
+    let (w, h) = if quarter { (h, w) } else { (w, h) };
+    Ok(Header { width: w as usize, height: h as usize, grey, turned: turned(turn) })
 }
 
 /// Width and height from the file header, without decoding the pixels.

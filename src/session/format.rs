@@ -58,6 +58,9 @@ pub struct DetailEntry {
     /// The file it was imported from, if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub source: Option<String>,
+    /// How that file was turned to be upright (its EXIF orientation), if it was.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub turned: Option<String>,
 }
 
 /// One frame. Capture fills the timing and touch fields; import fills `source`.
@@ -69,6 +72,9 @@ pub struct FrameEntry {
     /// The file it was imported from.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub source: Option<String>,
+    /// How that file was turned to be upright (its EXIF orientation), if it was.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub turned: Option<String>,
     /// Milliseconds since the detail still.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub t_ms: Option<u64>,

@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::{Map, Value};
 
-use super::{FrameEntry, Mode, Session, SessionError, SessionWriter};
+use super::{FrameEntry, Mode, Session, SessionError, SessionWriter, Source};
 use crate::fsio::{self, PathUse};
 use crate::raster::{io as rio, resize, Filter, Rgb};
 
@@ -115,9 +115,9 @@ pub fn import(dir: &Path, out: &Path, opts: &ImportOptions, mut on: impl FnMut(I
     fsio::check_paths(&uses)?;
 
     // Every header before anything is written.
-    let first = rio::header(&files[0])?;
-    for f in &files[1..] {
-        let h = rio::header(f)?;
+    let headers = files.iter().map(|f| rio::header(f)).collect::<Result<Vec<_>, _>>()?;
+    let first = headers[0];
+    for (f, &h) in files.iter().zip(&headers).skip(1) {
         if (h.width, h.height) != (first.width, first.height) {
             let reason = format!("is {}x{}, but the first frame ({}) is {}x{}", h.width, h.height, file_name(&files[0]), first.width, first.height);
             return Err(import_err(f, reason));
@@ -136,7 +136,8 @@ pub fn import(dir: &Path, out: &Path, opts: &ImportOptions, mut on: impl FnMut(I
     let mut device = Map::new();
     device.insert("importer".into(), Value::from(concat!("aperture import ", env!("CARGO_PKG_VERSION"))));
     device.insert("source_dir".into(), Value::from(dir.to_string_lossy().into_owned()));
-    let mut w = SessionWriter::create(out, Mode::Import, device, &detail_img, Some(file_name(&detail)))?;
+    let turned = |h: rio::Header| h.turned.map(str::to_owned);
+    let mut w = SessionWriter::create(out, Mode::Import, device, &detail_img, Some(Source { file: file_name(&detail), turned: turned(d) }))?;
     for (i, f) in files.iter().enumerate() {
         let img = rio::load_rgb(f)?;
         if i == 0 {
@@ -152,7 +153,7 @@ pub fn import(dir: &Path, out: &Path, opts: &ImportOptions, mut on: impl FnMut(I
         } else {
             img
         };
-        w.add_frame(&img, FrameEntry { source: Some(file_name(f)), ..FrameEntry::default() })?;
+        w.add_frame(&img, FrameEntry { source: Some(file_name(f)), turned: turned(headers[i]), ..FrameEntry::default() })?;
         on(ImportEvent::Frame { done: i + 1, total: files.len() });
     }
     w.finish()

@@ -20,7 +20,7 @@ mod writer;
 
 pub use format::{DetailEntry, FrameEntry, Mode, SessionFile, FORMAT_NAME, MAX_INDEX, VERSION};
 pub use import::{import, ImportEvent, ImportOptions};
-pub use writer::{compact, SessionWriter, Storage};
+pub use writer::{compact, SessionWriter, Source, Storage};
 
 use std::path::{Component, Path, PathBuf};
 

@@ -39,6 +39,15 @@ use super::{format, Checker, DetailEntry, FrameEntry, Mode, Session, SessionErro
 use crate::fsio::{self, Pending};
 use crate::raster::{io as rio, Rgb};
 
+/// Where an imported image came from: its file name, and how it was turned to be upright.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Source {
+    /// The file name.
+    pub file: String,
+    /// Its EXIF orientation in words ([`rio::Header::turned`]), when it was turned.
+    pub turned: Option<String>,
+}
+
 /// How a writer stores images.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Storage {
@@ -83,12 +92,12 @@ impl SessionWriter {
     /// image. An existing `dir` is used only when it is empty, holds only our temporary
     /// files, or holds an import that stopped (all cleared first); it is refused when another
     /// writer holds it (see the module docs). Images are stored as PNG.
-    pub fn create(dir: &Path, mode: Mode, device: Map<String, Value>, detail: &Rgb, detail_source: Option<String>) -> Result<Self, SessionError> {
+    pub fn create(dir: &Path, mode: Mode, device: Map<String, Value>, detail: &Rgb, detail_source: Option<Source>) -> Result<Self, SessionError> {
         Self::create_stored(dir, mode, device, detail, detail_source, Storage::Png)
     }
 
     /// [`SessionWriter::create`], storing the detail and every frame as `storage` says.
-    pub fn create_stored(dir: &Path, mode: Mode, device: Map<String, Value>, detail: &Rgb, detail_source: Option<String>, storage: Storage) -> Result<Self, SessionError> {
+    pub fn create_stored(dir: &Path, mode: Mode, device: Map<String, Value>, detail: &Rgb, detail_source: Option<Source>, storage: Storage) -> Result<Self, SessionError> {
         let mut undo = Vec::new();
         let lock = claim(dir, mode == Mode::Import, &mut undo)?;
         let file = format!("detail.{}", storage.extension());
@@ -97,7 +106,7 @@ impl SessionWriter {
             version: VERSION,
             mode,
             device,
-            detail: DetailEntry { file: file.clone(), width: detail.width(), height: detail.height(), source: detail_source },
+            detail: DetailEntry { file: file.clone(), width: detail.width(), height: detail.height(), turned: detail_source.as_ref().and_then(|s| s.turned.clone()), source: detail_source.map(|s| s.file) },
             frames: Vec::new(),
             complete: false,
         };

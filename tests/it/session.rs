@@ -246,3 +246,46 @@ fn two_imports_into_one_new_folder_never_mix() {
         }
     }
 }
+
+/// A JPEG of `img` whose EXIF orientation tag is `tag` (1-8): the TIFF header of the EXIF
+/// chunk, one IFD with one SHORT entry, 0x0112.
+fn jpeg_with_orientation(img: &Rgb, tag: u16, path: &Path) {
+    use image::ImageEncoder;
+    let mut exif = vec![0x49, 0x49, 42, 0, 8, 0, 0, 0, 1, 0, 0x12, 0x01, 3, 0, 1, 0, 0, 0];
+    exif.extend(tag.to_le_bytes());
+    exif.extend([0, 0, 0, 0, 0, 0]);
+    let mut out = Vec::new();
+    let mut enc = image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 95);
+    enc.set_exif_metadata(exif).unwrap();
+    enc.write_image(img.as_slice(), img.width() as u32, img.height() as u32, image::ExtendedColorType::Rgb8).unwrap();
+    fs::write(path, out).unwrap();
+}
+
+#[test]
+fn import_turns_phone_pictures_upright_and_says_so() {
+    // Stored 80x48 with the top left quarter red and the rest grey; orientation 8 says "turn
+    // 90 degrees anticlockwise to view": upright 48x80, the red quarter at the bottom left.
+    let stored = Rgb::from_fn(80, 48, |x, y| if x < 40 && y < 24 { [220, 30, 30] } else { [120, 120, 120] });
+    let src = tempfile::tempdir().unwrap();
+    for i in 0..3 {
+        jpeg_with_orientation(&stored, 8, &src.path().join(format!("{i}.jpg")));
+    }
+    jpeg_with_orientation(&stored, 1, &src.path().join("3.jpg"));
+    let out = tempfile::tempdir().unwrap();
+    let e = import(src.path(), &out.path().join("s"), &ImportOptions::default(), |_| {}).unwrap_err();
+    assert!(e.to_string().contains("3.jpg") && e.to_string().contains("80x48"), "an unturned frame is of another shape upright: {e}");
+    fs::remove_file(src.path().join("3.jpg")).unwrap();
+    let s = import(src.path(), &out.path().join("s"), &ImportOptions::default(), |_| {}).unwrap();
+    assert_eq!((s.detail_size(), s.frame_size()), ((48, 80), (48, 80)));
+    let turned = Some("rotated 90 degrees anticlockwise".to_owned());
+    assert_eq!(s.meta().detail.turned, turned);
+    assert!(s.frames().iter().all(|f| f.turned == turned), "{:?}", s.frames());
+    for img in [s.load_detail().unwrap(), s.load_frame(0).unwrap()] {
+        let (red, grey) = (img.pixel(10, 70), img.pixel(10, 10));
+        assert!(red[0] > 180 && red[1] < 80 && grey[0].abs_diff(120) < 20, "red {red:?}, grey {grey:?}");
+    }
+    // A picture without the tag is as stored, and says nothing.
+    jpeg_with_orientation(&stored, 1, &src.path().join("0.jpg"));
+    assert_eq!(rio::header(&src.path().join("0.jpg")).unwrap().turned, None);
+    assert_eq!(rio::load_rgb(&src.path().join("0.jpg")).unwrap().width(), 80);
+}
