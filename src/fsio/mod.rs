@@ -27,13 +27,22 @@ use std::os::unix::ffi::OsStrExt;
 use std::os::unix::fs::{FileTypeExt, OpenOptionsExt};
 use std::path::{Path, PathBuf};
 
+/// An OS error in the user's words where the OS's are not theirs: a full disk says so (a
+/// camera fills a card), the rest as the OS puts it.
+pub fn said(e: &io::Error) -> String {
+    match e.kind() {
+        io::ErrorKind::StorageFull => "the disk is full (no space left on device)".to_owned(),
+        _ => e.to_string(),
+    }
+}
+
 /// Errors of file access and of the checks before work; each names the path and, for a
 /// command's own paths, the option it came from.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum FsError {
     /// The OS refused.
-    #[error("{path}: {source}")]
+    #[error("{path}: {}", said(source))]
     Io {
         /// The file or folder.
         path: PathBuf,

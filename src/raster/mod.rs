@@ -86,7 +86,7 @@ pub enum RasterError {
     #[error(transparent)]
     File(#[from] crate::fsio::FsError),
     /// Writing the file failed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {}", crate::fsio::said(source))]
     Io {
         /// The file.
         path: std::path::PathBuf,

@@ -35,7 +35,7 @@ pub const INDEX: &str = "session.json";
 #[non_exhaustive]
 pub enum SessionError {
     /// A file or folder could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {}", crate::fsio::said(source))]
     Io {
         /// The file or folder.
         path: PathBuf,

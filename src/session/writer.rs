@@ -149,7 +149,12 @@ impl SessionWriter {
         store(img, &self.dir.join(&entry.file), self.storage)?;
         self.frame_size = Some(size);
         self.meta.frames.push(entry);
-        self.write_index()?;
+        if let Err(e) = self.write_index() {
+            // Not listed, so not taken: the count says what a reader finds (the file stays,
+            // for `aperture check --repair` to salvage).
+            self.meta.frames.pop();
+            return Err(e);
+        }
         Ok(i)
     }
 

@@ -296,3 +296,55 @@ fn a_touchscreen_that_disappears_stops_the_capture_and_keeps_the_frames() {
     assert_eq!(s.len(), 1, "the centre spot's frame, taken before the panel went");
     assert_eq!(s.frames()[0].spot, Some(0));
 }
+
+/// A small tmpfs mounted on a folder for the life of the value (root only: `None` elsewhere).
+struct Tmpfs(PathBuf);
+
+impl Tmpfs {
+    fn mount(dir: &Path, bytes: usize) -> Option<Tmpfs> {
+        use std::ffi::CString;
+        let (target, opts) = (CString::new(dir.to_str()?).ok()?, CString::new(format!("size={bytes}")).ok()?);
+        // SAFETY: every pointer is a NUL-terminated string that outlives the call.
+        let rc = unsafe { libc::mount(c"tmpfs".as_ptr(), target.as_ptr(), c"tmpfs".as_ptr(), 0, opts.as_ptr().cast()) };
+        (rc == 0).then(|| Tmpfs(dir.to_owned()))
+    }
+}
+
+impl Drop for Tmpfs {
+    fn drop(&mut self) {
+        let target = std::ffi::CString::new(self.0.to_str().unwrap()).unwrap();
+        // SAFETY: as in `mount`.
+        unsafe { libc::umount2(target.as_ptr(), libc::MNT_DETACH) };
+    }
+}
+
+#[test]
+fn a_full_disk_stops_the_capture_and_keeps_the_frames_taken() {
+    let tmp = tempfile::tempdir().unwrap();
+    let recording = tmp.path().join("rec");
+    ring_recording(&recording, 16);
+    // Room for the raw detail (640x480, 0.9 MB) and a few raw frames (320x240, 0.23 MB each).
+    let disk = tmp.path().join("disk");
+    fs::create_dir(&disk).unwrap();
+    let Some(_mounted) = Tmpfs::mount(&disk, 2 << 20) else {
+        eprintln!("skipped: mounting a small tmpfs needs root");
+        return;
+    };
+    let out = disk.join("s");
+    let devices = Devices {
+        camera: Box::new(ReplaySource::open(&recording, Pace::Fast).unwrap()),
+        touch: None,
+        screen: Box::new(PngScreen::new(&tmp.path().join("screens"), SCREEN.0, SCREEN.1).unwrap()),
+        touch_start: Instant::now(),
+        touch_replayed: true,
+    };
+    let e = capture(devices, CaptureMode::Stream { frames: 16 }, &out).unwrap_err();
+    let (msg, s) = stopped(e, &out);
+    assert!(msg.contains("disk is full") && msg.contains(&format!("the {} frames taken are kept", s.len())), "{msg} ({} frames load)", s.len());
+    assert!((1..16).contains(&s.len()), "{} frames kept", s.len());
+    for i in 0..s.len() {
+        s.load_frame(i).unwrap();
+    }
+    let hidden = fs::read_dir(out.join("frames")).unwrap().filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().starts_with('.')).count();
+    assert_eq!(hidden, 0, "no partial temporary file is left to fill the disk");
+}
