@@ -278,3 +278,67 @@ fn focus_region_outside_the_detail_is_an_error() {
     assert!("10,10,0,5".parse::<Region>().unwrap_err().contains("zero area"));
     assert!("10,10,5".parse::<Region>().is_err() && "a,1,2,3".parse::<Region>().is_err() && "-1,0,4,4".parse::<Region>().is_err());
 }
+
+/// An image of one of several kinds (noise, smooth blobs, stripes, flat, a step), from `seed`.
+fn kind_image(kind: u8, w: usize, h: usize, seed: u64) -> painted_aperture::raster::Rgb {
+    let hash = |x: usize, y: usize| {
+        let v = (x as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (y as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F) ^ seed.wrapping_mul(0x1656_67B1_9E37_79F9);
+        (v ^ (v >> 29)).wrapping_mul(0xBF58_476D_1CE4_E5B9) >> 56
+    };
+    painted_aperture::raster::Rgb::from_fn(w, h, |x, y| {
+        let v = match kind % 5 {
+            0 => hash(x, y) as u8,
+            1 => (128.0 + 100.0 * ((x as f64 * 0.21 + seed as f64).sin() * (y as f64 * 0.17).cos())) as u8,
+            2 => if (x / 3) % 2 == 0 { 40 } else { 210 },
+            3 => 128,
+            _ => if x * 2 < w { 30 } else { 220 },
+        };
+        [v, v / 2 + 60, 255 - v]
+    })
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 24, ..Default::default() })]
+
+    /// Registration on arbitrary images and regions: an error or a report, never a panic; no
+    /// non-finite matrix; a frame `ok` has its model and matrix, and a feature fit's RMS is
+    /// within its own inlier threshold.
+    #[test]
+    fn registration_never_returns_a_non_finite_or_an_unfounded_answer(
+        (kind, seed, w, h) in (0u8..5, 0u64..1000, 48usize..128, 40usize..96),
+        shifts in proptest::collection::vec((-4i32..=4, -4i32..=4, 0u8..5), 1..4),
+        (rx, ry, rw, rh) in (0.0..1.0f64, 0.0..1.0f64, 0.0..1.0f64, 0.0..1.0f64),
+        (preset, model) in (0usize..3, 0usize..5),
+    ) {
+        let detail = kind_image(kind, w, h, seed);
+        // Frames: the detail shifted (edges clamped), some of another kind altogether.
+        let frames: Vec<_> = shifts.iter().map(|&(dx, dy, k)| {
+            let other = kind_image(k, w, h, seed + 1);
+            let src = if k < 3 { &detail } else { &other };
+            painted_aperture::raster::Rgb::from_fn(w, h, |x, y| src.pixel((x as i32 + dx).clamp(0, w as i32 - 1) as usize, (y as i32 + dy).clamp(0, h as i32 - 1) as usize))
+        }).collect();
+        let (session, _d) = session_of(&detail, &frames);
+        // At least a third of each side (smaller ones are refused before any work: tested
+        // apart), anywhere.
+        let (gw, gh) = ((w as f64 * (0.34 + 0.66 * rw)) as u32, (h as f64 * (0.34 + 0.66 * rh)) as u32);
+        let region = Region { x: (rx * (w as u32 - gw) as f64) as u32, y: (ry * (h as u32 - gh) as f64) as u32, w: gw, h: gh };
+        let preset = [Preset::Fast, Preset::Balanced, Preset::Accurate][preset];
+        let model = [ModelChoice::Auto, ModelChoice::Fixed(ModelClass::Translation), ModelChoice::Fixed(ModelClass::Similarity), ModelChoice::Fixed(ModelClass::Affine), ModelChoice::Fixed(ModelClass::Homography)][model];
+        let settings = Settings::preset(preset, model, seed);
+        if let Ok(report) = register(&session, region, &settings, |_, _| {}) {
+            for f in &report.frames {
+                if let Some(m) = f.matrix {
+                    proptest::prop_assert!(m.iter().all(|v| v.is_finite()), "{f:?}");
+                }
+                if f.status == "ok" {
+                    proptest::prop_assert!(f.matrix.is_some() && f.model.is_some(), "{f:?}");
+                    if let Some(rms) = f.rms_px {
+                        proptest::prop_assert!(rms.is_finite() && rms <= settings.ransac.inlier_threshold() + 1e-9, "{f:?}");
+                    }
+                } else {
+                    proptest::prop_assert!(f.error.is_some() && f.reason.is_some(), "{f:?}");
+                }
+            }
+        }
+    }
+}
