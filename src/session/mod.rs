@@ -20,7 +20,7 @@ mod writer;
 
 pub use format::{DetailEntry, FrameEntry, Mode, SessionFile, FORMAT_NAME, MAX_INDEX, VERSION};
 pub use import::{import, ImportEvent, ImportOptions};
-pub use writer::{compact, SessionWriter, Storage};
+pub use writer::{compact, SessionWriter, Source, Storage};
 
 use std::path::{Component, Path, PathBuf};
 
@@ -35,7 +35,7 @@ pub const INDEX: &str = "session.json";
 #[non_exhaustive]
 pub enum SessionError {
     /// A file or folder could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {}", crate::fsio::said(source))]
     Io {
         /// The file or folder.
         path: PathBuf,
