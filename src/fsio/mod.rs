@@ -12,6 +12,7 @@
 //!   such as `/dev/zero` never ends), at most a stated size. The file is opened with
 //!   `O_NONBLOCK` and checked on the open descriptor, so a FIFO swapped in after a check
 //!   cannot hang the open.
+//! - [`write_new`]: a file made only where nothing is (`O_EXCL | O_NOFOLLOW`), fsynced.
 //! - [`check_paths`]: before any work, outputs are checked against inputs and each other.
 
 pub mod interrupt;
@@ -248,6 +249,19 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
     sync_dir(dir)
 }
 
+/// Writes `bytes` to `path`, a new file: never over anything already there (`AlreadyExists`,
+/// a symbolic link included), durably. For a copy kept beside the file it stands for
+/// (`session.json.bad`), written before that file changes. Not atomic: a crash can leave part
+/// of it under its name (and never touches another file); an interruption removes it.
+pub fn write_new(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    let (pending, mut f) = Pending::create_file(path)?;
+    f.write_all(bytes)?;
+    f.sync_all()?;
+    drop(f);
+    pending.keep();
+    sync_dir(parent_of(path))
+}
+
 /// Writes `value` as pretty JSON (and a newline) with [`write_atomic`].
 pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), FsError> {
     let text = serde_json::to_string_pretty(value).expect("reports serialize") + "\n";
@@ -337,6 +351,19 @@ pub(crate) mod tests {
         assert!(fs::metadata(&fifo).unwrap().file_type().is_fifo());
         assert_eq!(write_atomic(dir.path(), b"x").unwrap_err().kind(), io::ErrorKind::IsADirectory);
         assert_eq!(names(dir.path()), ["pipe"]);
+    }
+
+    #[test]
+    fn new_files_never_replace_anything() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("f.bad");
+        write_new(&p, b"old index").unwrap();
+        assert_eq!(fs::read(&p).unwrap(), b"old index");
+        assert_eq!(write_new(&p, b"other").unwrap_err().kind(), io::ErrorKind::AlreadyExists);
+        assert_eq!(fs::read(&p).unwrap(), b"old index");
+        let victim = planted_link(dir.path(), "link.bad");
+        assert_eq!(write_new(&dir.path().join("link.bad"), b"x").unwrap_err().kind(), io::ErrorKind::AlreadyExists);
+        assert_eq!(fs::read(victim).unwrap(), b"precious");
     }
 
     #[test]

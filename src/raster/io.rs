@@ -33,6 +33,11 @@ pub fn readable(path: &Path) -> bool {
 /// name's extension where the contents do not say).
 fn reader(path: &Path) -> Result<ImageReader<BufReader<File>>, RasterError> {
     let (file, _) = fsio::open_regular(path, MAX_IMAGE_FILE, "an image file")?;
+    reader_of(file, path)
+}
+
+/// [`reader`] of a file already opened.
+fn reader_of(file: File, path: &Path) -> Result<ImageReader<BufReader<File>>, RasterError> {
     let mut r = ImageReader::new(BufReader::new(file))
         .with_guessed_format()
         .map_err(|e| RasterError::Decode { path: path.to_owned(), source: image::ImageError::IoError(e) })?;
@@ -60,6 +65,29 @@ pub fn load_gray(path: &Path) -> Result<Gray, RasterError> {
     let img = decode(path)?.into_luma8();
     let (w, h) = img.dimensions();
     Raster::from_vec(w as usize, h as usize, img.into_raw())
+}
+
+/// The chunk every PNG ends with: length 0, `IEND`, its CRC.
+const PNG_END: [u8; 12] = [0, 0, 0, 0, b'I', b'E', b'N', b'D', 0xAE, 0x42, 0x60, 0x82];
+
+/// Decodes a whole image file and drops the pixels: the test that a file is whole. Returns
+/// its width and height. The PNG decoder stops once it has the pixels, so a PNG cut inside
+/// its last chunks would pass; it must also end with its `IEND` chunk
+/// ([`RasterError::CutShort`]). A PPM cut short misses pixels, which its decoder refuses.
+/// Bounded as [`load_rgb`] is: a regular file of at most [`MAX_IMAGE_FILE`] bytes, and the
+/// `image` crate's allocation limit.
+pub fn verify(path: &Path) -> Result<(usize, usize), RasterError> {
+    let (file, len) = fsio::open_regular(path, MAX_IMAGE_FILE, "an image file")?;
+    let mut tail = [0; PNG_END.len()];
+    let n = PNG_END.len() as u64;
+    let has_end = len >= n && std::os::unix::fs::FileExt::read_exact_at(&file, &mut tail, len - n).is_ok() && tail == PNG_END;
+    let r = reader_of(file, path)?;
+    let png = r.format() == Some(ImageFormat::Png);
+    let img = r.decode().map_err(|source| RasterError::Decode { path: path.to_owned(), source })?;
+    if png && !has_end {
+        return Err(RasterError::CutShort { path: path.to_owned() });
+    }
+    Ok((img.width() as usize, img.height() as usize))
 }
 
 /// What an image file's header says.
@@ -160,6 +188,28 @@ mod tests {
         std::fs::write(&p, encode_ppm(&img)).unwrap();
         assert_eq!(dimensions(&p).unwrap(), (7, 5));
         assert_eq!(load_rgb(&p).unwrap(), img);
+    }
+
+    #[test]
+    fn verify_refuses_every_cut_of_a_png_and_a_ppm() {
+        let dir = tempfile::tempdir().unwrap();
+        let img = Rgb::from_fn(23, 11, |x, y| [(x * 11) as u8, (y * 23) as u8, (x ^ y) as u8]);
+        let png = encode(&img, ImageFormat::Png, Path::new("a.png")).unwrap();
+        for (name, bytes) in [("a.png", png), ("a.ppm", encode_ppm(&img))] {
+            let p = dir.path().join(name);
+            std::fs::write(&p, &bytes).unwrap();
+            assert_eq!(verify(&p).unwrap(), (23, 11), "{name} whole");
+            // Every cut, the last bytes of IEND included (the decoder alone takes those).
+            for cut in 0..bytes.len() {
+                std::fs::write(&p, &bytes[..cut]).unwrap();
+                let e = verify(&p).expect_err(&format!("{name} cut to {cut} of {} bytes", bytes.len()));
+                assert!(e.to_string().contains(name), "{e}");
+            }
+            std::fs::write(&p, &bytes[..bytes.len() - 1]).unwrap();
+            if name == "a.png" {
+                assert!(matches!(verify(&p), Err(RasterError::CutShort { .. })));
+            }
+        }
     }
 
     #[test]

@@ -67,6 +67,12 @@ pub enum RasterError {
         #[source]
         source: image::ImageError,
     },
+    /// A PNG whose pixels decode but which stops before its closing `IEND` chunk: cut short.
+    #[error("{path}: the file ends before its IEND chunk (cut short)")]
+    CutShort {
+        /// The file.
+        path: std::path::PathBuf,
+    },
     /// An image could not be encoded.
     #[error("{path}: {source}")]
     Encode {
