@@ -9,7 +9,8 @@
 //! A fault during capture (the camera stops, the touchscreen goes away, the disk fills) ends
 //! it: the frames taken are on disk, the session stays marked incomplete, and the error says
 //! so. When the capture ends well the session is marked complete at once; the focus pick and
-//! the preview come after, then the raw frames become PNGs ([`crate::session::compact`]).
+//! the preview come after, then the raw frames become PNGs ([`crate::session::compact`]); the
+//! folder stays locked until then, so `aperture check --repair` is refused until the capture is over.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -135,7 +136,8 @@ pub fn capture(mut d: Devices, mode: CaptureMode, out: &Path) -> Result<Captured
         CaptureMode::Stream { frames } => Some(stream_loop(&mut d, &mut take, &mut preview, &detail_gray, Stream::new((sw, sh), frames), frame_size)?),
     };
     drop(d.camera); // stops the camera
-    let session = writer.finish()?;
+    // Complete, and still locked until compacted: a repair never meets the capture.
+    let session = writer.complete()?;
 
     let after = |cause: String| RunError::Preview { cause, dir: out.to_owned() };
     let default = live.unwrap_or_else(|| stream::centre_region(session.detail_size()));
@@ -148,6 +150,7 @@ pub fn capture(mut d: Devices, mode: CaptureMode, out: &Path) -> Result<Captured
     log.finish().map_err(|e| after(e.to_string()))?;
     show_preview(d.screen.as_mut(), preview, focus).map_err(after)?;
     let session = session::compact(&session)?;
+    drop(writer);
     Ok(Captured { session, focus })
 }
 

@@ -156,6 +156,13 @@ impl SessionWriter {
 
     /// Marks the session complete and opens it for reading.
     pub fn finish(mut self) -> Result<Session, SessionError> {
+        self.complete()
+    }
+
+    /// [`SessionWriter::finish`], keeping the writer: the folder stays locked until it is
+    /// dropped, so work that still changes the session (a capture's [`compact`]) cannot meet
+    /// a repair.
+    pub fn complete(&mut self) -> Result<Session, SessionError> {
         self.meta.complete = true;
         self.write_index()?;
         self.undo.drain(..).for_each(Pending::keep);
@@ -214,26 +221,13 @@ fn claim(dir: &Path, discard: bool, undo: &mut Vec<Pending>) -> Result<File, Ses
         Err(e) if e.kind() == io::ErrorKind::AlreadyExists => None,
         Err(e) => return Err(io(e)),
     };
-    let lock = File::open(dir).map_err(io)?;
-    if !lock.metadata().map_err(io)?.is_dir() {
-        return Err(io(io::Error::from(io::ErrorKind::NotADirectory)));
-    }
-    // SAFETY: the descriptor is open for the duration of the call; flock only reads it.
-    if unsafe { libc::flock(lock.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
-        let e = io::Error::last_os_error();
+    let lock = open_folder(dir)?;
+    if let Err(e) = lock_folder(dir, &lock, Lock::Exclusive) {
         // A folder made here is another writer's now (it locked first): leave it to it.
         if let Some(p) = made {
             p.keep();
         }
-        return Err(if e.kind() == io::ErrorKind::WouldBlock { SessionError::Busy { path: dir.to_owned() } } else { io(e) });
-    }
-    // Still the folder that was locked, not one a failed writer removed and another made again.
-    let (now, locked) = (fs::metadata(dir).map_err(io)?, lock.metadata().map_err(io)?);
-    if (now.dev(), now.ino()) != (locked.dev(), locked.ino()) {
-        if let Some(p) = made {
-            p.keep();
-        }
-        return Err(SessionError::Busy { path: dir.to_owned() });
+        return Err(e);
     }
     match made {
         Some(p) if discard => undo.push(p),
@@ -241,6 +235,44 @@ fn claim(dir: &Path, discard: bool, undo: &mut Vec<Pending>) -> Result<File, Ses
         None => adopt(dir)?,
     }
     Ok(lock)
+}
+
+/// How a folder is locked.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Lock {
+    /// `LOCK_EX`: writers.
+    Exclusive,
+}
+
+/// Opens folder `dir` for [`lock_folder`].
+pub(super) fn open_folder(dir: &Path) -> Result<File, SessionError> {
+    let io = |source| SessionError::Io { path: dir.to_owned(), source };
+    let folder = File::open(dir).map_err(io)?;
+    if !folder.metadata().map_err(io)?.is_dir() {
+        return Err(io(io::Error::from(io::ErrorKind::NotADirectory)));
+    }
+    Ok(folder)
+}
+
+/// Locks `folder` (opened from `dir`) with `flock`, never waiting: held until the file is
+/// closed, released by the kernel when the process ends. [`SessionError::Busy`] when another
+/// process holds it, or when `dir` is no longer the folder that was locked (a failed writer
+/// removed it and another made it again).
+pub(super) fn lock_folder(dir: &Path, folder: &File, how: Lock) -> Result<(), SessionError> {
+    let io = |source| SessionError::Io { path: dir.to_owned(), source };
+    let op = match how {
+        Lock::Exclusive => libc::LOCK_EX,
+    };
+    // SAFETY: the descriptor is open for the duration of the call; flock only reads it.
+    if unsafe { libc::flock(folder.as_raw_fd(), op | libc::LOCK_NB) } != 0 {
+        let e = io::Error::last_os_error();
+        return Err(if e.kind() == io::ErrorKind::WouldBlock { SessionError::Busy { path: dir.to_owned() } } else { io(e) });
+    }
+    let (now, locked) = (fs::metadata(dir).map_err(io)?, folder.metadata().map_err(io)?);
+    if (now.dev(), now.ino()) != (locked.dev(), locked.ino()) {
+        return Err(SessionError::Busy { path: dir.to_owned() });
+    }
+    Ok(())
 }
 
 /// An existing folder is written into only when it holds nothing but our temporary files,
