@@ -4,6 +4,7 @@
 mod it {
     pub mod camera;
     pub mod capture;
+    pub mod check;
     pub mod data;
     // Touch through real kernel devices (uinput). Under the `device-test` feature (run inside
     // the emulated device) a missing /dev/uinput fails it; in a plain run it runs where
@@ -28,4 +29,5 @@ mod it {
     pub mod cli;
     #[cfg(not(target_arch = "arm"))]
     pub mod cli_capture;
+
 }

@@ -89,7 +89,7 @@ pub const MAX_INDEX: u64 = 4 << 20;
 
 /// The UTF-8 byte-order mark some editors put first; JSON allows a parser to ignore it
 /// (RFC 8259, 8.1), and a user who saved the index from one should not be refused.
-const BOM: &[u8] = b"\xEF\xBB\xBF";
+pub(super) const BOM: &[u8] = b"\xEF\xBB\xBF";
 
 /// Parses an index: the format name and version first, so an old or foreign file gets that
 /// error and not a confusing field error; then every required field by name (serde would

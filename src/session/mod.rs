@@ -13,11 +13,17 @@
 //! `session.json` is rewritten after each frame, so a killed capture leaves a loadable
 //! session holding every finished frame, marked incomplete. It claims its folder first and
 //! never writes into a user's folder; an import undoes itself when it fails (writer docs).
+//!
+//! [`check`] says everything that is wrong with a session (every image decoded whole, the
+//! frame files the index does not list), [`repair`] salvages what is whole (check docs).
 
+mod check;
 mod format;
 mod import;
+mod salvage;
 mod writer;
 
+pub use check::{check, repair, Fault, Problem, Repaired, Report};
 pub use format::{DetailEntry, FrameEntry, Mode, SessionFile, FORMAT_NAME, MAX_INDEX, VERSION};
 pub use import::{import, ImportEvent, ImportOptions};
 pub use writer::{compact, SessionWriter, Storage};
@@ -211,6 +217,36 @@ pub enum SessionError {
         /// Frames it holds.
         frames: usize,
     },
+    /// `aperture check` was given a folder that holds no session.
+    #[error("{path}: not a session folder (no session.json, and no detail image with frames)")]
+    NotASessionFolder {
+        /// The folder.
+        path: PathBuf,
+    },
+    /// `aperture check` found problems (listed before this line).
+    #[error("{path}: {problems} problem{} found{advice}", if *.problems == 1 { "" } else { "s" })]
+    CheckFailed {
+        /// The folder.
+        path: PathBuf,
+        /// How many.
+        problems: usize,
+        /// What `--repair` would do, for the user (` (...)`), or nothing.
+        advice: &'static str,
+    },
+    /// A repair found no detail image that decodes whole.
+    #[error("{}: a session needs its detail image, so it cannot be repaired (nothing was changed)", .problem.as_ref().map_or_else(|| format!("{}: no detail image", .path.display()), |p| p.to_string()))]
+    NoDetail {
+        /// The session folder.
+        path: PathBuf,
+        /// What is wrong with the detail.
+        problem: Option<Box<Problem>>,
+    },
+    /// A repair found no frame that decodes whole.
+    #[error("{path}: no frame decodes whole: nothing to salvage (nothing was changed)")]
+    NothingToSalvage {
+        /// The session folder.
+        path: PathBuf,
+    },
     /// An import folder has too few images, or an image that does not fit the others.
     #[error("{path}: {reason}")]
     Import {
@@ -232,11 +268,7 @@ pub struct Session {
 impl Session {
     /// Opens and checks the session in folder `dir` (or at `dir` = its `session.json`).
     pub fn load(dir: &Path) -> Result<Session, SessionError> {
-        let dir = if dir.file_name().is_some_and(|n| n == INDEX) && dir.is_file() {
-            dir.parent().unwrap_or(Path::new(".")).to_owned()
-        } else {
-            dir.to_owned()
-        };
+        let dir = folder_of(dir);
         let index = dir.join(INDEX);
         let bytes = fsio::read_bounded(&index, MAX_INDEX, "a session index")?;
         let meta = format::parse(&bytes, &index)?;
@@ -358,6 +390,15 @@ impl Session {
 
     fn checker(&self) -> Checker<'_> {
         Checker { dir: &self.dir, index: self.dir.join(INDEX) }
+    }
+}
+
+/// The session folder `dir` names: `dir` itself, or its folder when it is the index file.
+fn folder_of(dir: &Path) -> PathBuf {
+    if dir.file_name().is_some_and(|n| n == INDEX) && dir.is_file() {
+        dir.parent().unwrap_or(Path::new(".")).to_owned()
+    } else {
+        dir.to_owned()
     }
 }
 

@@ -174,7 +174,8 @@ impl SessionWriter {
     }
 }
 
-fn write_index(dir: &Path, meta: &SessionFile) -> Result<(), SessionError> {
+/// Writes `meta` as `dir`'s index, atomically ([`fsio::write_atomic`]).
+pub(super) fn write_index(dir: &Path, meta: &SessionFile) -> Result<(), SessionError> {
     let path = dir.join(INDEX);
     let mut text = serde_json::to_string_pretty(meta).expect("session metadata serializes");
     text.push('\n');
@@ -237,11 +238,13 @@ fn claim(dir: &Path, discard: bool, undo: &mut Vec<Pending>) -> Result<File, Ses
     Ok(lock)
 }
 
-/// How a folder is locked.
+/// How a folder is locked: a writer (or a repair) alone, or beside other readers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum Lock {
-    /// `LOCK_EX`: writers.
+    /// `LOCK_EX`: writers and repairs.
     Exclusive,
+    /// `LOCK_SH`: a check, which reads while no writer writes.
+    Shared,
 }
 
 /// Opens folder `dir` for [`lock_folder`].
@@ -262,6 +265,7 @@ pub(super) fn lock_folder(dir: &Path, folder: &File, how: Lock) -> Result<(), Se
     let io = |source| SessionError::Io { path: dir.to_owned(), source };
     let op = match how {
         Lock::Exclusive => libc::LOCK_EX,
+        Lock::Shared => libc::LOCK_SH,
     };
     // SAFETY: the descriptor is open for the duration of the call; flock only reads it.
     if unsafe { libc::flock(folder.as_raw_fd(), op | libc::LOCK_NB) } != 0 {
@@ -302,7 +306,7 @@ fn adopt(dir: &Path) -> Result<(), SessionError> {
 }
 
 /// `NNNN.png` or `NNNN.ppm`, the writer's frame names.
-fn is_frame_name(name: &str) -> bool {
+pub(super) fn is_frame_name(name: &str) -> bool {
     name.strip_suffix(".png").or_else(|| name.strip_suffix(".ppm")).is_some_and(|n| n.len() >= 4 && n.bytes().all(|b| b.is_ascii_digit()))
 }
 
