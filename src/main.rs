@@ -116,9 +116,36 @@ enum Command {
         #[arg(long)]
         allow_incomplete: bool,
     },
+    /// Say what is wrong with a session, one line a problem; --repair salvages it.
+    #[command(long_about = CHECK_HELP)]
+    Check {
+        /// The session folder.
+        session: PathBuf,
+        /// Salvage the session: list in a new session.json every frame that decodes whole,
+        /// keep the old index as session.json.bad, mark it complete. No frame file is changed.
+        #[arg(long)]
+        repair: bool,
+    },
     /// List the cameras libcamera sees.
     Cameras,
 }
+
+const CHECK_HELP: &str = "Say what is wrong with a session, one line a problem, each naming the file: session.json
+missing, unreadable or not a session this build reads; a listed frame missing; an image that does
+not decode whole (every pixel is decoded, so a file cut short is found); an image of the wrong
+size (the detail against session.json, a frame against the other frames); a frame file in frames/
+that session.json does not list; a session marked incomplete (its capture or import stopped).
+Exit status 1 when there is any problem; 0 and one line `SESSION: ok, N frames of WxH, detail WxH`
+when there is none. Without --repair nothing is changed.
+
+--repair salvages a damaged or incomplete session: session.json is written again listing the
+frames that decode whole (the listed ones in their order, then the unlisted frame files in name
+order), each with what the old index says of it where that is readable, and the session is
+marked complete. The old index is kept byte for byte as session.json.bad (or .bad.1, ...: an
+earlier one is never replaced). No frame file is rewritten or removed: one that is left out stays
+on disk, unlisted, and is named in the output. Without a detail image that decodes whole there is
+no session: the repair fails and changes nothing. A folder that a capture or import is writing
+is refused.";
 
 /// How frames are registered (`register` and `render`).
 #[derive(clap::Args)]
@@ -427,6 +454,42 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 set.add(&s.load_frame(i)?, s.frames()[i].file.clone());
             }
             capture::run::show_preview(screen.as_mut(), set, focus)?;
+        }
+        Command::Check { session, repair: false } => {
+            let r = session::check(&session)?;
+            for p in r.problems() {
+                println!("{p}");
+            }
+            if !r.is_ok() {
+                let advice = match r.would_repair() {
+                    Some(true) => " (aperture check --repair salvages what is whole)",
+                    Some(false) => " (in files session.json does not list: --repair leaves them alone, remove them if they are not needed)",
+                    None => "",
+                };
+                return Err(session::SessionError::CheckFailed { path: session, problems: r.problems().len(), advice }.into());
+            }
+            let ((w, h), (dw, dh)) = (r.frame_size().unwrap_or_default(), r.detail_size().unwrap_or_default());
+            println!("{}: ok, {} frames of {w}x{h}, detail {dw}x{dh}", session.display(), r.whole_frames());
+        }
+        Command::Check { session, repair: true } => {
+            let r = session::repair(&session)?;
+            for p in &r.left_out {
+                println!("left out: {p}");
+            }
+            for f in &r.added {
+                println!("added: {}", r.session.dir().join(f).display());
+            }
+            if r.changed && r.mode_unknown {
+                println!("the old index does not say how the frames were taken: recorded as \"import\"");
+            }
+            let s = &r.session;
+            let ((w, h), (dw, dh)) = (s.frame_size(), s.detail_size());
+            let what = match (&r.kept_as, r.changed) {
+                (Some(bad), true) => format!("repaired (the old index is kept as {})", bad.display()),
+                (None, true) => "repaired (a new index)".to_owned(),
+                (_, false) => "session.json unchanged".to_owned(),
+            };
+            println!("{}: {what}, {} frames of {w}x{h}, detail {dw}x{dh}", session.display(), s.len());
         }
         Command::Cameras => {
             let cams = capture::list_cameras()?;

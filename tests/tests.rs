@@ -29,5 +29,6 @@ mod it {
     pub mod cli;
     #[cfg(not(target_arch = "arm"))]
     pub mod cli_capture;
-
+    #[cfg(not(target_arch = "arm"))]
+    pub mod cli_check;
 }

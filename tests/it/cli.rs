@@ -31,7 +31,7 @@ fn assert_error(o: &Output, needles: &[&str]) {
 
 #[test]
 fn every_subcommand_has_help() {
-    for sub in [&["--help"][..], &["demo", "--help"], &["import", "--help"], &["register", "--help"], &["render", "--help"], &["bench", "--help"], &["cameras", "--help"]] {
+    for sub in [&["--help"][..], &["demo", "--help"], &["import", "--help"], &["register", "--help"], &["render", "--help"], &["bench", "--help"], &["check", "--help"], &["cameras", "--help"]] {
         let o = aperture(sub);
         assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("Usage"), "{sub:?}");
     }
