@@ -408,7 +408,7 @@ fn examine(dir: &Path, how: Lock) -> Result<(Report, File), SessionError> {
                 if let Some(want) = salvaged.detail_size.filter(|&w| w != size && k == 0) {
                     problems.push(file_problem(Some("detail"), file, Fault::Size { found: size, want, why: "session.json says" }));
                 }
-                detail = Some(DetailEntry { file: file.clone(), width: size.0, height: size.1, source: salvaged.detail_source.clone() });
+                detail = Some(DetailEntry { file: file.clone(), width: size.0, height: size.1, source: salvaged.detail_source.clone(), turned: salvaged.detail_turned.clone() });
                 break;
             }
             Err(fault) if k == 0 => problems.push(file_problem(Some("detail"), file, fault)),

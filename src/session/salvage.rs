@@ -33,6 +33,8 @@ pub(super) struct Salvaged {
     pub detail_size: Option<(usize, usize)>,
     /// The file the detail was imported from.
     pub detail_source: Option<String>,
+    /// How the detail's source file was turned upright, if the index said.
+    pub detail_turned: Option<String>,
     /// The frame entries that name a file, each with its 0-based place in the index.
     pub frames: Vec<(usize, FrameEntry)>,
     /// Whether the session is marked complete.
@@ -63,6 +65,7 @@ pub(super) fn salvage(bytes: &[u8]) -> Salvaged {
         detail_file: detail.and_then(|d| field(d, "file")),
         detail_size: detail_field("width").zip(detail_field("height")),
         detail_source: detail.and_then(|d| field(d, "source")),
+        detail_turned: detail.and_then(|d| field(d, "turned")),
         frames: frames.iter().enumerate().filter(|(_, f)| f.get("file").is_some_and(Value::is_string)).filter_map(|(i, f)| frame_entry(f).map(|e| (i, e))).collect(),
         complete: field(&v, "complete"),
     }
