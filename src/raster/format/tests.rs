@@ -155,6 +155,22 @@ proptest::proptest! {
         }
     }
 
+    /// Any picture through the RGB camera and screen layouts and back: exact for the 24 and
+    /// 32-bit ones, within the bits RGB565 keeps (8 levels red and blue, 4 green) for it.
+    #[test]
+    fn rgb_layouts_round_trip_any_picture((w, h, px) in proptest::strategy::Strategy::prop_flat_map((1usize..40, 1usize..12), |(w, h)| (proptest::strategy::Just(w), proptest::strategy::Just(h), proptest::collection::vec(proptest::prelude::any::<u8>(), 3 * w * h)))) {
+        let img = Rgb::from_vec(w, h, px).unwrap();
+        for f in [PixelFormat::Bgr888, PixelFormat::Rgb888, PixelFormat::Xrgb8888] {
+            let bytes = from_rgb(f, &img).unwrap();
+            proptest::prop_assert_eq!(&to_rgb(f, w, h, &one(&bytes, w * f.bytes_per_pixel())).unwrap(), &img, "{:?}", f);
+        }
+        let bytes = from_rgb(PixelFormat::Rgb565, &img).unwrap();
+        let back = to_rgb(PixelFormat::Rgb565, w, h, &one(&bytes, 2 * w)).unwrap();
+        for (i, (a, b)) in img.as_slice().iter().zip(back.as_slice()).enumerate() {
+            proptest::prop_assert!(a.abs_diff(*b) <= if i % 3 == 1 { 4 } else { 8 }, "channel {} of {}: {} back as {}", i % 3, i / 3, a, b);
+        }
+    }
+
     /// Rows of any length (odd ones too for the packed formats, which allow them).
     #[test]
     fn packed_rows_of_any_width_agree(bytes in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..700)) {
