@@ -6,6 +6,10 @@
 //!
 //! The session is rendered once and cached on disk ([`default_cache`]), so the ARM side
 //! (qemu/bench-arm) reads the same frames without paying for rendering under emulation.
+//!
+//! On a user's own session there is no truth: [`run_session`] reports, per preset, the time
+//! and the photometric residual of the focus region instead, so the trade shows for their
+//! own scene.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -14,8 +18,8 @@ use glam::DMat3;
 use serde::Serialize;
 
 use crate::geometry::{corner_error, ModelClass, Transform};
-use crate::register::{register_frame, ModelChoice, Preset, Reference, Region, Settings};
-use crate::raster::Rgb;
+use crate::register::{register_frame, scaling, ModelChoice, Preset, Reference, Region, Settings};
+use crate::raster::{resize, Filter, Gray, Rgb};
 use crate::session::{FrameEntry, Mode, Session, SessionError, SessionWriter};
 use crate::synthetic::Scene;
 
@@ -101,6 +105,35 @@ pub struct PresetResult {
     pub worst_error_px: f64,
 }
 
+/// The preset's name, as the command line spells it.
+fn name(p: Preset) -> &'static str {
+    match p {
+        Preset::Fast => "fast",
+        Preset::Balanced => "balanced",
+        Preset::Accurate => "accurate",
+    }
+}
+
+/// `frames` registered on `reference` `repeat` times: the median over the repeats of the
+/// wall time per frame (ms), and each frame's matrix (frame pixels to detail pixels) or `None`.
+fn timed(reference: &Reference, frames: &[Gray], settings: &Settings, repeat: usize) -> (f64, Vec<Option<DMat3>>) {
+    let mut times = Vec::new();
+    let mut found = Vec::new();
+    for _ in 0..repeat.max(1) {
+        let t0 = Instant::now();
+        found = frames.iter().enumerate().map(|(i, f)| register_frame(reference, f, settings, i).ok().and_then(|r| r.matrix)).collect();
+        times.push(t0.elapsed().as_secs_f64() * 1e3 / frames.len().max(1) as f64);
+    }
+    times.sort_by(f64::total_cmp);
+    (times[times.len() / 2], found.into_iter().map(|m| m.map(|m| DMat3::from_cols_array(&m).transpose())).collect())
+}
+
+/// The median and the largest of `v` (NaN when empty).
+fn median_worst(mut v: Vec<f64>) -> (f64, f64) {
+    v.sort_by(f64::total_cmp);
+    (v.get(v.len() / 2).copied().unwrap_or(f64::NAN), v.last().copied().unwrap_or(f64::NAN))
+}
+
 /// Runs `presets` over the session `repeat` times each. With `register` false, only decodes
 /// the frames and prepares the reference: the baseline an instruction count subtracts.
 pub fn run(scene: &Scene, session: &Session, presets: &[Preset], repeat: usize, register: bool) -> Result<Vec<PresetResult>, SessionError> {
@@ -114,44 +147,130 @@ pub fn run(scene: &Scene, session: &Session, presets: &[Preset], repeat: usize, 
         if !register {
             continue;
         }
-        let mut times = Vec::new();
-        let mut errors = Vec::new();
-        let mut registered = 0;
-        for _ in 0..repeat.max(1) {
-            errors.clear();
-            registered = 0;
-            let t0 = Instant::now();
-            for (i, f) in frames.iter().enumerate() {
-                if let Ok(r) = register_frame(&reference, f, &settings, i) {
-                    registered += 1;
-                    let est = Transform::from_row_major(ModelClass::Homography, r.matrix.expect("ok frames have a matrix"));
-                    let truth = Transform { class: ModelClass::Homography, m: DMat3::from_cols_array(&scene.frame_to_detail(i, 1)).transpose() };
-                    errors.push(corner_error(&est, &truth, focus.rect()));
-                }
-            }
-            times.push(t0.elapsed().as_secs_f64() * 1e3 / frames.len() as f64);
-        }
-        times.sort_by(f64::total_cmp);
-        errors.sort_by(f64::total_cmp);
-        out.push(PresetResult {
-            preset: match p {
-                Preset::Fast => "fast",
-                Preset::Balanced => "balanced",
-                Preset::Accurate => "accurate",
-            },
-            registered,
-            frames: frames.len(),
-            ms_per_frame: times[times.len() / 2],
-            median_error_px: errors.get(errors.len() / 2).copied().unwrap_or(f64::NAN),
-            worst_error_px: errors.last().copied().unwrap_or(f64::NAN),
-        });
+        let (ms_per_frame, found) = timed(&reference, &frames, &settings, repeat);
+        let errors: Vec<f64> = found
+            .iter()
+            .enumerate()
+            .filter_map(|(i, m)| {
+                let truth = Transform { class: ModelClass::Homography, m: DMat3::from_cols_array(&scene.frame_to_detail(i, 1)).transpose() };
+                m.map(|m| corner_error(&Transform { class: ModelClass::Homography, m }, &truth, focus.rect()))
+            })
+            .collect();
+        let registered = errors.len();
+        let (median_error_px, worst_error_px) = median_worst(errors);
+        out.push(PresetResult { preset: name(p), registered, frames: frames.len(), ms_per_frame, median_error_px, worst_error_px });
     }
     Ok(out)
+}
+
+/// One preset's numbers on a user's session.
+#[derive(Debug, Clone, Serialize)]
+pub struct SessionResult {
+    /// Preset name.
+    pub preset: &'static str,
+    /// Frames registered / frames.
+    pub registered: usize,
+    /// Frames.
+    pub frames: usize,
+    /// Wall time per frame, ms: median over the repeats of the mean over frames.
+    pub ms_per_frame: f64,
+    /// Median over the registered frames of the photometric residual ([`residual`]), grey levels.
+    pub median_residual: f64,
+    /// The largest of them.
+    pub worst_residual: f64,
+}
+
+/// Runs `presets` on `focus` of a user's `session`, `repeat` times each.
+pub fn run_session(session: &Session, focus: Region, presets: &[Preset], repeat: usize) -> Result<Vec<SessionResult>, SessionError> {
+    let frames: Vec<Gray> = (0..session.len()).map(|i| session.load_frame(i).map(|f| f.to_gray())).collect::<Result<_, _>>()?;
+    let detail = session.load_detail()?.to_gray();
+    let small = resize(&detail, session.frame_size().0, session.frame_size().1, Filter::Area);
+    let to_detail = scaling(session.frame_size(), session.detail_size());
+    let mut out = Vec::new();
+    for &p in presets {
+        let settings = Settings::preset(p, ModelChoice::Auto, 1);
+        let reference = Reference::new(&detail, session.frame_size(), focus, &settings);
+        let (ms_per_frame, found) = timed(&reference, &frames, &settings, repeat);
+        let residuals: Vec<f64> = found.iter().zip(&frames).filter_map(|(m, f)| residual(&small, &to_detail, focus, f, m.as_ref()?)).collect();
+        let registered = found.iter().flatten().count();
+        let (median_residual, worst_residual) = median_worst(residuals);
+        out.push(SessionResult { preset: name(p), registered, frames: frames.len(), ms_per_frame, median_residual, worst_residual });
+    }
+    Ok(out)
+}
+
+/// The photometric residual of one registered frame, the same for every preset: over the
+/// reference pixels (the detail at frame size, `reference`) whose detail position
+/// (`to_detail`) is inside `focus` and whose frame position (through `frame_to_detail`'s
+/// inverse) is inside the frame, the frame sampled bilinearly, the best gain and offset
+/// fitted (exposure may change between frames), and the RMS of what is left, grey levels.
+/// `None` when fewer than 16 pixels are seen or the map is singular.
+pub fn residual(reference: &Gray, to_detail: &DMat3, focus: Region, frame: &Gray, frame_to_detail: &DMat3) -> Option<f64> {
+    let to_frame = frame_to_detail.inverse() * *to_detail;
+    if !to_frame.is_finite() {
+        return None;
+    }
+    let [fx, fy, fw, fh] = focus.rect();
+    let (w, h) = (frame.width(), frame.height());
+    if w < 2 || h < 2 {
+        return None;
+    }
+    let px = |x: usize, y: usize| frame.as_slice()[y * w + x] as f64;
+    let mut pairs = Vec::new();
+    for y in 0..reference.height() {
+        for x in 0..reference.width() {
+            let d = *to_detail * glam::DVec3::new(x as f64, y as f64, 1.0);
+            if !(d.x >= fx && d.x < fx + fw && d.y >= fy && d.y < fy + fh) {
+                continue;
+            }
+            let q = to_frame * glam::DVec3::new(x as f64, y as f64, 1.0);
+            let (u, v) = (q.x / q.z, q.y / q.z);
+            if !(u >= 0.0 && v >= 0.0 && u <= (w - 1) as f64 && v <= (h - 1) as f64) {
+                continue;
+            }
+            let (x0, y0) = ((u as usize).min(w.saturating_sub(2)), (v as usize).min(h.saturating_sub(2)));
+            let (a, b) = (u - x0 as f64, v - y0 as f64);
+            let top = px(x0, y0) * (1.0 - a) + px(x0 + 1, y0) * a;
+            let bottom = px(x0, y0 + 1) * (1.0 - a) + px(x0 + 1, y0 + 1) * a;
+            pairs.push((reference.as_slice()[y * reference.width() + x] as f64, top * (1.0 - b) + bottom * b));
+        }
+    }
+    if pairs.len() < 16 {
+        return None;
+    }
+    let n = pairs.len() as f64;
+    let (mr, mf) = (pairs.iter().map(|p| p.0).sum::<f64>() / n, pairs.iter().map(|p| p.1).sum::<f64>() / n);
+    let (srr, srf, sff) = pairs.iter().fold((0.0, 0.0, 0.0), |(rr, rf, ff), &(r, f)| (rr + (r - mr) * (r - mr), rf + (r - mr) * (f - mf), ff + (f - mf) * (f - mf)));
+    // Least squares of f on r: what the gain cannot explain.
+    let left = if srr > 0.0 { sff - srf * srf / srr } else { sff };
+    Some((left.max(0.0) / n).sqrt())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_residual_is_least_at_the_true_map() {
+        let scene = Scene::new(7, (320, 240), 2, &[(0.03, 2)]);
+        let detail = scene.detail().to_gray();
+        let (fw, fh) = scene.frame_size();
+        let reference = resize(&detail, fw, fh, Filter::Area);
+        let to_detail = scaling((fw, fh), (detail.width(), detail.height()));
+        let [x, y, w, h] = scene.plane_region(1, 80, 60).expect("the box is visible");
+        let focus = Region { x: x as u32, y: y as u32, w: w as u32, h: h as u32 };
+        for i in 0..2 {
+            let frame = scene.frame(i).to_gray();
+            let truth = DMat3::from_cols_array(&scene.frame_to_detail(i, 1)).transpose();
+            let at = |dx: f64| residual(&reference, &to_detail, focus, &frame, &(DMat3::from_translation(glam::DVec2::new(dx, 0.0)) * truth)).expect("the region is seen");
+            let (best, off) = (at(0.0), at(3.0));
+            // The scene's own floor (resampling, 8-bit rounding) is half a grey level.
+            assert!(best < 1.0 && off > 5.0 * best, "frame {i}: {best:.2} at the truth, {off:.2} three pixels off");
+        }
+        // A frame that does not see the region has no residual.
+        let far = DMat3::from_translation(glam::DVec2::new(1e4, 0.0));
+        assert_eq!(residual(&reference, &to_detail, focus, &scene.frame(0).to_gray(), &far), None);
+    }
 
     #[test]
     fn the_cache_is_never_the_working_folder_and_a_users_session_is_never_replaced() {

@@ -69,8 +69,15 @@ enum Command {
     },
     /// Render a session: register, blend the synthetic aperture, compose at full resolution.
     Render(RenderArgs),
-    /// Registration speed and accuracy per preset on a synthetic capture with exact truth.
+    /// Registration speed and accuracy per preset on a synthetic capture with exact truth, or
+    /// on your own session (SESSION --focus): time and photometric residual per preset.
     Bench {
+        /// Your own session: benchmark its frames on --focus instead of the synthetic capture.
+        #[arg(value_name = "SESSION", requires = "focus", conflicts_with_all = ["render", "baseline", "session"])]
+        target: Option<PathBuf>,
+        /// With SESSION: the focus region X,Y,W,H in detail-image pixels.
+        #[arg(long, requires = "target")]
+        focus: Option<Region>,
         /// Fewer frames and repeats.
         #[arg(long)]
         quick: bool,
@@ -355,6 +362,11 @@ fn render_cmd(a: RenderArgs) -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
+/// The presets a bench runs: those named, else all three.
+fn bench_presets(named: Vec<PresetArg>) -> Vec<Preset> {
+    if named.is_empty() { vec![Preset::Fast, Preset::Balanced, Preset::Accurate] } else { named.into_iter().map(to_preset).collect() }
+}
+
 fn to_preset(p: PresetArg) -> Preset {
     match p {
         PresetArg::Fast => Preset::Fast,
@@ -428,8 +440,26 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 write_json(&path, &r)?;
             }
         }
+        Command::Bench { target: Some(target), focus: Some(focus), quick, json, preset: presets, repeat, .. } => {
+            let presets = bench_presets(presets);
+            let s = open_session(&target, false)?;
+            focus.check("focus region", s.detail_size(), s.frame_size())?;
+            let mut uses = s.paths();
+            uses.extend(json.iter().map(|j| PathUse::write("--json", j)));
+            fsio::check_paths(&uses)?;
+            let results = bench::run_session(&s, focus, &presets, repeat.unwrap_or(if quick { 3 } else { 5 }))?;
+            let (fw, fh) = s.frame_size();
+            println!("registration of {}, {} frames of {fw}x{fh}, focus {focus}", target.display(), s.len());
+            println!("{:<10} {:>10} {:>12} {:>24}", "preset", "registered", "ms/frame", "residual grey (med/max)");
+            for r in &results {
+                println!("{:<10} {:>7}/{:<2} {:>12.3} {:>14.2} / {:<7.2}", r.preset, r.registered, r.frames, r.ms_per_frame, r.median_residual, r.worst_residual);
+            }
+            if let Some(path) = json {
+                write_json(&path, &results)?;
+            }
+        }
         Command::Bench { quick, json, preset: presets, session, baseline, repeat, .. } => {
-            let presets: Vec<Preset> = if presets.is_empty() { vec![Preset::Fast, Preset::Balanced, Preset::Accurate] } else { presets.into_iter().map(to_preset).collect() };
+            let presets = bench_presets(presets);
             let scene = bench::scene(quick);
             let dir = session.unwrap_or_else(|| bench::default_cache(if quick { "bench-session-quick" } else { "bench-session" }));
             let s = bench::session(&scene, &dir)?;

@@ -311,6 +311,34 @@ fn render_writes_image_blend_matte_report_and_a_focus_stack() {
 }
 
 #[test]
+fn bench_on_a_users_session_prints_time_and_residual_per_preset() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("b.json");
+    let chess = data("chess");
+    let chess = chess.to_str().unwrap();
+    let o = aperture(&["bench", chess, "--focus", "970,440,90,160", "--preset", "fast", "--preset", "balanced", "--repeat", "1", "--json", json.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("residual") && out.lines().any(|l| l.starts_with("fast")) && out.lines().any(|l| l.starts_with("balanced")), "{out}");
+    let v: serde_json::Value = serde_json::from_str(&fs::read_to_string(&json).unwrap()).unwrap();
+    let rows = v.as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for r in rows {
+        // Every chess view registers on the pawn. The region holds the board behind it too,
+        // which parallax moves: 11-16 grey levels RMS (`bench::residual` is unit-tested on exact maps).
+        assert_eq!(r["registered"], r["frames"], "{r}");
+        let (med, worst) = (r["median_residual"].as_f64().unwrap(), r["worst_residual"].as_f64().unwrap());
+        assert!(med > 0.0 && med <= worst && worst < 25.0, "{r}");
+        assert!(r["ms_per_frame"].as_f64().unwrap() > 0.0, "{r}");
+    }
+    // Its own errors as a user meets them: a region off the detail, a report over the session's files.
+    assert_error(&aperture(&["bench", chess, "--focus", "1390,790,90,160"]), &["focus region"]);
+    let detail = format!("{chess}/detail.png");
+    assert_error(&aperture(&["bench", chess, "--focus", "970,440,90,160", "--json", &detail]), &["--json"]);
+    assert_eq!(aperture(&["bench", chess]).status.code(), Some(2), "SESSION needs --focus");
+}
+
+#[test]
 fn render_refuses_bad_input_and_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out.png");
