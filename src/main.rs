@@ -69,8 +69,13 @@ enum Command {
     },
     /// Render a session: register, blend the synthetic aperture, compose at full resolution.
     Render(RenderArgs),
-    /// Registration speed and accuracy per preset on a synthetic capture with exact truth, or
-    /// on your own session (SESSION --focus): time and photometric residual per preset.
+    /// Registration speed against accuracy: the sweep of configurations over the data sets
+    /// found (the Pareto front), or your own session (SESSION --focus: time and photometric
+    /// residual per preset), or one synthetic capture per preset (--synthetic), or rendering
+    /// (--render).
+    #[command(long_about = BENCH_HELP)]
+    #[command(group(clap::ArgGroup::new("cached").args(["synthetic", "render"]).multiple(true)))]
+    #[command(group(clap::ArgGroup::new("per_preset").args(["synthetic", "target"]).multiple(true)))]
     Bench {
         /// Your own session: benchmark its frames on --focus instead of the synthetic capture.
         #[arg(value_name = "SESSION", requires = "focus", conflicts_with_all = ["render", "baseline", "session"])]
@@ -78,22 +83,35 @@ enum Command {
         /// With SESSION: the focus region X,Y,W,H in detail-image pixels.
         #[arg(long, requires = "target")]
         focus: Option<Region>,
-        /// Fewer frames and repeats.
+        /// Fewer frames and repeats (and, in the sweep, fewer configurations).
         #[arg(long)]
         quick: bool,
+        /// The synthetic capture alone, per preset: focus-region corner error (the
+        /// instruction-count probe of qemu/bench-arm).
+        #[arg(long, conflicts_with = "render")]
+        synthetic: bool,
+        /// The sweep: draw time against error, with the Pareto front, into this SVG.
+        #[arg(long, value_name = "FILE.svg", conflicts_with_all = ["synthetic", "render", "target"])]
+        plot: Option<PathBuf>,
+        /// The sweep: the repository's test data [default: tests/data].
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["synthetic", "render", "target"])]
+        data: Option<PathBuf>,
+        /// The sweep: the larger real sets, used where present [default: ../shared/data].
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["synthetic", "render", "target"])]
+        shared: Option<PathBuf>,
         /// Write the results as JSON too.
         #[arg(long)]
         json: Option<PathBuf>,
-        /// Presets to run (default: all).
-        #[arg(long, value_enum)]
+        /// With SESSION or --synthetic: presets to run (default: all).
+        #[arg(long, value_enum, requires = "per_preset")]
         preset: Vec<PresetArg>,
-        /// Where the rendered capture is cached (default: painted-aperture/bench-session[-quick]
-        /// in the user's cache folder).
-        #[arg(long)]
+        /// With --synthetic or --render: where the rendered capture is cached (default:
+        /// painted-aperture/bench-session[-quick] in the user's cache folder).
+        #[arg(long, requires = "cached")]
         session: Option<PathBuf>,
-        /// Decode frames and prepare the reference, but register nothing (the baseline of an
-        /// instruction count).
-        #[arg(long)]
+        /// With --synthetic: decode frames and prepare the reference, but register nothing
+        /// (the baseline of an instruction count).
+        #[arg(long, requires = "synthetic")]
         baseline: bool,
         /// Runs per preset (the median is reported; default 3 with --quick, else 7).
         #[arg(long)]
@@ -218,6 +236,27 @@ struct RenderArgs {
     #[arg(long)]
     quiet: bool,
 }
+
+const BENCH_HELP: &str = "Registration speed against accuracy.
+
+  aperture bench [--quick] [--plot FILE.svg] [--json FILE]
+          The sweep: the presets, and each with one knob turned (detector density, RANSAC cap
+          and threshold, model, refinement levels, direct refinement off), on every data set
+          found: the synthetic capture (exact maps), tests/data (chess: gantry positions; graf:
+          homographies; Middlebury: disparity) and ../shared/data where present (cotton,
+          chess at 640 px, more Middlebury and graf, the handheld video: photometric residual
+          only). Per set and configuration: host ms per frame (single thread, median of 5 or
+          7 runs), the median registration error (DESIGN.md) and the photometric residual;
+          across the sets, the Pareto front of time against error. --quick: 8 frames a set and
+          9 configurations (under 2 minutes); else up to 64 frames and 23 (under 20).
+  aperture bench SESSION --focus X,Y,W,H
+          Your own session: per preset, time and the photometric residual in the focus region.
+  aperture bench --synthetic [--preset P] [--baseline]
+          The synthetic capture alone, per preset (the ARM instruction-count probe).
+  aperture bench --render
+          Rendering: warp + blend and compose, with peak memory.
+
+Sessions the sweep makes from files are cached in painted-aperture/ in the user's cache folder.";
 
 const CAPTURE_HELP: &str = "Take a session with the camera.
 
@@ -456,6 +495,35 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             }
             if let Some(path) = json {
                 write_json(&path, &results)?;
+            }
+        }
+        Command::Bench { quick, synthetic: false, json, plot, data, shared, repeat, .. } => {
+            let src = bench::data::Sources {
+                tests: data.unwrap_or_else(|| "tests/data".into()),
+                shared: shared.unwrap_or_else(|| "../shared/data".into()),
+                cache: bench::default_cache(""),
+            };
+            let uses: Vec<PathUse> = json.iter().map(|j| PathUse::write("--json", j)).chain(plot.iter().map(|p| PathUse::write("--plot", p))).collect();
+            fsio::check_paths(&uses)?;
+            let (sets, missing) = bench::data::data_sets(&src, quick)?;
+            for m in &missing {
+                eprintln!("skipped {m}");
+            }
+            let configs = bench::sweep::configs(quick);
+            let bar = ProgressBar::new((sets.len() * configs.len()) as u64);
+            bar.set_style(ProgressStyle::with_template("[{bar:40}] {pos}/{len} {msg}").expect("template is valid").progress_chars("=> "));
+            let sw = bench::sweep::sweep(&sets, &configs, if quick { 8 } else { 64 }, repeat.unwrap_or(if quick { 5 } else { 7 }), |set, config| {
+                bar.set_message(format!("{set}: {config}"));
+                bar.inc(1);
+            })?;
+            bar.finish_and_clear();
+            print!("{}", bench::sweep::print(&sw));
+            if let Some(path) = plot {
+                bench::sweep::plot(&sw, &path)?;
+                println!("plot: {}", path.display());
+            }
+            if let Some(path) = json {
+                write_json(&path, &sw)?;
             }
         }
         Command::Bench { quick, json, preset: presets, session, baseline, repeat, .. } => {

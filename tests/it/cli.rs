@@ -339,6 +339,32 @@ fn bench_on_a_users_session_prints_time_and_residual_per_preset() {
 }
 
 #[test]
+fn the_quick_sweep_prints_a_front_and_draws_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (json, svg) = (dir.path().join("sweep.json"), dir.path().join("front.svg"));
+    let o = Command::new(env!("CARGO_BIN_EXE_aperture"))
+        .args(["bench", "--quick", "--repeat", "1", "--data", data("").to_str().unwrap(), "--shared", dir.path().join("none").to_str().unwrap()])
+        .args(["--json".as_ref(), json.as_os_str(), "--plot".as_ref(), svg.as_os_str()])
+        .env("XDG_CACHE_HOME", dir.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (out, err) = (String::from_utf8_lossy(&o.stdout), stderr(&o));
+    assert!(err.lines().any(|l| l.starts_with("skipped cotton")), "the shared sets are named as missing: {err}");
+    let front: Vec<&str> = out.lines().skip_while(|l| !l.starts_with("across the sets")).filter(|l| l.contains(" * ")).collect();
+    assert!(!front.is_empty(), "a Pareto front: {out}");
+    let v: serde_json::Value = serde_json::from_str(&fs::read_to_string(&json).unwrap()).unwrap();
+    let sets: std::collections::BTreeSet<&str> = v["rows"].as_array().unwrap().iter().map(|r| r["set"].as_str().unwrap()).collect();
+    assert_eq!(sets.into_iter().collect::<Vec<_>>(), ["chess-pawn", "graf", "middlebury-art", "middlebury-teddy", "synthetic"]);
+    assert_eq!(v["summary"].as_array().unwrap().len(), 9);
+    // The presets register the synthetic capture within a tenth of a pixel.
+    for r in v["rows"].as_array().unwrap().iter().filter(|r| r["set"] == "synthetic" && !r["config"].as_str().unwrap().contains('/')) {
+        assert!(r["registered"] == r["frames"] && r["error_px"].as_f64().unwrap() < 0.1, "{r}");
+    }
+    assert!(fs::read_to_string(&svg).unwrap().starts_with("<svg"));
+}
+
+#[test]
 fn render_refuses_bad_input_and_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out.png");

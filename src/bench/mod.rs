@@ -23,6 +23,9 @@ use crate::raster::{resize, Filter, Gray, Rgb};
 use crate::session::{FrameEntry, Mode, Session, SessionError, SessionWriter};
 use crate::synthetic::Scene;
 
+pub mod data;
+pub mod sweep;
+
 /// Scene seed of the benchmark capture.
 const SEED: u64 = 42;
 
@@ -106,7 +109,7 @@ pub struct PresetResult {
 }
 
 /// The preset's name, as the command line spells it.
-fn name(p: Preset) -> &'static str {
+pub(crate) fn name(p: Preset) -> &'static str {
     match p {
         Preset::Fast => "fast",
         Preset::Balanced => "balanced",
@@ -116,7 +119,7 @@ fn name(p: Preset) -> &'static str {
 
 /// `frames` registered on `reference` `repeat` times: the median over the repeats of the
 /// wall time per frame (ms), and each frame's matrix (frame pixels to detail pixels) or `None`.
-fn timed(reference: &Reference, frames: &[Gray], settings: &Settings, repeat: usize) -> (f64, Vec<Option<DMat3>>) {
+pub(crate) fn timed(reference: &Reference, frames: &[Gray], settings: &Settings, repeat: usize) -> (f64, Vec<Option<DMat3>>) {
     let mut times = Vec::new();
     let mut found = Vec::new();
     for _ in 0..repeat.max(1) {
@@ -129,7 +132,7 @@ fn timed(reference: &Reference, frames: &[Gray], settings: &Settings, repeat: us
 }
 
 /// The median and the largest of `v` (NaN when empty).
-fn median_worst(mut v: Vec<f64>) -> (f64, f64) {
+pub(crate) fn median_worst(mut v: Vec<f64>) -> (f64, f64) {
     v.sort_by(f64::total_cmp);
     (v.get(v.len() / 2).copied().unwrap_or(f64::NAN), v.last().copied().unwrap_or(f64::NAN))
 }
@@ -216,9 +219,13 @@ pub fn residual(reference: &Gray, to_detail: &DMat3, focus: Region, frame: &Gray
         return None;
     }
     let px = |x: usize, y: usize| frame.as_slice()[y * w + x] as f64;
+    // The reference pixels that can fall inside the region (`to_detail` scales and shifts).
+    let to_ref = to_detail.inverse();
+    let (a, b) = (to_ref * glam::DVec3::new(fx, fy, 1.0), to_ref * glam::DVec3::new(fx + fw, fy + fh, 1.0));
+    let span = |lo: f64, hi: f64, n: usize| (lo.floor().max(0.0) as usize).min(n)..(hi.ceil().max(0.0) as usize + 1).min(n);
     let mut pairs = Vec::new();
-    for y in 0..reference.height() {
-        for x in 0..reference.width() {
+    for y in span(a.y, b.y, reference.height()) {
+        for x in span(a.x, b.x, reference.width()) {
             let d = *to_detail * glam::DVec3::new(x as f64, y as f64, 1.0);
             if !(d.x >= fx && d.x < fx + fw && d.y >= fy && d.y < fy + fh) {
                 continue;

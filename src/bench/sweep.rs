@@ -1,0 +1,267 @@
+//! The speed-accuracy sweep: registration configurations (the presets, and each with one
+//! knob turned: detector density, RANSAC cap and threshold, model, refinement levels, direct
+//! refinement off) run on every data set ([`super::data`]), timed alike (host, single thread,
+//! median of the repeats) and scored by the one registration error. Across the sets each
+//! configuration gets the geometric mean of its times and the mean of its median errors; the
+//! configurations no other beats on both are the Pareto front.
+
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::data::{errors, floor, DataSet, Truth};
+use crate::geometry::ModelClass;
+use crate::raster::{resize, Filter, Gray};
+use crate::register::{scaling, ModelChoice, Preset, Reference, Settings};
+use crate::session::SessionError;
+
+/// One configuration of registration.
+#[derive(Debug, Clone)]
+pub struct Config {
+    /// `preset` or `preset/knob`.
+    pub name: String,
+    /// The settings.
+    pub settings: Settings,
+}
+
+/// The configurations of a sweep: with `quick`, the presets and six variations; else 23.
+pub fn configs(quick: bool) -> Vec<Config> {
+    let base = |p| Settings::preset(p, ModelChoice::Auto, 1);
+    let mut out: Vec<Config> = [Preset::Fast, Preset::Balanced, Preset::Accurate].into_iter().map(|p| Config { name: super::name(p).into(), settings: base(p) }).collect();
+    let mut vary = |p: Preset, knob: &str, f: &dyn Fn(Settings) -> Settings| out.push(Config { name: format!("{}/{knob}", super::name(p)), settings: f(base(p)) });
+    let fixed = |c: ModelClass| move |s: Settings| Settings { model: ModelChoice::Fixed(c), ..s };
+    vary(Preset::Fast, "cell12", &|s| Settings { detector: s.detector.cell(12), ..s });
+    vary(Preset::Fast, "no-direct", &|s| Settings { direct: s.direct.iterations(0), ..s });
+    vary(Preset::Balanced, "no-direct", &|s| Settings { direct: s.direct.iterations(0), ..s });
+    vary(Preset::Balanced, "ransac100", &|s| Settings { ransac: s.ransac.max_iterations(100), ..s });
+    vary(Preset::Balanced, "translation", &fixed(ModelClass::Translation));
+    vary(Preset::Accurate, "homography", &fixed(ModelClass::Homography));
+    if !quick {
+        vary(Preset::Fast, "2-per-cell", &|s| Settings { detector: s.detector.per_cell(2), ..s });
+        vary(Preset::Fast, "ransac400", &|s| Settings { ransac: s.ransac.max_iterations(400), ..s });
+        vary(Preset::Fast, "levels1", &|s| Settings { refine_from: 1, ..s });
+        vary(Preset::Balanced, "threshold1", &|s| Settings { ransac: s.ransac.threshold(1.0), ..s });
+        vary(Preset::Balanced, "threshold3", &|s| Settings { ransac: s.ransac.threshold(3.0), ..s });
+        vary(Preset::Balanced, "levels0", &|s| Settings { refine_from: 0, ..s });
+        vary(Preset::Balanced, "levels2", &|s| Settings { refine_from: 2, ..s });
+        vary(Preset::Balanced, "similarity", &fixed(ModelClass::Similarity));
+        vary(Preset::Balanced, "affine", &fixed(ModelClass::Affine));
+        vary(Preset::Balanced, "homography", &fixed(ModelClass::Homography));
+        vary(Preset::Accurate, "levels0", &|s| Settings { refine_from: 0, ..s });
+        vary(Preset::Accurate, "cell10", &|s| Settings { detector: s.detector.cell(10), ..s });
+        vary(Preset::Accurate, "lk100", &|s| Settings { direct: s.direct.iterations(100), ..s });
+        vary(Preset::Accurate, "translation", &fixed(ModelClass::Translation));
+    }
+    out
+}
+
+/// One configuration on one data set.
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    /// The configuration.
+    pub config: String,
+    /// The data set.
+    pub set: String,
+    /// Frames registered.
+    pub registered: usize,
+    /// Frames run.
+    pub frames: usize,
+    /// Host wall time per frame, ms (median of the repeats).
+    pub ms_per_frame: f64,
+    /// Median registration error of the registered frames, detail pixels (`None` where the
+    /// set has no geometric truth).
+    pub error_px: Option<f64>,
+    /// Median photometric residual of the registered frames, grey levels.
+    pub residual: f64,
+}
+
+/// One configuration across the sets.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// The configuration.
+    pub config: String,
+    /// Geometric mean over the sets of the time per frame, ms.
+    pub ms_per_frame: f64,
+    /// Mean over the sets with geometric truth of the median error, detail pixels.
+    pub error_px: f64,
+    /// Sets where it registered fewer than 90% of the frames (it is then left off the front).
+    pub fails_on: Vec<String>,
+    /// On the Pareto front.
+    pub front: bool,
+}
+
+/// Everything a sweep measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct Sweep {
+    /// Per configuration and data set.
+    pub rows: Vec<Row>,
+    /// Per configuration.
+    pub summary: Vec<Summary>,
+    /// Per data set with a per-pixel truth: the error of the best affine map of the truth.
+    pub floors: Vec<(String, f64)>,
+}
+
+/// Runs `configs` on `sets`: each set's first `max_frames` frames, `repeat` times each;
+/// `progress(set, config)` before each.
+pub fn sweep(sets: &[DataSet], configs: &[Config], max_frames: usize, repeat: usize, mut progress: impl FnMut(&str, &str)) -> Result<Sweep, SessionError> {
+    let mut rows = Vec::new();
+    for set in sets {
+        let s = &set.session;
+        let n = s.len().min(max_frames);
+        let frames: Vec<Gray> = (0..n).map(|i| s.load_frame(i).map(|f| f.to_gray())).collect::<Result<_, _>>()?;
+        let detail = s.load_detail()?.to_gray();
+        let small = resize(&detail, s.frame_size().0, s.frame_size().1, Filter::Area);
+        let to_detail = scaling(s.frame_size(), s.detail_size());
+        for c in configs {
+            progress(&set.name, &c.name);
+            let reference = Reference::new(&detail, s.frame_size(), set.focus, &c.settings);
+            let (ms_per_frame, found) = super::timed(&reference, &frames, &c.settings, repeat);
+            let residuals = found.iter().zip(&frames).filter_map(|(m, f)| super::residual(&small, &to_detail, set.focus, f, m.as_ref()?)).collect();
+            let errs: Vec<f64> = errors(set, &found).into_iter().flatten().collect();
+            let error_px = (!matches!(set.truth, Truth::Photometric)).then(|| super::median_worst(errs).0);
+            rows.push(Row { config: c.name.clone(), set: set.name.clone(), registered: found.iter().flatten().count(), frames: n, ms_per_frame, error_px, residual: super::median_worst(residuals).0 });
+        }
+    }
+    let summary = summarize(configs, &rows);
+    let floors = sets.iter().filter_map(|s| Some((s.name.clone(), floor(s)?))).collect();
+    Ok(Sweep { rows, summary, floors })
+}
+
+fn summarize(configs: &[Config], rows: &[Row]) -> Vec<Summary> {
+    let mut out: Vec<Summary> = configs
+        .iter()
+        .map(|c| {
+            let mine: Vec<&Row> = rows.iter().filter(|r| r.config == c.name).collect();
+            let ms = (mine.iter().map(|r| r.ms_per_frame.max(1e-6).ln()).sum::<f64>() / mine.len().max(1) as f64).exp();
+            let errs: Vec<f64> = mine.iter().filter_map(|r| r.error_px).filter(|e| e.is_finite()).collect();
+            let error_px = errs.iter().sum::<f64>() / errs.len().max(1) as f64;
+            let fails_on = mine.iter().filter(|r| r.registered * 10 < r.frames * 9).map(|r| r.set.clone()).collect();
+            Summary { config: c.name.clone(), ms_per_frame: ms, error_px, fails_on, front: false }
+        })
+        .collect();
+    let ok = |s: &Summary| s.fails_on.is_empty() && s.error_px.is_finite();
+    for i in 0..out.len() {
+        let (t, e) = (out[i].ms_per_frame, out[i].error_px);
+        out[i].front = ok(&out[i]) && !out.iter().any(|o| ok(o) && o.ms_per_frame <= t && o.error_px <= e && (o.ms_per_frame < t || o.error_px < e));
+    }
+    out
+}
+
+/// The sweep as text: per set, each configuration's numbers; then the summary, the front marked.
+pub fn print(sw: &Sweep) -> String {
+    use std::fmt::Write;
+    let mut t = String::new();
+    let mut last = "";
+    for r in &sw.rows {
+        if r.set != last {
+            last = &r.set;
+            let floor = sw.floors.iter().find(|f| f.0 == r.set).map(|f| format!(" (affine floor {:.3} px)", f.1)).unwrap_or_default();
+            let _ = writeln!(t, "\n{}{floor}\n{:<22} {:>10} {:>9} {:>10} {:>9}", r.set, "config", "registered", "ms/frame", "error px", "residual");
+        }
+        let err = r.error_px.map(|e| format!("{e:.3}")).unwrap_or_else(|| "-".into());
+        let _ = writeln!(t, "{:<22} {:>7}/{:<2} {:>9.3} {:>10} {:>9.2}", r.config, r.registered, r.frames, r.ms_per_frame, err, r.residual);
+    }
+    let _ = writeln!(t, "\nacross the sets (time: geometric mean; error: mean of the sets' medians; * the Pareto front)\n{:<22} {:>9} {:>10}  fails on", "config", "ms/frame", "error px");
+    for s in &sw.summary {
+        let _ = writeln!(t, "{:<20}{} {:>9.3} {:>10.3}  {}", s.config, if s.front { " *" } else { "  " }, s.ms_per_frame, s.error_px, s.fails_on.join(", "));
+    }
+    t
+}
+
+/// Draws the summary as an SVG: time per frame (log) against error, the front joined.
+pub fn plot(sw: &Sweep, path: &Path) -> Result<(), String> {
+    use plotters::prelude::*;
+    let pts: Vec<&Summary> = sw.summary.iter().filter(|s| s.error_px.is_finite()).collect();
+    let (t0, t1) = pts.iter().fold((f64::INFINITY, 0f64), |(a, b), s| (a.min(s.ms_per_frame), b.max(s.ms_per_frame)));
+    let e1 = pts.iter().fold(0f64, |a, s| a.max(s.error_px));
+    let root = SVGBackend::new(path, (900, 600)).into_drawing_area();
+    let draw = || -> Result<(), Box<dyn std::error::Error>> {
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption("registration: time against error (Pareto front joined)", ("sans-serif", 20))
+            .margin(20)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d((t0 * 0.8..t1 * 1.25).log_scale(), 0.0..e1 * 1.15 + 1e-3)?;
+        chart.configure_mesh().x_desc("host ms per frame (geometric mean over the sets)").y_desc("error, detail px (mean of medians)").draw()?;
+        let mut front: Vec<(f64, f64)> = pts.iter().filter(|s| s.front).map(|s| (s.ms_per_frame, s.error_px)).collect();
+        front.sort_by(|a, b| a.0.total_cmp(&b.0));
+        chart.draw_series(LineSeries::new(front, &RED))?;
+        chart.draw_series(pts.iter().map(|s| {
+            let colour = if s.front { RED } else if s.fails_on.is_empty() { BLUE } else { RGBColor(160, 160, 160) };
+            EmptyElement::at((s.ms_per_frame, s.error_px)) + Circle::new((0, 0), 4, colour.filled()) + Text::new(s.config.clone(), (6, -6), ("sans-serif", 12))
+        }))?;
+        root.present()?;
+        Ok(())
+    };
+    draw().map_err(|e| format!("{}: {e}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DMat3;
+
+    /// A data set of a small synthetic session (the error measures read only its sizes).
+    fn set(truth: Truth) -> (DataSet, tempfile::TempDir) {
+        let dir = tempfile::tempdir().unwrap();
+        let img = crate::raster::Rgb::from_fn(64, 48, |x, y| [x as u8, y as u8, 0]);
+        let session = crate::bench::cached_session(&dir.path().join("s"), |_| true, || img.clone(), 1, |_| img.clone()).unwrap().0;
+        (DataSet { name: "t".into(), session, focus: crate::register::Region { x: 8, y: 8, w: 32, h: 24 }, truth }, dir)
+    }
+
+    fn shift(x: f64, y: f64) -> DMat3 {
+        DMat3::from_translation(glam::DVec2::new(x, y))
+    }
+
+    #[test]
+    fn the_truth_scores_zero_and_a_shift_its_length() {
+        let truth: Vec<DMat3> = (0..4).map(|i| shift(i as f64 * 1.5, -(i as f64))).collect();
+        let (s, _dir) = set(Truth::Maps(truth.clone()));
+        let exact: Vec<Option<DMat3>> = truth.iter().copied().map(Some).collect();
+        assert!(errors(&s, &exact).iter().all(|e| e.is_some_and(|e| e < 1e-9)));
+        let off: Vec<Option<DMat3>> = truth.iter().map(|m| Some(shift(0.3, 0.4) * *m)).collect();
+        assert!(errors(&s, &off).iter().all(|e| e.is_some_and(|e| (e - 0.5).abs() < 1e-9)));
+        let mut none = exact.clone();
+        none[0] = None;
+        assert_eq!(errors(&s, &none)[0], None);
+    }
+
+    #[test]
+    fn a_gantry_scores_what_is_not_linear_in_the_position() {
+        // Shifts of one surface: 2 px per unit of camera position; frame 3 is 0.6 px off.
+        let pos: Vec<[f64; 2]> = (0..9).map(|i| [(i % 3) as f64, (i / 3) as f64]).collect();
+        let (s, _dir) = set(Truth::Gantry(pos.clone()));
+        let found: Vec<Option<DMat3>> = pos.iter().enumerate().map(|(i, p)| Some(shift(2.0 * p[0] + if i == 3 { 0.6 } else { 0.0 }, 2.0 * p[1]))).collect();
+        let e: Vec<f64> = errors(&s, &found).into_iter().map(Option::unwrap).collect();
+        // Least squares spreads the 0.6 px: most of it stays on frame 3.
+        assert!(e[3] > 0.4 && e.iter().enumerate().all(|(i, &v)| i == 3 || v < 0.2), "{e:?}");
+        let linear: Vec<Option<DMat3>> = pos.iter().map(|p| Some(shift(2.0 * p[0] - 1.0, 2.0 * p[1]))).collect();
+        assert!(errors(&s, &linear).iter().all(|e| e.is_some_and(|e| e < 1e-9)));
+        assert!(errors(&s, &[None, None, None, found[3], None, None, None, None, None]).iter().all(Option::is_none), "fewer than four frames: no fit");
+    }
+
+    #[test]
+    fn disparity_error_and_its_affine_floor() {
+        // A plane slanted in x (disparity 3 + x / 16) and one with a step in it.
+        let slanted: Vec<f64> = (0..64 * 48).map(|i| 3.0 + (i % 64) as f64 / 16.0).collect();
+        let (s, _dir) = set(Truth::Disparity(slanted));
+        assert!(floor(&s).unwrap() < 1e-9, "an affine map is exact on a plane");
+        // A translation by the mean disparity misses by the slant: mean |x - 24| / 16 over x in 8..40.
+        let e = errors(&s, &[Some(shift(3.0 + 23.5 / 16.0, 0.0))])[0].unwrap();
+        assert!((e - 0.5).abs() < 0.02, "{e}");
+        let step: Vec<f64> = (0..64 * 48).map(|i| if i % 64 < 24 { 2.0 } else { 4.0 }).collect();
+        assert!(floor(&set(Truth::Disparity(step)).0).unwrap() > 0.3);
+        assert_eq!(floor(&set(Truth::Photometric).0), None);
+    }
+
+    #[test]
+    fn the_front_keeps_what_nothing_beats() {
+        let configs: Vec<Config> = ["a", "b", "c", "d"].iter().map(|n| Config { name: (*n).into(), settings: Settings::preset(Preset::Fast, ModelChoice::Auto, 1) }).collect();
+        let row = |c: &str, ms: f64, e: f64, reg: usize| Row { config: c.into(), set: "s".into(), registered: reg, frames: 10, ms_per_frame: ms, error_px: Some(e), residual: 1.0 };
+        // a fast and rough, b slow and exact, c beaten by a on both, d the best but failing.
+        let s = summarize(&configs, &[row("a", 1.0, 0.5, 10), row("b", 4.0, 0.1, 10), row("c", 2.0, 0.6, 10), row("d", 0.5, 0.05, 5)]);
+        assert_eq!(s.iter().map(|s| s.front).collect::<Vec<_>>(), [true, true, false, false]);
+        assert_eq!(s[3].fails_on, ["s"]);
+    }
+}
