@@ -14,6 +14,9 @@ pub struct Detector {
     min_response: i32,
 }
 
+/// The smallest cell [`Detector::dense_enough`] makes (two Harris windows across).
+pub const MIN_CELL: usize = 6;
+
 impl Default for Detector {
     fn default() -> Self {
         Detector { cell: 12, per_cell: 2, min_response: 1 }
@@ -33,6 +36,18 @@ impl Detector {
     #[must_use]
     pub fn per_cell(mut self, n: usize) -> Self {
         self.per_cell = n;
+        self
+    }
+
+    /// The same detector with its cell shrunk (down to [`MIN_CELL`] pixels) until a
+    /// `width x height` region holds cells for at least `features` corners: a sparse preset
+    /// on a small region still finds enough to fit, instead of falling back to the much
+    /// slower featureless search.
+    #[must_use]
+    pub fn dense_enough(mut self, width: f64, height: f64, features: usize) -> Self {
+        let cells = features.div_ceil(self.per_cell.max(1)) as f64;
+        let fits = ((width.max(0.0) * height.max(0.0) / cells).sqrt() as usize).max(MIN_CELL);
+        self.cell = self.cell.min(fits);
         self
     }
 

@@ -321,7 +321,14 @@ pub struct Reference {
     to_detail: DMat3,
     /// Mean absolute intensity step inside the focus region (grey levels a pixel).
     texture: f64,
+    /// The settings' detector made dense enough for the region ([`MIN_FEATURES`]); frames
+    /// are detected with it too.
+    detector: Detector,
 }
+
+/// Corners a focus region should offer at least: three times the matches a fit needs (the
+/// other views miss some, and RANSAC wants a margin of inliers).
+const MIN_FEATURES: usize = 24;
 
 /// Below this mean step (grey levels a pixel, horizontal plus vertical) a region is plain:
 /// sensor noise averaged down to frame size stays under it, any visible pattern is above.
@@ -372,9 +379,10 @@ impl Reference {
         let b = to_ref * DVec2::new(x + w - 0.5, y + h - 0.5).extend(1.0);
         let region = [a.x + 0.5, a.y + 0.5, b.x - 0.5, b.y - 0.5].map(|v| v.max(0.0));
         let r = [region[0].floor() as usize, region[1].floor() as usize, region[2].ceil() as usize + 1, region[3].ceil() as usize + 1];
-        let features = describe_all(&small, features::detect(&small, r, &settings.detector), settings.oriented);
+        let detector = settings.detector.dense_enough(region[2] - region[0], region[3] - region[1], MIN_FEATURES);
+        let features = describe_all(&small, features::detect(&small, r, &detector), settings.oriented);
         let texture = mean_gradient(&small, r);
-        Reference { pyramid: Pyramid::new(small, 5), features, region, to_detail, texture }
+        Reference { pyramid: Pyramid::new(small, 5), features, region, to_detail, texture, detector }
     }
 
     /// Reference features inside the focus region.
@@ -440,7 +448,7 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
     let crop = frame.crop(cx0, cy0, cx1, cy1);
     let offset = DMat3::from_translation(DVec2::new(cx0 as f64, cy0 as f64));
     let to_crop = offset.inverse();
-    let mut frame_features = describe_all(&crop, features::detect(&crop, [0, 0, crop.width(), crop.height()], &settings.detector), settings.oriented);
+    let mut frame_features = describe_all(&crop, features::detect(&crop, [0, 0, crop.width(), crop.height()], &reference.detector), settings.oriented);
     // Levels: refinement starts at `refine_from`, the featureless search at level 2 at most.
     let pyramid = Pyramid::new(crop, settings.refine_from.max(2) + 1);
     for f in &mut frame_features {
