@@ -99,6 +99,10 @@ enum Command {
         /// The sweep: the larger real sets, used where present [default: ../shared/data].
         #[arg(long, value_name = "DIR", conflicts_with_all = ["synthetic", "render", "target"])]
         shared: Option<PathBuf>,
+        /// The sweep: leave OpenCV out (by default benches/opencv.py runs beside it where
+        /// python3 is, in its own virtual environment).
+        #[arg(long, conflicts_with_all = ["synthetic", "render", "target"])]
+        no_opencv: bool,
         /// Write the results as JSON too.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -497,7 +501,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 write_json(&path, &results)?;
             }
         }
-        Command::Bench { quick, synthetic: false, json, plot, data, shared, repeat, .. } => {
+        Command::Bench { quick, synthetic: false, json, plot, data, shared, no_opencv, repeat, .. } => {
             let src = bench::data::Sources {
                 tests: data.unwrap_or_else(|| "tests/data".into()),
                 shared: shared.unwrap_or_else(|| "../shared/data".into()),
@@ -509,10 +513,26 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             for m in &missing {
                 eprintln!("skipped {m}");
             }
+            let (max_frames, repeat) = (if quick { 8 } else { 64 }, repeat.unwrap_or(if quick { 5 } else { 7 }));
+            let external = if no_opencv {
+                Vec::new()
+            } else {
+                eprintln!("OpenCV on the same frames (benches/opencv.py)...");
+                match bench::opencv::run(Path::new("benches/opencv.py"), &bench::default_cache("opencv-venv"), &sets, max_frames, repeat) {
+                    Ok((ext, version)) => {
+                        eprintln!("OpenCV {version}: {} results", ext.len());
+                        ext
+                    }
+                    Err(why) => {
+                        eprintln!("skipped OpenCV: {why}");
+                        Vec::new()
+                    }
+                }
+            };
             let configs = bench::sweep::configs(quick);
             let bar = ProgressBar::new((sets.len() * configs.len()) as u64);
             bar.set_style(ProgressStyle::with_template("[{bar:40}] {pos}/{len} {msg}").expect("template is valid").progress_chars("=> "));
-            let sw = bench::sweep::sweep(&sets, &configs, if quick { 8 } else { 64 }, repeat.unwrap_or(if quick { 5 } else { 7 }), |set, config| {
+            let sw = bench::sweep::sweep(&sets, &configs, &external, max_frames, repeat, |set, config| {
                 bar.set_message(format!("{set}: {config}"));
                 bar.inc(1);
             })?;

@@ -24,6 +24,7 @@ use crate::session::{FrameEntry, Mode, Session, SessionError, SessionWriter};
 use crate::synthetic::Scene;
 
 pub mod data;
+pub mod opencv;
 pub mod sweep;
 
 /// Scene seed of the benchmark capture.

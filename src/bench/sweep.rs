@@ -2,11 +2,13 @@
 //! knob turned: detector density, RANSAC cap and threshold, model, refinement levels, direct
 //! refinement off) run on every data set ([`super::data`]), timed alike (host, single thread,
 //! median of the repeats) and scored by the one registration error. Across the sets each
-//! configuration gets the geometric mean of its times and the mean of its median errors; the
-//! configurations no other beats on both are the Pareto front.
+//! configuration gets the geometric means of its times and of its median errors (each set
+//! counts alike, whatever its scale); the configurations no other beats on both are the
+//! Pareto front.
 
 use std::path::Path;
 
+use glam::DMat3;
 use serde::Serialize;
 
 use super::data::{errors, floor, DataSet, Truth};
@@ -82,7 +84,7 @@ pub struct Summary {
     pub config: String,
     /// Geometric mean over the sets of the time per frame, ms.
     pub ms_per_frame: f64,
-    /// Mean over the sets with geometric truth of the median error, detail pixels.
+    /// Geometric mean over the sets with geometric truth of the median error, detail pixels.
     pub error_px: f64,
     /// Sets where it registered fewer than 90% of the frames (it is then left off the front).
     pub fails_on: Vec<String>,
@@ -101,9 +103,23 @@ pub struct Sweep {
     pub floors: Vec<(String, f64)>,
 }
 
+/// Maps found by another program (OpenCV, [`super::opencv`]) on a data set, scored here by
+/// the same measures.
+#[derive(Debug, Clone)]
+pub struct External {
+    /// The configuration's name.
+    pub config: String,
+    /// The data set's name.
+    pub set: String,
+    /// Its time per frame, ms, as it measured it.
+    pub ms_per_frame: f64,
+    /// Per frame, frame pixels to detail pixels, or `None`.
+    pub maps: Vec<Option<DMat3>>,
+}
+
 /// Runs `configs` on `sets`: each set's first `max_frames` frames, `repeat` times each;
-/// `progress(set, config)` before each.
-pub fn sweep(sets: &[DataSet], configs: &[Config], max_frames: usize, repeat: usize, mut progress: impl FnMut(&str, &str)) -> Result<Sweep, SessionError> {
+/// `progress(set, config)` before each. `external` results are scored beside them.
+pub fn sweep(sets: &[DataSet], configs: &[Config], external: &[External], max_frames: usize, repeat: usize, mut progress: impl FnMut(&str, &str)) -> Result<Sweep, SessionError> {
     let mut rows = Vec::new();
     for set in sets {
         let s = &set.session;
@@ -112,31 +128,48 @@ pub fn sweep(sets: &[DataSet], configs: &[Config], max_frames: usize, repeat: us
         let detail = s.load_detail()?.to_gray();
         let small = resize(&detail, s.frame_size().0, s.frame_size().1, Filter::Area);
         let to_detail = scaling(s.frame_size(), s.detail_size());
+        let row = |config: &str, ms_per_frame: f64, found: &[Option<DMat3>]| {
+            let residuals = found.iter().zip(&frames).filter_map(|(m, f)| super::residual(&small, &to_detail, set.focus, f, m.as_ref()?)).collect();
+            let errs: Vec<f64> = errors(set, found).into_iter().flatten().collect();
+            let error_px = (!matches!(set.truth, Truth::Photometric)).then(|| super::median_worst(errs).0);
+            Row { config: config.to_owned(), set: set.name.clone(), registered: found.iter().flatten().count(), frames: n, ms_per_frame, error_px, residual: super::median_worst(residuals).0 }
+        };
         for c in configs {
             progress(&set.name, &c.name);
             let reference = Reference::new(&detail, s.frame_size(), set.focus, &c.settings);
             let (ms_per_frame, found) = super::timed(&reference, &frames, &c.settings, repeat);
-            let residuals = found.iter().zip(&frames).filter_map(|(m, f)| super::residual(&small, &to_detail, set.focus, f, m.as_ref()?)).collect();
-            let errs: Vec<f64> = errors(set, &found).into_iter().flatten().collect();
-            let error_px = (!matches!(set.truth, Truth::Photometric)).then(|| super::median_worst(errs).0);
-            rows.push(Row { config: c.name.clone(), set: set.name.clone(), registered: found.iter().flatten().count(), frames: n, ms_per_frame, error_px, residual: super::median_worst(residuals).0 });
+            rows.push(row(&c.name, ms_per_frame, &found));
+        }
+        for e in external.iter().filter(|e| e.set == set.name) {
+            rows.push(row(&e.config, e.ms_per_frame, &e.maps[..e.maps.len().min(n)]));
         }
     }
-    let summary = summarize(configs, &rows);
+    let mut names: Vec<String> = configs.iter().map(|c| c.name.clone()).collect();
+    for e in external {
+        if !names.contains(&e.config) {
+            names.push(e.config.clone());
+        }
+    }
+    let summary = summarize(&names, &rows);
     let floors = sets.iter().filter_map(|s| Some((s.name.clone(), floor(s)?))).collect();
     Ok(Sweep { rows, summary, floors })
 }
 
-fn summarize(configs: &[Config], rows: &[Row]) -> Vec<Summary> {
-    let mut out: Vec<Summary> = configs
+/// The geometric mean (each set counts alike, whatever its scale), floored at 1e-6.
+fn geometric_mean(v: &[f64]) -> f64 {
+    (v.iter().map(|x| x.max(1e-6).ln()).sum::<f64>() / v.len().max(1) as f64).exp()
+}
+
+fn summarize(names: &[String], rows: &[Row]) -> Vec<Summary> {
+    let mut out: Vec<Summary> = names
         .iter()
-        .map(|c| {
-            let mine: Vec<&Row> = rows.iter().filter(|r| r.config == c.name).collect();
-            let ms = (mine.iter().map(|r| r.ms_per_frame.max(1e-6).ln()).sum::<f64>() / mine.len().max(1) as f64).exp();
+        .map(|name| {
+            let mine: Vec<&Row> = rows.iter().filter(|r| &r.config == name).collect();
+            let ms = geometric_mean(&mine.iter().map(|r| r.ms_per_frame).collect::<Vec<_>>());
             let errs: Vec<f64> = mine.iter().filter_map(|r| r.error_px).filter(|e| e.is_finite()).collect();
-            let error_px = errs.iter().sum::<f64>() / errs.len().max(1) as f64;
+            let error_px = if errs.is_empty() { f64::NAN } else { geometric_mean(&errs) };
             let fails_on = mine.iter().filter(|r| r.registered * 10 < r.frames * 9).map(|r| r.set.clone()).collect();
-            Summary { config: c.name.clone(), ms_per_frame: ms, error_px, fails_on, front: false }
+            Summary { config: name.clone(), ms_per_frame: ms, error_px, fails_on, front: false }
         })
         .collect();
     let ok = |s: &Summary| s.fails_on.is_empty() && s.error_px.is_finite();
@@ -156,24 +189,24 @@ pub fn print(sw: &Sweep) -> String {
         if r.set != last {
             last = &r.set;
             let floor = sw.floors.iter().find(|f| f.0 == r.set).map(|f| format!(" (affine floor {:.3} px)", f.1)).unwrap_or_default();
-            let _ = writeln!(t, "\n{}{floor}\n{:<22} {:>10} {:>9} {:>10} {:>9}", r.set, "config", "registered", "ms/frame", "error px", "residual");
+            let _ = writeln!(t, "\n{}{floor}\n{:<34} {:>10} {:>9} {:>10} {:>9}", r.set, "config", "registered", "ms/frame", "error px", "residual");
         }
         let err = r.error_px.map(|e| format!("{e:.3}")).unwrap_or_else(|| "-".into());
-        let _ = writeln!(t, "{:<22} {:>7}/{:<2} {:>9.3} {:>10} {:>9.2}", r.config, r.registered, r.frames, r.ms_per_frame, err, r.residual);
+        let _ = writeln!(t, "{:<34} {:>7}/{:<2} {:>9.3} {:>10} {:>9.2}", r.config, r.registered, r.frames, r.ms_per_frame, err, r.residual);
     }
-    let _ = writeln!(t, "\nacross the sets (time: geometric mean; error: mean of the sets' medians; * the Pareto front)\n{:<22} {:>9} {:>10}  fails on", "config", "ms/frame", "error px");
+    let _ = writeln!(t, "\nacross the sets (geometric means over the sets of ms/frame and of the median error; * the Pareto front)\n{:<34} {:>9} {:>10}  fails on", "config", "ms/frame", "error px");
     for s in &sw.summary {
-        let _ = writeln!(t, "{:<20}{} {:>9.3} {:>10.3}  {}", s.config, if s.front { " *" } else { "  " }, s.ms_per_frame, s.error_px, s.fails_on.join(", "));
+        let _ = writeln!(t, "{:<32}{} {:>9.3} {:>10.3}  {}", s.config, if s.front { " *" } else { "  " }, s.ms_per_frame, s.error_px, s.fails_on.join(", "));
     }
     t
 }
 
-/// Draws the summary as an SVG: time per frame (log) against error, the front joined.
+/// Draws the summary as an SVG: time per frame against error (both log), the front joined.
 pub fn plot(sw: &Sweep, path: &Path) -> Result<(), String> {
     use plotters::prelude::*;
     let pts: Vec<&Summary> = sw.summary.iter().filter(|s| s.error_px.is_finite()).collect();
     let (t0, t1) = pts.iter().fold((f64::INFINITY, 0f64), |(a, b), s| (a.min(s.ms_per_frame), b.max(s.ms_per_frame)));
-    let e1 = pts.iter().fold(0f64, |a, s| a.max(s.error_px));
+    let (e0, e1) = pts.iter().fold((f64::INFINITY, 0f64), |(a, b), s| (a.min(s.error_px), b.max(s.error_px)));
     let root = SVGBackend::new(path, (900, 600)).into_drawing_area();
     let draw = || -> Result<(), Box<dyn std::error::Error>> {
         root.fill(&WHITE)?;
@@ -182,8 +215,8 @@ pub fn plot(sw: &Sweep, path: &Path) -> Result<(), String> {
             .margin(20)
             .x_label_area_size(40)
             .y_label_area_size(60)
-            .build_cartesian_2d((t0 * 0.8..t1 * 1.25).log_scale(), 0.0..e1 * 1.15 + 1e-3)?;
-        chart.configure_mesh().x_desc("host ms per frame (geometric mean over the sets)").y_desc("error, detail px (mean of medians)").draw()?;
+            .build_cartesian_2d((t0 * 0.8..t1 * 1.25).log_scale(), (e0 * 0.8..e1 * 1.25).log_scale())?;
+        chart.configure_mesh().light_line_style(WHITE).x_desc("host ms per frame (geometric mean over the sets)").y_desc("registration error, detail px (geometric mean of the sets' medians)").draw()?;
         let mut front: Vec<(f64, f64)> = pts.iter().filter(|s| s.front).map(|s| (s.ms_per_frame, s.error_px)).collect();
         front.sort_by(|a, b| a.0.total_cmp(&b.0));
         chart.draw_series(LineSeries::new(front, &RED))?;
@@ -200,7 +233,6 @@ pub fn plot(sw: &Sweep, path: &Path) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use glam::DMat3;
 
     /// A data set of a small synthetic session (the error measures read only its sizes).
     fn set(truth: Truth) -> (DataSet, tempfile::TempDir) {
@@ -257,10 +289,10 @@ mod tests {
 
     #[test]
     fn the_front_keeps_what_nothing_beats() {
-        let configs: Vec<Config> = ["a", "b", "c", "d"].iter().map(|n| Config { name: (*n).into(), settings: Settings::preset(Preset::Fast, ModelChoice::Auto, 1) }).collect();
+        let names: Vec<String> = ["a", "b", "c", "d"].map(String::from).to_vec();
         let row = |c: &str, ms: f64, e: f64, reg: usize| Row { config: c.into(), set: "s".into(), registered: reg, frames: 10, ms_per_frame: ms, error_px: Some(e), residual: 1.0 };
         // a fast and rough, b slow and exact, c beaten by a on both, d the best but failing.
-        let s = summarize(&configs, &[row("a", 1.0, 0.5, 10), row("b", 4.0, 0.1, 10), row("c", 2.0, 0.6, 10), row("d", 0.5, 0.05, 5)]);
+        let s = summarize(&names, &[row("a", 1.0, 0.5, 10), row("b", 4.0, 0.1, 10), row("c", 2.0, 0.6, 10), row("d", 0.5, 0.05, 5)]);
         assert_eq!(s.iter().map(|s| s.front).collect::<Vec<_>>(), [true, true, false, false]);
         assert_eq!(s[3].fails_on, ["s"]);
     }

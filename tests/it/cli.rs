@@ -343,7 +343,7 @@ fn the_quick_sweep_prints_a_front_and_draws_it() {
     let dir = tempfile::tempdir().unwrap();
     let (json, svg) = (dir.path().join("sweep.json"), dir.path().join("front.svg"));
     let o = Command::new(env!("CARGO_BIN_EXE_aperture"))
-        .args(["bench", "--quick", "--repeat", "1", "--data", data("").to_str().unwrap(), "--shared", dir.path().join("none").to_str().unwrap()])
+        .args(["bench", "--quick", "--no-opencv", "--repeat", "1", "--data", data("").to_str().unwrap(), "--shared", dir.path().join("none").to_str().unwrap()])
         .args(["--json".as_ref(), json.as_os_str(), "--plot".as_ref(), svg.as_os_str()])
         .env("XDG_CACHE_HOME", dir.path())
         .output()
