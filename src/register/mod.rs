@@ -326,6 +326,11 @@ pub struct Reference {
     detector: Detector,
 }
 
+/// The largest photometric residual of an accepted frame over the focus region, the direct
+/// alignment's `sqrt(2 (1 - ZNCC))`: 0.8 is a correlation of 0.68. (On graf, right maps score
+/// 0.40-0.48, wrong ones 1.08-1.16.)
+const MAX_RESIDUAL: f64 = 0.8;
+
 /// Corners a focus region should offer at least: three times the matches a fit needs (the
 /// other views miss some, and RANSAC wants a margin of inliers).
 const MIN_FEATURES: usize = 24;
@@ -494,6 +499,16 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
                 }
             };
             let refined = refined.ok().map(|a| (a, (offset * a.warp).inverse())).filter(|(a, m)| m.is_finite() && trusted(a, m));
+            // A fit on a few inliers can be right about their corner of the region and wrong
+            // about the rest (a 20-40 degree turn of graf gave 23-28 px off with 10 inliers):
+            // what the whole region says is the last word, as on the featureless path.
+            // (With direct refinement off, zero steps measure nothing: one step at level 0 does.)
+            let left = refined.as_ref().map(|(a, _)| a.residual).filter(|r| r.is_finite()).or_else(|| {
+                align::align(&reference.pyramid, &pyramid, reference.region, class, init, 0, &settings.direct.iterations(1)).ok().map(|s| s.start_residual)
+            });
+            if let Some(r) = left.filter(|&r| r > MAX_RESIDUAL) {
+                return Err(Failure { kind: FailureKind::NotAligned, detail: format!("the {} fit on {inliers} of {} matches leaves a residual of {r:.2} over the region (at most {MAX_RESIDUAL})", class.name(), matches.len()) });
+            }
             match refined {
                 Some((_, m)) => Ok(Registered { to_ref: m, class, method: Method::FeaturesDirect, matches: matches.len(), inliers, rms, scores }),
                 None => Ok(Registered { to_ref: est.transform.m, class, method: Method::Features, matches: matches.len(), inliers, rms, scores }),
@@ -526,7 +541,7 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
             }
             let not_aligned = |detail| Failure { kind: FailureKind::NotAligned, detail };
             let a = align::align(&reference.pyramid, &pyramid, reference.region, class, start, level, &settings.direct).map_err(|e| not_aligned(format!("{why}; {e}")))?;
-            if a.residual > 0.8 {
+            if a.residual > MAX_RESIDUAL {
                 return Err(not_aligned(format!("{why}; direct alignment left a residual of {:.2}", a.residual)));
             }
             Ok(Registered { to_ref: (offset * a.warp).inverse(), class, method: Method::Direct, matches: matches.len(), inliers: 0, rms: None, scores: Vec::new() })

@@ -125,6 +125,28 @@ fn graf_homographies_within_a_pixel() {
     }
 }
 
+/// The sparse presets cannot register graf's 20-40 degree turns (their descriptors are not
+/// steered): a frame is refused or right, never a fit on a few inliers that is wrong across
+/// the region (before the residual test, `fast` gave both frames 23-28 px off).
+#[test]
+fn graf_is_refused_or_right_never_wrong() {
+    for preset in [Preset::Fast, Preset::Balanced] {
+        for (img, h) in [("img2", "H1to2p"), ("img3", "H1to3p")] {
+            let (session, _dir) = pair(&data("oxford_graf/img1.png"), &data(&format!("oxford_graf/{img}.png")));
+            let focus = Region { x: 32, y: 32, w: 736, h: 576 };
+            let f = &register(&session, focus, &Settings::preset(preset, ModelChoice::Auto, 1), |_, _| {}).unwrap().frames[0];
+            match f.matrix {
+                Some(m) => {
+                    let est = Transform::from_row_major(ModelClass::Homography, m).inverse().unwrap();
+                    let e = corner_error(&est, &Transform { class: ModelClass::Homography, m: homography_file(h) }, [0.0, 0.0, 799.0, 639.0]);
+                    assert!(e <= 1.0, "{preset:?} graf {img}: registered {e:.2} px off");
+                }
+                None => assert!(f.error.as_deref().is_some_and(|e| e.contains("residual")), "{preset:?} graf {img}: {:?}", f.error),
+            }
+        }
+    }
+}
+
 /// Translation of each chess frame regressed on the gantry position (a, b in the file name):
 /// on one surface the shift is linear in the camera position.
 #[test]
