@@ -18,7 +18,7 @@ use glam::DMat3;
 use serde::Serialize;
 
 use crate::geometry::{corner_error, ModelClass, Transform};
-use crate::register::{register_frame, scaling, ModelChoice, Preset, Reference, Region, Settings};
+use crate::register::{register_frame, scaling, settle, FrameReport, ModelChoice, Preset, Reference, Region, Settings};
 use crate::raster::{resize, Filter, Gray, Rgb};
 use crate::session::{FrameEntry, Mode, Session, SessionError, SessionWriter};
 use crate::synthetic::Scene;
@@ -125,7 +125,9 @@ pub(crate) fn timed(reference: &Reference, frames: &[Gray], settings: &Settings,
     let mut found = Vec::new();
     for _ in 0..repeat.max(1) {
         let t0 = Instant::now();
-        found = frames.iter().enumerate().map(|(i, f)| register_frame(reference, f, settings, i).ok().and_then(|r| r.matrix)).collect();
+        let mut reports: Vec<FrameReport> = frames.iter().enumerate().map(|(i, f)| register_frame(reference, f, settings, i).unwrap_or_else(FrameReport::failed)).collect();
+        let Ok(()) = settle(&mut reports, settings, |i, fixed| Ok::<_, std::convert::Infallible>(register_frame(reference, &frames[i], fixed, i).unwrap_or_else(FrameReport::failed)));
+        found = reports.into_iter().map(|r| r.matrix).collect();
         times.push(t0.elapsed().as_secs_f64() * 1e3 / frames.len().max(1) as f64);
     }
     times.sort_by(f64::total_cmp);

@@ -92,6 +92,17 @@ pub struct Summary {
     pub front: bool,
 }
 
+/// A data set as the sweep ran it.
+#[derive(Debug, Clone, Serialize)]
+pub struct SetInfo {
+    /// The set's name.
+    pub name: String,
+    /// Its focus region, detail pixels.
+    pub focus: crate::register::Region,
+    /// Its floor, detail pixels (per-pixel truths only).
+    pub floor_px: Option<f64>,
+}
+
 /// Everything a sweep measured.
 #[derive(Debug, Clone, Serialize)]
 pub struct Sweep {
@@ -99,8 +110,9 @@ pub struct Sweep {
     pub rows: Vec<Row>,
     /// Per configuration.
     pub summary: Vec<Summary>,
-    /// Per data set with a per-pixel truth: the error of the best affine map of the truth.
-    pub floors: Vec<(String, f64)>,
+    /// Per data set: its name, focus region and, with a per-pixel truth, the floor (the error
+    /// of the best affine map of the true correspondences).
+    pub sets: Vec<SetInfo>,
 }
 
 /// Maps found by another program (OpenCV, [`super::opencv`]) on a data set, scored here by
@@ -151,8 +163,8 @@ pub fn sweep(sets: &[DataSet], configs: &[Config], external: &[External], max_fr
         }
     }
     let summary = summarize(&names, &rows);
-    let floors = sets.iter().filter_map(|s| Some((s.name.clone(), floor(s)?))).collect();
-    Ok(Sweep { rows, summary, floors })
+    let sets = sets.iter().map(|s| SetInfo { name: s.name.clone(), focus: s.focus, floor_px: floor(s) }).collect();
+    Ok(Sweep { rows, summary, sets })
 }
 
 /// The geometric mean (each set counts alike, whatever its scale), floored at 1e-6.
@@ -188,8 +200,10 @@ pub fn print(sw: &Sweep) -> String {
     for r in &sw.rows {
         if r.set != last {
             last = &r.set;
-            let floor = sw.floors.iter().find(|f| f.0 == r.set).map(|f| format!(" (affine floor {:.3} px)", f.1)).unwrap_or_default();
-            let _ = writeln!(t, "\n{}{floor}\n{:<34} {:>10} {:>9} {:>10} {:>9}", r.set, "config", "registered", "ms/frame", "error px", "residual");
+            let info = sw.sets.iter().find(|s| s.name == r.set);
+            let focus = info.map(|s| format!(", focus {}", s.focus)).unwrap_or_default();
+            let floor = info.and_then(|s| s.floor_px).map(|f| format!(" (affine floor {f:.3} px)")).unwrap_or_default();
+            let _ = writeln!(t, "\n{}{focus}{floor}\n{:<34} {:>10} {:>9} {:>10} {:>9}", r.set, "config", "registered", "ms/frame", "error px", "residual");
         }
         let err = r.error_px.map(|e| format!("{e:.3}")).unwrap_or_else(|| "-".into());
         let _ = writeln!(t, "{:<34} {:>7}/{:<2} {:>9.3} {:>10} {:>9.2}", r.config, r.registered, r.frames, r.ms_per_frame, err, r.residual);

@@ -549,6 +549,42 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
     }
 }
 
+/// One model class for the whole capture, as `--model auto` chooses it: the class with the
+/// least GRIC summed over the frames that scored every class (a sequence's model, Torr 1998).
+/// Chosen frame by frame, a close call goes one way in one frame and the other way in the
+/// next, and the focal plane wobbles between views: on the chess light field at 640 px every
+/// fixed class stays within 0.15-0.17 px of a map linear in the camera position, the
+/// per-frame choice 0.63-0.74 px. `None` when fewer than two frames scored every class.
+pub fn settled_class(reports: &[FrameReport]) -> Option<ModelClass> {
+    let full: Vec<&FrameReport> = reports.iter().filter(|r| r.status == "ok" && ModelClass::ALL.iter().all(|c| r.scores.get(c).is_some_and(Option::is_some))).collect();
+    if full.len() < 2 {
+        return None;
+    }
+    let total = |c: &ModelClass| full.iter().map(|r| r.scores[c].expect("scored")).sum::<f64>();
+    ModelClass::ALL.iter().copied().min_by(|a, b| total(a).total_cmp(&total(b)))
+}
+
+/// With `--model auto`, every registered frame whose class is not the capture's
+/// ([`settled_class`]) registered again with that class fixed (`refit(i, settings)` gives
+/// frame `i`'s new report, or the error reading it); a frame the settled class cannot
+/// register keeps its own answer.
+pub fn settle<E>(reports: &mut [FrameReport], settings: &Settings, mut refit: impl FnMut(usize, &Settings) -> Result<FrameReport, E>) -> Result<(), E> {
+    let Some(class) = settled_class(reports).filter(|_| settings.model == ModelChoice::Auto) else { return Ok(()) };
+    let fixed = Settings { model: ModelChoice::Fixed(class), ..*settings };
+    for (i, r) in reports.iter_mut().enumerate() {
+        if r.status == "ok" && r.model != Some(class) {
+            let again = refit(i, &fixed)?;
+            if again.status == "ok" {
+                // The per-class scores stay: they are what the choice was made from.
+                let scores = std::mem::take(&mut r.scores);
+                let spent = r.time_ms;
+                *r = FrameReport { scores, time_ms: spent + again.time_ms, ..again };
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Registers every frame of `session` on `focus`; `progress` is called after each frame.
 pub fn register(session: &Session, focus: Region, settings: &Settings, mut progress: impl FnMut(usize, usize)) -> Result<Report, RegisterError> {
     let (dw, dh) = session.detail_size();
@@ -566,5 +602,42 @@ pub fn register(session: &Session, focus: Region, settings: &Settings, mut progr
         frames.push(f);
         progress(i + 1, session.len());
     }
+    let before: f64 = frames.iter().map(|f| f.time_ms).sum();
+    settle(&mut frames, settings, |i, fixed| session.load_frame(i).map(|f| frame_report(&reference, &f.to_gray(), fixed, &session.frames()[i].file, i)))?;
+    total_ms += frames.iter().map(|f| f.time_ms).sum::<f64>() - before;
     Ok(Report { version: 1, detail: Size { width: dw, height: dh }, focus, frames, total_ms })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn report(model: ModelClass, scores: [f64; 4]) -> FrameReport {
+        let mut r = FrameReport::failed(Failure { kind: FailureKind::NotAligned, detail: String::new() });
+        (r.status, r.error, r.reason, r.model) = ("ok", None, None, Some(model));
+        r.scores = ModelClass::ALL.iter().copied().zip(scores.map(Some)).collect();
+        r
+    }
+
+    #[test]
+    fn one_class_for_the_capture_by_the_summed_gric() {
+        use ModelClass::{Similarity, Translation};
+        // Two frames lean to similarity by a little, one to translation by a lot.
+        let mut reports = vec![report(Similarity, [101.0, 100.0, 110.0, 120.0]), report(Similarity, [102.0, 100.0, 110.0, 120.0]), report(Translation, [90.0, 100.0, 110.0, 120.0])];
+        assert_eq!(settled_class(&reports), Some(Translation));
+        let settings = Settings::preset(Preset::Balanced, ModelChoice::Auto, 1);
+        let mut asked = Vec::new();
+        let Ok(()) = settle(&mut reports, &settings, |i, fixed| {
+            asked.push((i, fixed.model));
+            // Frame 1 cannot be registered as a translation: it keeps its own answer.
+            Ok::<_, std::convert::Infallible>(if i == 1 { FrameReport::failed(Failure { kind: FailureKind::NotAligned, detail: String::new() }) } else { report(Translation, [0.0; 4]) })
+        });
+        assert_eq!(asked, [(0, ModelChoice::Fixed(Translation)), (1, ModelChoice::Fixed(Translation))]);
+        assert_eq!(reports.iter().map(|r| r.model).collect::<Vec<_>>(), [Some(Translation), Some(Similarity), Some(Translation)]);
+        assert_eq!(reports[0].scores[&Translation], Some(101.0), "the scores the choice was made from stay");
+        // A fixed model, or a single frame, settles nothing.
+        let fixed = Settings { model: ModelChoice::Fixed(Similarity), ..settings };
+        let Ok(()) = settle(&mut reports, &fixed, |_, _| -> Result<FrameReport, std::convert::Infallible> { unreachable!("no refit with a fixed model") });
+        assert_eq!(settled_class(&reports[..1]), None);
+    }
 }

@@ -307,6 +307,9 @@ pub fn register_planes<'a>(session: &'a dyn Frames, settings: &'a RenderSettings
         }
         progress("register", i + 1, session.len());
     }
+    for (reference, reports) in references.iter().zip(&mut reports) {
+        register::settle(reports, &settings.register, |i, fixed| session.frame(i).map(|f| register::frame_report(reference, &f.to_gray(), fixed, session.name(i), i)))?;
+    }
     Ok(Registered { session, settings, regions, detail, reference, reference_gray, reports, started, loaded, registered: t.elapsed() })
 }
 

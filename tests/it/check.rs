@@ -206,7 +206,7 @@ fn damaged_sessions_are_reported_and_repaired_to_the_frames_that_are_whole() {
         assert_eq!(r.whole_frames(), keep.len(), "{what}");
         assert_eq!(r.would_repair(), Some(true), "{what}");
 
-        let rep = repair(dir).unwrap();
+        let rep = repair(dir).unwrap_or_else(|e| panic!("{what}: repair: {e}"));
         assert!(rep.changed, "{what}");
         assert_eq!(files_of(&rep.session), keep, "{what}: the frames that are whole, in order");
         let bad = dir.join(if earlier_bad { "session.json.bad.1" } else { "session.json.bad" });
@@ -254,7 +254,7 @@ fn damaged_sessions_are_reported_and_repaired_to_the_frames_that_are_whole() {
         if kind == Damage::CutFrame {
             assert_eq!(again.len(), 1, "{what}: {again:#?}");
             assert!(again[0].contains("does not list, and does not decode whole"), "{what}: {again:#?}");
-            let rep = repair(dir).unwrap();
+            let rep = repair(dir).unwrap_or_else(|e| panic!("{what}: repair: {e}"));
             assert!(!rep.changed && rep.left_out.len() == 1, "{what}: a second repair changes nothing");
         } else {
             assert!(again.is_empty(), "{what}: {again:#?}");

@@ -170,6 +170,28 @@ fn chess_translations_are_linear_in_the_gantry_position() {
     }
 }
 
+/// `--model auto` fits one class to the whole capture (the least summed GRIC): a close call
+/// decided frame by frame made the focal plane wobble between views (one frame affine, the
+/// rest translations, on these pieces before).
+#[test]
+fn auto_fits_one_class_to_the_capture() {
+    let s = chess();
+    let focus = Region { x: 560, y: 300, w: 280, h: 200 };
+    let report = register(&s, focus, &Settings::preset(Preset::Accurate, ModelChoice::Auto, 1), |_, _| {}).unwrap();
+    let models: std::collections::BTreeSet<_> = report.frames.iter().map(|f| f.model).collect();
+    assert_eq!(models.len(), 1, "{models:?}");
+    let mut rows = Vec::new();
+    for (entry, f) in s.frames().iter().zip(&report.frames) {
+        let parts: Vec<&str> = entry.source.as_deref().unwrap().split('_').collect();
+        let m = f.matrix.unwrap();
+        rows.push(([1.0, parts[3].parse().unwrap(), parts[4].parse().unwrap()], [m[2], m[5]]));
+    }
+    let resid = linear_residuals(&rows);
+    let rms = (resid.iter().map(|r| r * r).sum::<f64>() / resid.len() as f64).sqrt();
+    eprintln!("chess pieces, auto ({models:?}): shifts linear in the gantry position within {rms:.3} px RMS");
+    assert!(rms <= 0.2, "residual rms {rms}");
+}
+
 /// Least-squares residuals of y ~ x (3 regressors, 2 outputs), by the normal equations.
 fn linear_residuals(rows: &[([f64; 3], [f64; 2])]) -> Vec<f64> {
     let mut ata = DMat3::ZERO;
