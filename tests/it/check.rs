@@ -11,7 +11,7 @@ use std::sync::OnceLock;
 use painted_aperture::raster::{io as rio, Rgb};
 use painted_aperture::register::{ModelChoice, Preset, Region, Settings};
 use painted_aperture::render::{render, RenderSettings};
-use painted_aperture::session::{check, repair, FrameEntry, Mode, Problem, Session, SessionError, SessionWriter, Storage};
+use painted_aperture::session::{self, FrameEntry, Mode, Problem, Repaired, Report, Session, SessionError, SessionWriter, Storage};
 use painted_aperture::synthetic::Scene;
 use rand::{Rng, SeedableRng};
 use serde_json::{Map, Value};
@@ -46,6 +46,28 @@ fn capture_into(dir: &Path, storage: Storage, finished: bool) -> Vec<String> {
         w.finish().unwrap();
     }
     files
+}
+
+/// [`session::check`] and [`session::repair`], tried again while the folder is busy: a
+/// child process that another test spawns (fork, then exec) holds copies of this process's
+/// open files until its exec, so the lock of a writer just dropped can outlive the writer by
+/// that moment. (The tests that hold a writer call the originals.)
+fn unbusy<T>(mut f: impl FnMut() -> Result<T, SessionError>) -> Result<T, SessionError> {
+    for _ in 0..200 {
+        match f() {
+            Err(SessionError::Busy { .. }) => std::thread::sleep(std::time::Duration::from_millis(5)),
+            r => return r,
+        }
+    }
+    f()
+}
+
+fn check(dir: &Path) -> Result<Report, SessionError> {
+    unbusy(|| session::check(dir))
+}
+
+fn repair(dir: &Path) -> Result<Repaired, SessionError> {
+    unbusy(|| session::repair(dir))
 }
 
 /// [`capture_into`] a new temporary folder.
@@ -327,12 +349,12 @@ fn a_repair_never_races_a_running_capture() {
     let mut w = SessionWriter::create_stored(tmp.path(), Mode::Stream, device(), &s.detail(), None, Storage::Raw).unwrap();
     w.add_frame(&s.frame(0), entry(0)).unwrap();
     let before = contents(tmp.path());
-    assert!(matches!(repair(tmp.path()), Err(SessionError::Busy { .. })));
-    assert!(matches!(check(tmp.path()), Err(SessionError::Busy { .. })));
+    assert!(matches!(session::repair(tmp.path()), Err(SessionError::Busy { .. })));
+    assert!(matches!(session::check(tmp.path()), Err(SessionError::Busy { .. })));
     assert_eq!(contents(tmp.path()), before);
     // Complete, but still the capture's (it compacts next): still refused.
     w.complete().unwrap();
-    assert!(matches!(repair(tmp.path()), Err(SessionError::Busy { .. })));
+    assert!(matches!(session::repair(tmp.path()), Err(SessionError::Busy { .. })));
     drop(w);
     assert!(check(tmp.path()).unwrap().is_ok());
 }
