@@ -212,13 +212,15 @@ fn twenty_interrupts_at_random_moments_leave_no_debris_and_no_torn_output() {
 
     use std::os::unix::process::ExitStatusExt;
     let (mut interrupted, mut finished, mut imports_interrupted) = (0, 0, 0);
-    // Twenty SIGINTs, then three SIGTERMs (the same cleanup, exit status 143).
+    // Twenty SIGINTs, then three SIGTERMs (the same cleanup, exit status 143), each at a
+    // moment up to twice the reference run's time: other tests share the machine, and a run
+    // that takes longer than its reference must still finish now and then.
     for trial in 0..23 {
         let sig = if trial < 20 { libc::SIGINT } else { libc::SIGTERM };
         // Render.
         let out = tempfile::tempdir().unwrap();
         let mut child = run_render(out.path());
-        std::thread::sleep(took.mul_f64(rng.random_range(0.0..1.2)));
+        std::thread::sleep(took.mul_f64(rng.random_range(0.0..2.0)));
         signal(&child, sig);
         let status = child.wait().unwrap();
         match (status.code(), status.signal()) {
@@ -242,7 +244,7 @@ fn twenty_interrupts_at_random_moments_leave_no_debris_and_no_torn_output() {
         let out = tempfile::tempdir().unwrap();
         let s = out.path().join("s");
         let mut child = import_to(&s);
-        std::thread::sleep(import_took.mul_f64(rng.random_range(0.0..1.2)));
+        std::thread::sleep(import_took.mul_f64(rng.random_range(0.0..2.0)));
         signal(&child, sig);
         let status = child.wait().unwrap();
         assert!(status.success() || status.code() == Some(128 + sig) || status.signal() == Some(sig), "trial {trial}: import ended with {status:?}");
