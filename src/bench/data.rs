@@ -39,6 +39,9 @@ pub struct DataSet {
     pub focus: Region,
     /// What the error is measured against.
     pub truth: Truth,
+    /// A stress test beyond what a capture does (graf's 20-40 degree turns): in the tables,
+    /// not in the Pareto front.
+    pub stress: bool,
 }
 
 /// Why a data set could not be made.
@@ -84,13 +87,13 @@ pub fn data_sets(src: &Sources, quick: bool) -> Result<(Vec<DataSet>, Vec<String
     let scene = super::scene(quick);
     let session = super::session(&scene, &src.cache.join(if quick { "bench-session-quick" } else { "bench-session" }))?;
     let maps = (0..session.len()).map(|i| DMat3::from_cols_array(&scene.frame_to_detail(i, 1)).transpose()).collect();
-    sets.push(DataSet { name: "synthetic".into(), session, focus: super::focus(&scene), truth: Truth::Maps(maps) });
+    sets.push(DataSet { name: "synthetic".into(), session, focus: super::focus(&scene), truth: Truth::Maps(maps), stress: false });
 
     let chess = src.tests.join("chess");
     match Session::load(&chess) {
         Ok(s) => {
             let truth = gantry(&s, chess_position)?;
-            sets.push(DataSet { name: "chess-pawn".into(), session: s, focus: region(970, 440, 90, 160), truth });
+            sets.push(DataSet { name: "chess-pawn".into(), session: s, focus: region(970, 440, 90, 160), truth, stress: false });
         }
         Err(_) => missing.push(format!("chess: no session at {}", chess.display())),
     }
@@ -117,7 +120,7 @@ pub fn data_sets(src: &Sources, quick: bool) -> Result<(Vec<DataSet>, Vec<String
     if cotton.is_dir() {
         let s = imported(&cotton, &src.cache.join("bench-data/cotton"), Some("input_Cam040.png"), 256)?;
         for (name, focus) in [("cotton-face", region(280, 180, 90, 110)), ("cotton-collar", region(60, 250, 120, 80)), ("cotton-wall", region(20, 40, 100, 100))] {
-            sets.push(DataSet { name: name.into(), session: s.clone(), focus, truth: gantry(&s, cotton_position)? });
+            sets.push(DataSet { name: name.into(), session: s.clone(), focus, truth: gantry(&s, cotton_position)?, stress: false });
         }
     } else {
         missing.push(format!("cotton: {} not found", cotton.display()));
@@ -127,7 +130,7 @@ pub fn data_sets(src: &Sources, quick: bool) -> Result<(Vec<DataSet>, Vec<String
         Some(detail) => {
             let s = imported(&chess640, &src.cache.join("bench-data/chess640"), Some(&detail), 640)?;
             let truth = gantry(&s, chess_position)?;
-            sets.push(DataSet { name: "chess640".into(), session: s, focus: region(560, 300, 280, 200), truth });
+            sets.push(DataSet { name: "chess640".into(), session: s, focus: region(560, 300, 280, 200), truth, stress: false });
         }
         None => missing.push(format!("chess640: {} not found", chess640.display())),
     }
@@ -135,7 +138,7 @@ pub fn data_sets(src: &Sources, quick: bool) -> Result<(Vec<DataSet>, Vec<String
     if handheld.is_dir() {
         let s = imported(&handheld, &src.cache.join("bench-data/handheld"), None, 640)?;
         for (name, focus) in [("handheld-book", region(150, 100, 90, 150)), ("handheld-grass", region(100, 20, 250, 70))] {
-            sets.push(DataSet { name: name.into(), session: s.clone(), focus, truth: Truth::Photometric });
+            sets.push(DataSet { name: name.into(), session: s.clone(), focus, truth: Truth::Photometric, stress: false });
         }
     } else {
         missing.push(format!("handheld: {} not found", handheld.display()));
@@ -199,7 +202,7 @@ fn graf_set(dir: &Path, cache: &Path) -> Result<DataSet, DataError> {
     }
     let frames: Vec<PathBuf> = (2..2 + n).map(|k| dir.join(format!("img{k}.png"))).collect();
     let session = pair_session(&cache.join(format!("bench-data/graf{}", n + 1)), &dir.join("img1.png"), &frames)?;
-    Ok(DataSet { name: "graf".into(), session, focus: region(32, 32, 736, 576), truth: Truth::Maps(maps) })
+    Ok(DataSet { name: "graf".into(), session, focus: region(32, 32, 736, 576), truth: Truth::Maps(maps), stress: true })
 }
 
 /// A Middlebury pair: the left view the detail, the right one the frame; the region the
@@ -209,7 +212,7 @@ fn stereo_set(scene: &str, dir: &Path, left: &str, right: &str, disp: &str, scal
     let d: Gray = rio::load_gray(&dir.join(format!("{disp}.png")))?;
     let disparity: Vec<f64> = d.as_slice().iter().map(|&v| if v == 0 { f64::NAN } else { v as f64 / scale }).collect();
     let focus = steadiest_window(&disparity, d.width(), d.height(), 96);
-    Ok(DataSet { name: format!("middlebury-{}", scene.to_lowercase()), session, focus, truth: Truth::Disparity(disparity) })
+    Ok(DataSet { name: format!("middlebury-{}", scene.to_lowercase()), session, focus, truth: Truth::Disparity(disparity), stress: false })
 }
 
 /// The `size x size` window (on a 16-pixel grid, clear of the left border where the other

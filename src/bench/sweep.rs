@@ -101,6 +101,8 @@ pub struct SetInfo {
     pub focus: crate::register::Region,
     /// Its floor, detail pixels (per-pixel truths only).
     pub floor_px: Option<f64>,
+    /// Left out of the summary and the front ([`DataSet::stress`]).
+    pub stress: bool,
 }
 
 /// Everything a sweep measured.
@@ -108,7 +110,7 @@ pub struct SetInfo {
 pub struct Sweep {
     /// Per configuration and data set.
     pub rows: Vec<Row>,
-    /// Per configuration.
+    /// Per configuration, over the sets that are not stress tests.
     pub summary: Vec<Summary>,
     /// Per data set: its name, focus region and, with a per-pixel truth, the floor (the error
     /// of the best affine map of the true correspondences).
@@ -162,8 +164,9 @@ pub fn sweep(sets: &[DataSet], configs: &[Config], external: &[External], max_fr
             names.push(e.config.clone());
         }
     }
-    let summary = summarize(&names, &rows);
-    let sets = sets.iter().map(|s| SetInfo { name: s.name.clone(), focus: s.focus, floor_px: floor(s) }).collect();
+    let counted: Vec<Row> = rows.iter().filter(|r| sets.iter().any(|s| s.name == r.set && !s.stress)).cloned().collect();
+    let summary = summarize(&names, &counted);
+    let sets = sets.iter().map(|s| SetInfo { name: s.name.clone(), focus: s.focus, floor_px: floor(s), stress: s.stress }).collect();
     Ok(Sweep { rows, summary, sets })
 }
 
@@ -203,6 +206,7 @@ pub fn print(sw: &Sweep) -> String {
             let info = sw.sets.iter().find(|s| s.name == r.set);
             let focus = info.map(|s| format!(", focus {}", s.focus)).unwrap_or_default();
             let floor = info.and_then(|s| s.floor_px).map(|f| format!(" (affine floor {f:.3} px)")).unwrap_or_default();
+            let floor = if info.is_some_and(|s| s.stress) { format!("{floor} (a stress test: not in the summary)") } else { floor };
             let _ = writeln!(t, "\n{}{focus}{floor}\n{:<34} {:>10} {:>9} {:>10} {:>9}", r.set, "config", "registered", "ms/frame", "error px", "residual");
         }
         let err = r.error_px.map(|e| format!("{e:.3}")).unwrap_or_else(|| "-".into());
@@ -253,7 +257,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let img = crate::raster::Rgb::from_fn(64, 48, |x, y| [x as u8, y as u8, 0]);
         let session = crate::bench::cached_session(&dir.path().join("s"), |_| true, || img.clone(), 1, |_| img.clone()).unwrap().0;
-        (DataSet { name: "t".into(), session, focus: crate::register::Region { x: 8, y: 8, w: 32, h: 24 }, truth }, dir)
+        (DataSet { name: "t".into(), session, focus: crate::register::Region { x: 8, y: 8, w: 32, h: 24 }, truth, stress: false }, dir)
     }
 
     fn shift(x: f64, y: f64) -> DMat3 {
