@@ -1,5 +1,7 @@
 //! Integration tests on the recorded sessions in tests/data and on synthetic scenes. The same
 //! binary runs on the host and, through the configured qemu-arm runner, on the device target.
+// As in the library: the session errors are large and cold.
+#![allow(clippy::result_large_err)]
 
 mod it {
     pub mod camera;
