@@ -99,6 +99,10 @@ enum Command {
         /// The sweep: the larger real sets, used where present [default: ../shared/data].
         #[arg(long, value_name = "DIR", conflicts_with_all = ["synthetic", "render", "target"])]
         shared: Option<PathBuf>,
+        /// The sweep: only the data sets whose names start with one of these (comma-separated:
+        /// `synthetic,cotton`).
+        #[arg(long, value_name = "NAME,...", value_delimiter = ',', conflicts_with_all = ["synthetic", "render", "target"])]
+        sets: Vec<String>,
         /// The sweep: leave OpenCV out (by default benches/opencv.py runs beside it where
         /// python3 is, in its own virtual environment).
         #[arg(long, conflicts_with_all = ["synthetic", "render", "target"])]
@@ -246,13 +250,15 @@ const BENCH_HELP: &str = "Registration speed against accuracy.
   aperture bench [--quick] [--plot FILE.svg] [--json FILE]
           The sweep: the presets, and each with one knob turned (detector density, RANSAC cap
           and threshold, model, refinement levels, direct refinement off), on every data set
-          found: the synthetic capture (exact maps), tests/data (chess: gantry positions; graf:
+          found: the synthetic capture (exact maps) and a slanted and a curved synthetic
+          surface (exact correspondences), tests/data (chess: gantry positions; graf:
           homographies; Middlebury: disparity) and ../shared/data where present (cotton,
           chess at 640 px, more Middlebury and graf, the handheld video: photometric residual
           only). Per set and configuration: host ms per frame (single thread, median of 5 or
           7 runs), the median registration error (DESIGN.md) and the photometric residual;
           across the sets, the Pareto front of time against error. --quick: 8 frames a set and
           9 configurations (under 2 minutes); else up to 64 frames and 23 (under 20).
+          --sets synthetic,cotton: only the sets whose names start so.
   aperture bench SESSION --focus X,Y,W,H
           Your own session: per preset, time and the photometric residual in the focus region.
   aperture bench --synthetic [--preset P] [--baseline]
@@ -501,7 +507,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 write_json(&path, &results)?;
             }
         }
-        Command::Bench { quick, synthetic: false, json, plot, data, shared, no_opencv, repeat, .. } => {
+        Command::Bench { quick, synthetic: false, json, plot, data, shared, sets: only, no_opencv, repeat, .. } => {
             let src = bench::data::Sources {
                 tests: data.unwrap_or_else(|| "tests/data".into()),
                 shared: shared.unwrap_or_else(|| "../shared/data".into()),
@@ -509,9 +515,13 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             };
             let uses: Vec<PathUse> = json.iter().map(|j| PathUse::write("--json", j)).chain(plot.iter().map(|p| PathUse::write("--plot", p))).collect();
             fsio::check_paths(&uses)?;
-            let (sets, missing) = bench::data::data_sets(&src, quick)?;
+            let wanted = |name: &str| only.is_empty() || only.iter().any(|o| name.starts_with(o.as_str()));
+            let (sets, missing) = bench::data::data_sets(&src, quick, &wanted)?;
             for m in &missing {
                 eprintln!("skipped {m}");
+            }
+            if sets.is_empty() {
+                return Err(format!("--sets {}: no data set here by that name (the sets: {})", only.join(","), bench::data::NAMES.join(", ")).into());
             }
             let (max_frames, repeat) = (if quick { 8 } else { 64 }, repeat.unwrap_or(if quick { 5 } else { 7 }));
             let external = if no_opencv {

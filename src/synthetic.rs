@@ -1,12 +1,16 @@
 //! A synthetic capture with exact ground truth: textured fronto-parallel planes at a few
 //! depths, a detail camera at the origin and frame cameras translated on rings (as SPOTS
-//! takes them), all pinhole, looking down +Z.
+//! takes them), all pinhole, looking down +Z. [`Scene::surface`] is a single slanted or
+//! curved low-texture surface instead, for the models beyond a shift.
 //!
 //! A frame camera at offset `t` sees a point of plane depth `Z` shifted by `f t / Z` pixels,
 //! so the map from frame pixels to detail pixels for plane `k` is exactly
 //! `x_d = s x_f + (s - 1) / 2 + f_d t_x / Z_k` (and the same in y), `s` the detail/frame
 //! size ratio: the pixel-centre convention of DESIGN.md. [`Scene::frame_to_detail`] gives
-//! that matrix and [`Scene::aperture_position`] its translation part.
+//! that matrix and [`Scene::aperture_position`] its translation part. On a surface of varying
+//! depth each detail pixel has its own correspondence ([`Scene::frame_point`]): a slanted plane
+//! maps by an exact affine map (a translating camera keeps the plane homography's last row),
+//! a curved one by none.
 //!
 //! Textures are sums of sinusoids below the frames' Nyquist limit (a falling spectrum), and each pixel averages
 //! 3x3 samples over its area (plane edges are the only sharp features), so images at both
@@ -21,7 +25,7 @@ use crate::raster::Rgb;
 /// A plane of the scene.
 #[derive(Debug, Clone)]
 pub struct ScenePlane {
-    /// Distance from the camera plane (world units).
+    /// Distance from the camera plane (world units), at world `X = Y = 0`.
     pub depth: f64,
     /// Extent at that depth, `[x0, y0, x1, y1]` in world units; `None` fills the view.
     pub rect: Option<[f64; 4]>,
@@ -31,9 +35,27 @@ pub struct ScenePlane {
     tint: [f64; 3],
     /// Pattern waves: frequency x, y (cycles per world unit), phase, amplitude.
     waves: Vec<[f64; 4]>,
+    /// The depth's slope in world X and Y, and its curvature in X: the surface is
+    /// `Z = depth + slope . (X, Y) + bend X^2` (all 0: fronto-parallel).
+    slope: [f64; 2],
+    bend: f64,
 }
 
 impl ScenePlane {
+    /// Where the ray from `t` (on the camera plane) along `(dx, dy, 1)` meets the surface,
+    /// if it does ahead of the camera: the depth of the point. The surface equation at
+    /// `t + s (dx, dy)` is a quadratic `A s^2 + B s + C = 0` in `s`; the near root in the form
+    /// that stays exact as `A` goes to 0 (a plane: `s = C / -B`, and `depth` itself when flat).
+    fn meet(&self, t: [f64; 2], dx: f64, dy: f64) -> Option<f64> {
+        let ([a, b], c) = (self.slope, self.bend);
+        let qa = c * dx * dx;
+        let qb = 2.0 * c * t[0] * dx + a * dx + b * dy - 1.0;
+        let qc = self.depth + a * t[0] + b * t[1] + c * t[0] * t[0];
+        let disc = qb * qb - 4.0 * qa * qc;
+        let s = 2.0 * qc / (-qb + disc.max(0.0).sqrt());
+        (disc >= 0.0 && s.is_finite() && s > 0.0).then_some(s)
+    }
+
     fn colour(&self, x: f64, y: f64) -> [f64; 3] {
         let p: f64 = self.waves.iter().map(|w| w[3] * (std::f64::consts::TAU * (w[0] * x + w[1] * y) + w[2]).sin()).sum();
         [0, 1, 2].map(|c| self.base[c] + self.tint[c] * p)
@@ -42,6 +64,17 @@ impl ScenePlane {
     fn contains(&self, x: f64, y: f64) -> bool {
         self.rect.is_none_or(|[x0, y0, x1, y1]| x >= x0 && x < x1 && y >= y0 && y < y1)
     }
+}
+
+/// A surface of [`Scene::surface`]: `Z = depth + slope . (X, Y) + bend X^2` (world units).
+#[derive(Debug, Clone, Copy)]
+pub struct Surface {
+    /// Depth at `X = Y = 0`.
+    pub depth: f64,
+    /// The depth's slope in X and Y.
+    pub slope: [f64; 2],
+    /// Its curvature in X.
+    pub bend: f64,
 }
 
 /// The scene, its cameras and the truth.
@@ -88,7 +121,7 @@ impl Scene {
                 .collect();
             let total: f64 = waves.iter().map(|w| w[3]).sum();
             waves.iter_mut().for_each(|w| w[3] *= amp / total);
-            ScenePlane { depth, rect, base, tint, waves }
+            ScenePlane { depth, rect, base, tint, waves, slope: [0.0; 2], bend: 0.0 }
         };
         let planes = vec![
             plane(2.5, Some([-0.9, -0.2, -0.3, 0.55]), [205.0, 195.0, 180.0], [0.6, 0.6, 0.6], 12, 18.0),
@@ -103,6 +136,43 @@ impl Scene {
             }))
             .collect();
         Scene { planes, detail_size, focal, scale, offsets }
+    }
+
+    /// One low-texture surface filling the view, seen by frames on `rings` as in
+    /// [`Scene::new`]; its texture as fine as the frames resolve where it is nearest.
+    pub fn surface(seed: u64, detail_size: (usize, usize), scale: usize, rings: &[(f64, usize)], shape: Surface) -> Scene {
+        let mut scene = Scene::new(seed, detail_size, scale, rings);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED);
+        let Surface { depth, slope, bend } = shape;
+        let flat = ScenePlane { depth, rect: None, base: [180.0, 170.0, 155.0], tint: [0.7, 0.7, 0.7], waves: Vec::new(), slope, bend };
+        let half = [0, 1].map(|k| [detail_size.0, detail_size.1][k] as f64 / 2.0 / scene.focal);
+        let near = (0..81).filter_map(|i| flat.meet([0.0; 2], half[0] * ((i % 9) as f64 / 4.0 - 1.0), half[1] * ((i / 9) as f64 / 4.0 - 1.0))).fold(depth, f64::min);
+        let kmax = 0.3 * scene.focal / scale as f64 / near;
+        let mut waves: Vec<[f64; 4]> = (0..14)
+            .map(|_| {
+                let k = kmax * (0.02f64.ln() * rng.random::<f64>()).exp();
+                let a = std::f64::consts::TAU * rng.random::<f64>();
+                [k * a.cos(), k * a.sin(), std::f64::consts::TAU * rng.random::<f64>(), (kmax / k).sqrt()]
+            })
+            .collect();
+        let total: f64 = waves.iter().map(|w| w[3]).sum();
+        waves.iter_mut().for_each(|w| w[3] *= 30.0 / total);
+        scene.planes = vec![ScenePlane { waves, ..flat }];
+        scene
+    }
+
+    /// Where frame `i` sees the point detail pixel `(x, y)` (its centre) shows, in frame
+    /// pixels: the ray through it meets the front-most surface, and frame `i`'s camera
+    /// projects that point (what the frame sees there may be a nearer surface: regions from
+    /// [`Scene::plane_region`] have none).
+    pub fn frame_point(&self, i: usize, x: f64, y: f64) -> [f64; 2] {
+        let (w, h) = self.detail_size;
+        let (dx, dy) = ((x - (w as f64 - 1.0) / 2.0) / self.focal, (y - (h as f64 - 1.0) / 2.0) / self.focal);
+        let z = self.planes[self.hit([0.0; 2], dx, dy)].meet([0.0; 2], dx, dy).expect("the detail camera sees the surface it hits");
+        let (fw, fh) = self.frame_size();
+        let ff = self.focal / self.scale as f64;
+        let t = self.offsets[i];
+        [ff * (z * dx - t[0]) / z + (fw as f64 - 1.0) / 2.0, ff * (z * dy - t[1]) / z + (fh as f64 - 1.0) / 2.0]
     }
 
     /// Frame size.
@@ -169,10 +239,12 @@ impl Scene {
         (0..w * h).map(|i| self.hit(t, ((i % w) as f64 - cx) / focal, ((i / w) as f64 - cy) / focal) as u8).collect()
     }
 
-    /// Index of the front-most plane the ray from `t` along (dx, dy, 1) meets.
+    /// Index of the front-most plane the ray from `t` along (dx, dy, 1) meets (the last one,
+    /// the background, where it meets no other).
     fn hit(&self, t: [f64; 2], dx: f64, dy: f64) -> usize {
         let last = self.planes.len() - 1;
-        (0..last).find(|&k| self.planes[k].contains(t[0] + self.planes[k].depth * dx, t[1] + self.planes[k].depth * dy)).unwrap_or(last)
+        let within = |k: usize| self.planes[k].meet(t, dx, dy).filter(|&s| self.planes[k].contains(t[0] + s * dx, t[1] + s * dy));
+        (0..last).filter_map(|k| within(k).map(|s| (s, k))).min_by(|a, b| a.0.total_cmp(&b.0)).map_or(last, |(_, k)| k)
     }
 
     fn render(&self, t: [f64; 2], (w, h): (usize, usize), focal: f64) -> Rgb {
@@ -185,7 +257,8 @@ impl Scene {
                     let dx = (x as f64 + (i as f64 + 0.5) / N as f64 - 0.5 - cx) / focal;
                     let dy = (y as f64 + (j as f64 + 0.5) / N as f64 - 0.5 - cy) / focal;
                     let p = &self.planes[self.hit(t, dx, dy)];
-                    let c = p.colour(t[0] + p.depth * dx, t[1] + p.depth * dy);
+                    let s = p.meet(t, dx, dy).unwrap_or(p.depth);
+                    let c = p.colour(t[0] + s * dx, t[1] + s * dy);
                     acc.iter_mut().zip(c).for_each(|(a, v)| *a += v);
                 }
             }
@@ -234,5 +307,49 @@ mod tests {
         let right = background_error(&scene, 0, 2);
         let wrong = background_error(&scene, 0, 1);
         assert!(right < 2.0 && wrong > 3.0 * right, "true shift {right}, one pixel off {wrong}");
+    }
+
+    /// Mean |frame - detail| over a grid of detail pixels, the frame sampled bilinearly at
+    /// `frame_point` moved by `off` frame pixels in x.
+    fn surface_error(scene: &Scene, i: usize, off: f64) -> f64 {
+        let (detail, frame) = (scene.detail().to_gray(), scene.frame(i).to_gray());
+        let at = |x: f64, y: f64| {
+            let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+            let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+            let p = |a, b| frame.pixel(a, b)[0] as f64;
+            (p(x0, y0) * (1.0 - fx) + p(x0 + 1, y0) * fx) * (1.0 - fy) + (p(x0, y0 + 1) * (1.0 - fx) + p(x0 + 1, y0 + 1) * fx) * fy
+        };
+        let pts: Vec<(usize, usize)> = (40..200).step_by(6).flat_map(|y| (40..280).step_by(6).map(move |x| (x, y))).collect();
+        let sum: f64 = pts.iter().map(|&(x, y)| {
+            let [u, v] = scene.frame_point(i, x as f64, y as f64);
+            (at(u + off, v) - detail.pixel(x, y)[0] as f64).abs()
+        }).sum();
+        sum / pts.len() as f64
+    }
+
+    #[test]
+    fn a_slanted_plane_maps_affinely_a_curved_one_does_not_and_frames_show_both_where_it_says() {
+        let slant = Scene::surface(3, (320, 240), 2, &[(0.15, 4)], Surface { depth: 4.0, slope: [0.5, 0.3], bend: 0.0 });
+        let curve = Scene::surface(3, (320, 240), 2, &[(0.15, 4)], Surface { depth: 4.0, slope: [0.0; 2], bend: 0.25 });
+        // An affine map has no second differences; the largest over a grid, frame pixels.
+        let bend = |s: &Scene| {
+            let p = |x: f64, y: f64| glam::DVec2::from_array(s.frame_point(1, x, y));
+            let mut worst = 0f64;
+            for y in (40..200).step_by(20) {
+                for x in (40..280).step_by(20) {
+                    let (x, y) = (x as f64, y as f64);
+                    let dxx = p(x + 20.0, y) - 2.0 * p(x, y) + p(x - 20.0, y);
+                    let dxy = p(x + 20.0, y + 20.0) - p(x + 20.0, y) - p(x, y + 20.0) + p(x, y);
+                    worst = worst.max(dxx.length()).max(dxy.length());
+                }
+            }
+            worst
+        };
+        assert!(bend(&slant) < 1e-9, "slanted: {}", bend(&slant));
+        assert!(bend(&curve) > 1e-3, "curved: {}", bend(&curve));
+        for s in [&slant, &curve] {
+            let (right, wrong) = (surface_error(s, 1, 0.0), surface_error(s, 1, 1.0));
+            assert!(right < 1.5 && wrong > 2.0 * right, "where it says {right}, a pixel off {wrong}");
+        }
     }
 }

@@ -2,9 +2,10 @@
 //!
 //! A data set is a session, a focus region and what is known of the truth there: exact maps
 //! (the synthetic scene, graf's homographies), the camera positions of a planar gantry (chess,
-//! cotton: the maps of one surface are linear in the camera position), a per-pixel disparity
-//! (Middlebury), or nothing (the handheld video: the photometric residual instead). Sessions
-//! of files that are not sessions are made once in the bench's cache folder.
+//! cotton: the maps of one surface are linear in the camera position), per-pixel
+//! correspondences (Middlebury's disparity, the synthetic slanted and curved surfaces), or
+//! nothing (the handheld video: the photometric residual instead). Sessions of files that are
+//! not sessions are made once in the bench's cache folder.
 
 use std::path::{Path, PathBuf};
 
@@ -13,6 +14,7 @@ use glam::{DMat3, DVec2, DVec3};
 use crate::raster::{io as rio, Gray, RasterError, Rgb};
 use crate::register::Region;
 use crate::session::{import, ImportOptions, Session, SessionError};
+use crate::synthetic::{Scene, Surface};
 
 /// What is known of the maps of a data set's frames.
 #[derive(Debug, Clone)]
@@ -21,9 +23,8 @@ pub enum Truth {
     Maps(Vec<DMat3>),
     /// Each frame's camera position on a planar gantry (any unit).
     Gantry(Vec<[f64; 2]>),
-    /// Per detail pixel, its disparity in pixels (NaN where unknown): detail pixel `x` shows
-    /// in the frame (the other view) at `x - d`.
-    Disparity(Vec<f64>),
+    /// Per frame, true correspondences `(frame point, detail point)` over the focus region.
+    Points(Vec<Vec<(DVec2, DVec2)>>),
     /// Nothing: scored by the photometric residual ([`super::residual`]).
     Photometric,
 }
@@ -79,18 +80,32 @@ fn region(x: u32, y: u32, w: u32, h: u32) -> Region {
     Region { x, y, w, h }
 }
 
-/// Every data set found in `src` (quick: the synthetic capture's 8-frame version), and a line
-/// for each that is not there.
-pub fn data_sets(src: &Sources, quick: bool) -> Result<(Vec<DataSet>, Vec<String>), DataError> {
+/// The name of every data set [`data_sets`] makes, in its order (for `--sets`).
+pub const NAMES: [&str; 16] = [
+    "synthetic", "synthetic-slant", "synthetic-curve", "chess-pawn", "graf", "middlebury-art", "middlebury-teddy", "middlebury-books", "middlebury-dolls", "middlebury-cones", "cotton-face",
+    "cotton-collar", "cotton-wall", "chess640", "handheld-book", "handheld-grass",
+];
+
+/// Every data set found in `src` that is `wanted` by name (quick: the synthetic captures'
+/// 8-frame versions), and a line for each wanted that is not there.
+pub fn data_sets(src: &Sources, quick: bool, wanted: &dyn Fn(&str) -> bool) -> Result<(Vec<DataSet>, Vec<String>), DataError> {
     let mut sets = Vec::new();
     let mut missing = Vec::new();
-    let scene = super::scene(quick);
-    let session = super::session(&scene, &src.cache.join(if quick { "bench-session-quick" } else { "bench-session" }))?;
-    let maps = (0..session.len()).map(|i| DMat3::from_cols_array(&scene.frame_to_detail(i, 1)).transpose()).collect();
-    sets.push(DataSet { name: "synthetic".into(), session, focus: super::focus(&scene), truth: Truth::Maps(maps), stress: false });
+    if wanted("synthetic") {
+        let scene = super::scene(quick);
+        let session = super::session(&scene, &src.cache.join(if quick { "bench-session-quick" } else { "bench-session" }))?;
+        let maps = (0..session.len()).map(|i| DMat3::from_cols_array(&scene.frame_to_detail(i, 1)).transpose()).collect();
+        sets.push(DataSet { name: "synthetic".into(), session, focus: super::focus(&scene), truth: Truth::Maps(maps), stress: false });
+    }
+    for (name, slope, bend) in [("synthetic-slant", [0.5, 0.3], 0.0), ("synthetic-curve", [0.0, 0.0], 0.25)] {
+        if wanted(name) {
+            sets.push(surface_set(name, slope, bend, quick, &src.cache)?);
+        }
+    }
 
     let chess = src.tests.join("chess");
     match Session::load(&chess) {
+        _ if !wanted("chess-pawn") => {}
         Ok(s) => {
             let truth = gantry(&s, chess_position)?;
             sets.push(DataSet { name: "chess-pawn".into(), session: s, focus: region(970, 440, 90, 160), truth, stress: false });
@@ -98,9 +113,11 @@ pub fn data_sets(src: &Sources, quick: bool) -> Result<(Vec<DataSet>, Vec<String
         Err(_) => missing.push(format!("chess: no session at {}", chess.display())),
     }
     let graf = if src.shared.join("oxford_graf/H1to4p").exists() { src.shared.join("oxford_graf") } else { src.tests.join("oxford_graf") };
-    match graf_set(&graf, &src.cache) {
-        Ok(set) => sets.push(set),
-        Err(e) => missing.push(format!("graf: {e}")),
+    if wanted("graf") {
+        match graf_set(&graf, &src.cache) {
+            Ok(set) => sets.push(set),
+            Err(e) => missing.push(format!("graf: {e}")),
+        }
     }
     for (scene, left, right, disp, scale, base) in [
         ("Art", "view1", "view5", "disp1", 3.0, &src.tests),
@@ -110,6 +127,9 @@ pub fn data_sets(src: &Sources, quick: bool) -> Result<(Vec<DataSet>, Vec<String
         ("Cones", "im2", "im6", "disp2", 4.0, &src.shared),
     ] {
         let dir = if base == &src.tests { base.join("middlebury").join(scene) } else { base.join("middlebury_stereo_pairs").join(scene) };
+        if !wanted(&format!("middlebury-{}", scene.to_lowercase())) {
+            continue;
+        }
         if !dir.join(format!("{disp}.png")).exists() {
             missing.push(format!("middlebury {scene}: not in {}", dir.display()));
             continue;
@@ -117,16 +137,19 @@ pub fn data_sets(src: &Sources, quick: bool) -> Result<(Vec<DataSet>, Vec<String
         sets.push(stereo_set(scene, &dir, left, right, disp, scale, &src.cache)?);
     }
     let cotton = src.shared.join("hci_cotton_star");
-    if cotton.is_dir() {
+    let regions = [("cotton-face", region(280, 180, 90, 110)), ("cotton-collar", region(60, 250, 120, 80)), ("cotton-wall", region(20, 40, 100, 100))];
+    let regions: Vec<_> = regions.into_iter().filter(|(name, _)| wanted(name)).collect();
+    if cotton.is_dir() && !regions.is_empty() {
         let s = imported(&cotton, &src.cache.join("bench-data/cotton"), Some("input_Cam040.png"), 256)?;
-        for (name, focus) in [("cotton-face", region(280, 180, 90, 110)), ("cotton-collar", region(60, 250, 120, 80)), ("cotton-wall", region(20, 40, 100, 100))] {
+        for (name, focus) in regions {
             sets.push(DataSet { name: name.into(), session: s.clone(), focus, truth: gantry(&s, cotton_position)?, stress: false });
         }
-    } else {
+    } else if !regions.is_empty() {
         missing.push(format!("cotton: {} not found", cotton.display()));
     }
     let chess640 = src.shared.join("stanford_chess_5x5");
     match std::fs::read_dir(&chess640).ok().and_then(|d| d.flatten().map(|e| e.file_name().to_string_lossy().into_owned()).find(|n| n.starts_with("out_08_08_"))) {
+        _ if !wanted("chess640") => {}
         Some(detail) => {
             let s = imported(&chess640, &src.cache.join("bench-data/chess640"), Some(&detail), 640)?;
             let truth = gantry(&s, chess_position)?;
@@ -135,12 +158,13 @@ pub fn data_sets(src: &Sources, quick: bool) -> Result<(Vec<DataSet>, Vec<String
         None => missing.push(format!("chess640: {} not found", chess640.display())),
     }
     let handheld = src.shared.join("handheld_iphone5_desk_video/frames_every8");
-    if handheld.is_dir() {
+    let regions: Vec<_> = [("handheld-book", region(150, 100, 90, 150)), ("handheld-grass", region(100, 20, 250, 70))].into_iter().filter(|(name, _)| wanted(name)).collect();
+    if handheld.is_dir() && !regions.is_empty() {
         let s = imported(&handheld, &src.cache.join("bench-data/handheld"), None, 640)?;
-        for (name, focus) in [("handheld-book", region(150, 100, 90, 150)), ("handheld-grass", region(100, 20, 250, 70))] {
+        for (name, focus) in regions {
             sets.push(DataSet { name: name.into(), session: s.clone(), focus, truth: Truth::Photometric, stress: false });
         }
-    } else {
+    } else if !regions.is_empty() {
         missing.push(format!("handheld: {} not found", handheld.display()));
     }
     Ok((sets, missing))
@@ -205,6 +229,20 @@ fn graf_set(dir: &Path, cache: &Path) -> Result<DataSet, DataError> {
     Ok(DataSet { name: "graf".into(), session, focus: region(32, 32, 736, 576), truth: Truth::Maps(maps), stress: true })
 }
 
+/// A synthetic low-texture surface ([`Scene::surface`]) at depth 4, a 640x480 detail and
+/// 320x240 frames on the bench capture's rings (quick: the 8 of one ring): its exact
+/// correspondences every 4 detail pixels over a 240x180 focus region in the middle.
+fn surface_set(name: &str, slope: [f64; 2], bend: f64, quick: bool, cache: &Path) -> Result<DataSet, DataError> {
+    let rings: &[(f64, usize)] = if quick { &[(0.03, 8)] } else { &[(0.02, 8), (0.04, 12), (0.06, 16)] };
+    let scene = Scene::surface(super::SEED, (640, 480), 2, rings, Surface { depth: 4.0, slope, bend });
+    let dir = cache.join(format!("bench-{name}{}", if quick { "-quick" } else { "" }));
+    let session = super::session(&scene, &dir)?;
+    let focus = region(200, 150, 240, 180);
+    let pts: Vec<DVec2> = (0..45).flat_map(|j| (0..60).map(move |i| DVec2::new(201.5 + 4.0 * i as f64, 151.5 + 4.0 * j as f64))).collect();
+    let pairs = (0..scene.offsets.len()).map(|i| pts.iter().map(|&p| (DVec2::from_array(scene.frame_point(i, p.x, p.y)), p)).collect()).collect();
+    Ok(DataSet { name: name.into(), session, focus, truth: Truth::Points(pairs), stress: false })
+}
+
 /// A Middlebury pair: the left view the detail, the right one the frame; the region the
 /// 96x96 window of known disparity that varies least (a surface, slanted or not).
 fn stereo_set(scene: &str, dir: &Path, left: &str, right: &str, disp: &str, scale: f64, cache: &Path) -> Result<DataSet, DataError> {
@@ -212,7 +250,8 @@ fn stereo_set(scene: &str, dir: &Path, left: &str, right: &str, disp: &str, scal
     let d: Gray = rio::load_gray(&dir.join(format!("{disp}.png")))?;
     let disparity: Vec<f64> = d.as_slice().iter().map(|&v| if v == 0 { f64::NAN } else { v as f64 / scale }).collect();
     let focus = steadiest_window(&disparity, d.width(), d.height(), 96);
-    Ok(DataSet { name: format!("middlebury-{}", scene.to_lowercase()), session, focus, truth: Truth::Disparity(disparity), stress: false })
+    let truth = Truth::Points(vec![disparity_points(&disparity, d.width(), focus)]);
+    Ok(DataSet { name: format!("middlebury-{}", scene.to_lowercase()), session, focus, truth, stress: false })
 }
 
 /// The `size x size` window (on a 16-pixel grid, clear of the left border where the other
@@ -313,35 +352,36 @@ pub fn errors(set: &DataSet, found: &[Option<DMat3>]) -> Vec<Option<f64>> {
             }
             out
         }
-        Truth::Disparity(d) => {
-            let pairs = correspondences(set, d);
-            found.iter().map(|m| {
-                let m = m.as_ref()?;
-                Some(pairs.iter().map(|(q, p)| (apply(m, *q) - *p).length()).sum::<f64>() / pairs.len().max(1) as f64)
-            }).collect()
-        }
+        Truth::Points(pairs) => found.iter().zip(pairs).map(|(m, pairs)| {
+            let m = m.as_ref().filter(|_| !pairs.is_empty())?;
+            Some(pairs.iter().map(|(q, p)| (apply(m, *q) - *p).length()).sum::<f64>() / pairs.len() as f64)
+        }).collect(),
         Truth::Photometric => vec![None; found.len()],
     }
 }
 
-/// The true correspondences (frame point, detail point) of a disparity set's focus region.
-fn correspondences(set: &DataSet, d: &[f64]) -> Vec<(DVec2, DVec2)> {
-    let (w, _) = set.session.detail_size();
-    let [x, y, fw, fh] = set.focus.rect().map(|v| v as usize);
+/// The correspondences (frame point, detail point) of a disparity map `d` (per detail pixel,
+/// rows of `w`, NaN where unknown: detail pixel `x` shows in the other view at `x - d`) over
+/// `focus`.
+pub(super) fn disparity_points(d: &[f64], w: usize, focus: Region) -> Vec<(DVec2, DVec2)> {
+    let [x, y, fw, fh] = focus.rect().map(|v| v as usize);
     (y..y + fh).flat_map(|yy| (x..x + fw).map(move |xx| (xx, yy))).filter_map(|(xx, yy)| {
         let v = d[yy * w + xx];
         v.is_finite().then(|| (DVec2::new(xx as f64 - v, yy as f64), DVec2::new(xx as f64, yy as f64)))
     }).collect()
 }
 
-/// The floor of a per-pixel truth: the error of the best least-squares affine map of the
-/// true correspondences (what no planar model can beat); `None` for other truths.
+/// The floor of a per-pixel truth: the error of the best least-squares affine map of each
+/// frame's true correspondences (what no map of a plane's models does better than by much),
+/// the median over the frames; `None` for other truths.
 pub fn floor(set: &DataSet) -> Option<f64> {
-    let Truth::Disparity(d) = &set.truth else { return None };
-    let pairs = correspondences(set, d);
-    let rows: Vec<([f64; 3], [f64; 2])> = pairs.iter().map(|(q, p)| ([1.0, q.x, q.y], p.to_array())).collect();
-    let (_, resid) = linear_fit(&rows);
-    Some(resid.iter().map(|r| r[0].hypot(r[1])).sum::<f64>() / resid.len().max(1) as f64)
+    let Truth::Points(frames) = &set.truth else { return None };
+    let each = frames.iter().filter(|p| !p.is_empty()).map(|pairs| {
+        let rows: Vec<([f64; 3], [f64; 2])> = pairs.iter().map(|(q, p)| ([1.0, q.x, q.y], p.to_array())).collect();
+        let (_, resid) = linear_fit(&rows);
+        resid.iter().map(|r| r[0].hypot(r[1])).sum::<f64>() / resid.len() as f64
+    });
+    Some(super::median_worst(each.collect()).0)
 }
 
 #[cfg(test)]

@@ -293,15 +293,17 @@ mod tests {
 
     #[test]
     fn disparity_error_and_its_affine_floor() {
+        use super::super::data::disparity_points;
         // A plane slanted in x (disparity 3 + x / 16) and one with a step in it.
+        let points = |d: Vec<f64>| Truth::Points(vec![disparity_points(&d, 64, crate::register::Region { x: 8, y: 8, w: 32, h: 24 })]);
         let slanted: Vec<f64> = (0..64 * 48).map(|i| 3.0 + (i % 64) as f64 / 16.0).collect();
-        let (s, _dir) = set(Truth::Disparity(slanted));
+        let (s, _dir) = set(points(slanted));
         assert!(floor(&s).unwrap() < 1e-9, "an affine map is exact on a plane");
         // A translation by the mean disparity misses by the slant: mean |x - 24| / 16 over x in 8..40.
         let e = errors(&s, &[Some(shift(3.0 + 23.5 / 16.0, 0.0))])[0].unwrap();
         assert!((e - 0.5).abs() < 0.02, "{e}");
         let step: Vec<f64> = (0..64 * 48).map(|i| if i % 64 < 24 { 2.0 } else { 4.0 }).collect();
-        assert!(floor(&set(Truth::Disparity(step)).0).unwrap() > 0.3);
+        assert!(floor(&set(points(step)).0).unwrap() > 0.3);
         assert_eq!(floor(&set(Truth::Photometric).0), None);
     }
 
