@@ -6,7 +6,10 @@
 //! support), and direct alignment of the region's intensities refines the fit to sub-pixel
 //! accuracy. Where features are too few (a low-texture subject), a correlation search and
 //! direct alignment register the frame alone. A frame neither can register is reported
-//! `failed` with the reason, never with a guessed matrix.
+//! `failed` with the reason, never with a guessed matrix. With `accurate`, the intensities
+//! choose the class too: each is aligned directly and scored by its photometric residual
+//! (feature positions are too coarse to see a slant of a pixel across the region; the
+//! residual is not).
 //!
 //! Matrices map frame pixels to detail pixels (DESIGN.md).
 
@@ -206,6 +209,9 @@ pub struct Settings {
     pub min_matches: usize,
     /// Steer descriptors to each feature's orientation (survives camera roll).
     pub oriented: bool,
+    /// With `auto`: align every class directly after the fit and keep the one the
+    /// photometric residual supports ([`photometric_score`]) instead of the features' GRIC.
+    pub by_residual: bool,
     /// The RNG seed.
     pub seed: u64,
 }
@@ -231,6 +237,7 @@ impl Settings {
             gate,
             min_matches: 8,
             oriented: p == Preset::Accurate,
+            by_residual: p == Preset::Accurate,
             seed,
         }
     }
@@ -276,6 +283,10 @@ pub struct FrameReport {
     /// `--model auto`.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub scores: BTreeMap<ModelClass, Option<f64>>,
+    /// [`photometric_score`] of each class aligned (lower is better), with `--model auto`
+    /// and the `accurate` preset.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub photometric: BTreeMap<ModelClass, f64>,
     /// Wall time for this frame, milliseconds (excluding decoding).
     pub time_ms: f64,
 }
@@ -283,7 +294,7 @@ pub struct FrameReport {
 impl FrameReport {
     /// A frame that could not be registered, and why (file and time filled in by the caller).
     pub fn failed(why: Failure) -> FrameReport {
-        FrameReport { file: String::new(), status: "failed", error: Some(why.detail), reason: Some(why.kind), model: None, matrix: None, method: None, matches: 0, inliers: 0, rms_px: None, scores: BTreeMap::new(), time_ms: 0.0 }
+        FrameReport { file: String::new(), status: "failed", error: Some(why.detail), reason: Some(why.kind), model: None, matrix: None, method: None, matches: 0, inliers: 0, rms_px: None, scores: BTreeMap::new(), photometric: BTreeMap::new(), time_ms: 0.0 }
     }
 }
 
@@ -405,6 +416,8 @@ struct Registered {
     inliers: usize,
     rms: Option<f64>,
     scores: Vec<(ModelClass, Option<f64>)>,
+    /// Per class aligned by the residual, its [`photometric_score`].
+    by_residual: Vec<(ModelClass, f64)>,
 }
 
 /// The report of frame number `index`, named `file`, (grey, frame size) against
@@ -437,6 +450,7 @@ pub fn register_frame(reference: &Reference, frame: &Gray, settings: &Settings, 
         inliers: r.inliers,
         rms_px: r.rms.map(|v| v * reference.to_detail.x_axis.x),
         scores: r.scores.into_iter().collect(),
+        photometric: r.by_residual.into_iter().collect(),
         time_ms: 0.0,
     })
 }
@@ -478,10 +492,14 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
         Err(format!("{} feature matches, {} needed", matches.len(), settings.min_matches))
     };
 
-    match feature_fit {
+    // The feature fit's inliers (frame, reference): the features' say on a class the
+    // residual prefers.
+    let mut inlier_pairs: Vec<(DVec2, DVec2)> = Vec::new();
+    let mut registered = match feature_fit {
         Ok((est, scores)) => {
             let class = est.transform.class;
             let inliers = est.inliers.len();
+            inlier_pairs = est.inliers.iter().map(|&i| (src[i], dst[i])).collect();
             let rms = Some(est.rms);
             let init = to_crop * est.transform.inverse().ok_or(Failure { kind: FailureKind::Inconsistent, detail: "feature fit is singular".into() })?.m;
             // Refine. Keep the feature fit only when refinement fails, or both moves the region
@@ -510,8 +528,8 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
                 return Err(Failure { kind: FailureKind::NotAligned, detail: format!("the {} fit on {inliers} of {} matches leaves a residual of {r:.2} over the region (at most {MAX_RESIDUAL})", class.name(), matches.len()) });
             }
             match refined {
-                Some((_, m)) => Ok(Registered { to_ref: m, class, method: Method::FeaturesDirect, matches: matches.len(), inliers, rms, scores }),
-                None => Ok(Registered { to_ref: est.transform.m, class, method: Method::Features, matches: matches.len(), inliers, rms, scores }),
+                Some((_, m)) => Registered { to_ref: m, class, method: Method::FeaturesDirect, matches: matches.len(), inliers, rms, scores, by_residual: Vec::new() },
+                None => Registered { to_ref: est.transform.m, class, method: Method::Features, matches: matches.len(), inliers, rms, scores, by_residual: Vec::new() },
             }
         }
         Err(why) => {
@@ -544,9 +562,76 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
             if a.residual > MAX_RESIDUAL {
                 return Err(not_aligned(format!("{why}; direct alignment left a residual of {:.2}", a.residual)));
             }
-            Ok(Registered { to_ref: (offset * a.warp).inverse(), class, method: Method::Direct, matches: matches.len(), inliers: 0, rms: None, scores: Vec::new() })
+            Registered { to_ref: (offset * a.warp).inverse(), class, method: Method::Direct, matches: matches.len(), inliers: 0, rms: None, scores: Vec::new(), by_residual: Vec::new() }
+        }
+    };
+    if settings.by_residual && settings.model == ModelChoice::Auto {
+        // A class richer than the fit's that moves the inliers farther from their matches is
+        // fitting something else than their surface (a depth edge in the region: on
+        // Middlebury Art the residual's affine map was 0.96 px off, the translation 0.52).
+        let spread = |m: &DMat3| (inlier_pairs.iter().map(|(q, p)| Transform { class: ModelClass::Homography, m: *m }.apply(*q).map_or(f64::INFINITY, |r| (r - *p).length_squared())).sum::<f64>() / inlier_pairs.len().max(1) as f64).sqrt();
+        let base = spread(&registered.to_ref);
+        let mut scored = by_residual(reference, &pyramid, offset, registered.to_ref, settings);
+        scored.retain(|(c, m, _)| c.params() <= registered.class.params() || spread(m) <= base);
+        // The best class, when it is another, aligned to convergence from where its scoring
+        // ended.
+        if let Some(&(class, m, _)) = scored.iter().min_by(|a, b| a.2.total_cmp(&b.2)).filter(|b| b.0 != registered.class) {
+            let a = align::align(&reference.pyramid, &pyramid, reference.region, class, to_crop * m.inverse(), 0, &settings.direct);
+            if let Some(m) = a.ok().filter(|a| a.residual <= MAX_RESIDUAL).map(|a| (offset * a.warp).inverse()).filter(|m| m.is_finite()) {
+                (registered.class, registered.to_ref) = (class, m);
+            }
+        }
+        registered.by_residual = scored.into_iter().map(|(c, _, score)| (c, score)).collect();
+    }
+    Ok(registered)
+}
+
+/// The photometric evidence for a class: `m ln(r^2) + k ln(m)`, `r` the direct alignment's
+/// normalised residual over the region, `m` the independent samples in it and `k` the
+/// class's parameters (BIC with the residual's variance unknown). A parameter must take out a
+/// `ln(m) / m` share of the squared residual to be worth it: fitting noise does not, a slant
+/// of a tenth of a pixel across the region does.
+pub fn photometric_score(class: ModelClass, residual: f64, samples: f64) -> f64 {
+    let m = samples.max(1.0);
+    m * residual.max(1e-3).powi(2).ln() + class.params() as f64 * m.ln()
+}
+
+/// Gauss-Newton steps that score a class.
+const SCORE_STEPS: usize = 8;
+
+/// The classes aligned directly on the region, least general first, from the fit `to_ref`
+/// (frame to reference pixels; the crop `offset` in the frame): on the finest level
+/// (level 1 cost a third less, but lost a slant of a pixel across a small region),
+/// [`SCORE_STEPS`] steps, each class started from the least-squares fit of the last
+/// one's map of a 3x3 grid over the region (a nested class starts where the simpler one
+/// ended). The homography is tried only when the affine map beat the simpler classes.
+/// Frame to reference pixels and [`photometric_score`] of each that aligns within
+/// [`MAX_RESIDUAL`].
+fn by_residual(reference: &Reference, pyramid: &Pyramid<1>, offset: DMat3, to_ref: DMat3, settings: &Settings) -> Vec<(ModelClass, DMat3, f64)> {
+    let [x0, y0, x1, y1] = reference.region;
+    let grid: Vec<DVec2> = (0..9).map(|i| DVec2::new(x0 + (x1 - x0) * (i % 3) as f64 / 2.0, y0 + (y1 - y0) * (i / 3) as f64 / 2.0)).collect();
+    let mut last = offset.inverse() * to_ref.inverse(); // reference to crop
+    let mut out: Vec<(ModelClass, DMat3, f64)> = Vec::new();
+    for class in ModelClass::ALL {
+        let best = out.iter().map(|o| o.2).fold(f64::INFINITY, f64::min);
+        if class == ModelClass::Homography && out.last().is_none_or(|o| o.0 != ModelClass::Affine || o.2 > best) {
+            break;
+        }
+        let warp = Transform { class: ModelClass::Homography, m: last };
+        let Some(seen) = grid.iter().map(|&p| warp.apply(p)).collect::<Option<Vec<DVec2>>>() else { break };
+        let Some(start) = crate::geometry::fit(class, &grid, &seen) else { continue };
+        let Ok(a) = align::align(&reference.pyramid, pyramid, reference.region, class, start, 0, &settings.direct.iterations(SCORE_STEPS)) else { continue };
+        let m = (offset * a.warp).inverse();
+        if m.is_finite() && a.residual <= MAX_RESIDUAL {
+            last = a.warp;
+            // Error images are smooth over about 4x4 pixels (bilinear sampling, both images'
+            // own blur): counted pixel by pixel, a bias a richer class absorbs looks like
+            // evidence (on an exactly affine synthetic slant the homography scored better in
+            // half the frames).
+            out.push((class, m, photometric_score(class, a.residual, a.pixels as f64 / 16.0)));
         }
     }
+    out
 }
 
 /// One model class for the whole capture, as `--model auto` chooses it: the class with the
@@ -554,9 +639,17 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
 /// Chosen frame by frame, a close call goes one way in one frame and the other way in the
 /// next, and the focal plane wobbles between views: on the chess light field at 640 px every
 /// fixed class stays within 0.15-0.17 px of a map linear in the camera position, the
-/// per-frame choice 0.63-0.74 px. `None` when fewer than two frames scored every class.
+/// per-frame choice 0.63-0.74 px. Where frames were scored by the residual, those scores
+/// decide instead, among the classes each of those frames aligned. `None` when fewer than
+/// two frames scored every class.
 pub fn settled_class(reports: &[FrameReport]) -> Option<ModelClass> {
-    let full: Vec<&FrameReport> = reports.iter().filter(|r| r.status == "ok" && ModelClass::ALL.iter().all(|c| r.scores.get(c).is_some_and(Option::is_some))).collect();
+    let ok = || reports.iter().filter(|r| r.status == "ok");
+    let photometric: Vec<&FrameReport> = ok().filter(|r| !r.photometric.is_empty()).collect();
+    if photometric.len() >= 2 {
+        let total = |c: &ModelClass| photometric.iter().map(|r| r.photometric.get(c).copied()).sum::<Option<f64>>();
+        return ModelClass::ALL.iter().filter_map(|c| Some((*c, total(c)?))).min_by(|a, b| a.1.total_cmp(&b.1)).map(|(c, _)| c);
+    }
+    let full: Vec<&FrameReport> = ok().filter(|r| ModelClass::ALL.iter().all(|c| r.scores.get(c).is_some_and(Option::is_some))).collect();
     if full.len() < 2 {
         return None;
     }
@@ -576,9 +669,9 @@ pub fn settle<E>(reports: &mut [FrameReport], settings: &Settings, mut refit: im
             let again = refit(i, &fixed)?;
             if again.status == "ok" {
                 // The per-class scores stay: they are what the choice was made from.
-                let scores = std::mem::take(&mut r.scores);
+                let (scores, photometric) = (std::mem::take(&mut r.scores), std::mem::take(&mut r.photometric));
                 let spent = r.time_ms;
-                *r = FrameReport { scores, time_ms: spent + again.time_ms, ..again };
+                *r = FrameReport { scores, photometric, time_ms: spent + again.time_ms, ..again };
             }
         }
     }

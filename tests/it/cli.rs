@@ -357,13 +357,28 @@ fn the_quick_sweep_prints_a_front_and_draws_it() {
     assert!(!front.is_empty(), "a Pareto front: {out}");
     let v: serde_json::Value = serde_json::from_str(&fs::read_to_string(&json).unwrap()).unwrap();
     let sets: std::collections::BTreeSet<&str> = v["rows"].as_array().unwrap().iter().map(|r| r["set"].as_str().unwrap()).collect();
-    assert_eq!(sets.into_iter().collect::<Vec<_>>(), ["chess-pawn", "graf", "middlebury-art", "middlebury-teddy", "synthetic"]);
+    assert_eq!(sets.into_iter().collect::<Vec<_>>(), ["chess-pawn", "graf", "middlebury-art", "middlebury-teddy", "synthetic", "synthetic-curve", "synthetic-slant"]);
     assert_eq!(v["summary"].as_array().unwrap().len(), 9);
-    // The presets register the synthetic capture within a tenth of a pixel.
-    for r in v["rows"].as_array().unwrap().iter().filter(|r| r["set"] == "synthetic" && !r["config"].as_str().unwrap().contains('/')) {
-        assert!(r["registered"] == r["frames"] && r["error_px"].as_f64().unwrap() < 0.1, "{r}");
+    let error = |set: &str, config: &str| {
+        let r = v["rows"].as_array().unwrap().iter().find(|r| r["set"] == set && r["config"] == config).unwrap();
+        assert_eq!(r["registered"], r["frames"], "{r}");
+        r["error_px"].as_f64().unwrap()
+    };
+    // The presets register the synthetic capture within a tenth of a pixel; on the slanted
+    // surface (an exact affine map, floor 0) `accurate` fits the slant, within 0.05 px, where
+    // the features alone choose a shift (0.25 px off); on the curved one all are within 0.05
+    // px of the affine floor.
+    for p in ["fast", "balanced", "accurate"] {
+        assert!(error("synthetic", p) < 0.1, "{p}");
     }
+    let floor = |set: &str| v["sets"].as_array().unwrap().iter().find(|s| s["name"] == set).unwrap()["floor_px"].as_f64().unwrap();
+    assert!(floor("synthetic-slant") < 1e-6 && floor("synthetic-curve") > 0.02);
+    assert!(error("synthetic-slant", "accurate") < 0.05 && error("synthetic-slant", "fast") > 0.15, "{} {}", error("synthetic-slant", "accurate"), error("synthetic-slant", "fast"));
+    assert!(error("synthetic-curve", "accurate") < floor("synthetic-curve") + 0.05);
     assert!(fs::read_to_string(&svg).unwrap().starts_with("<svg"));
+    // --sets names the sets; one that names none is refused before any work.
+    let o = Command::new(env!("CARGO_BIN_EXE_aperture")).args(["bench", "--quick", "--no-opencv", "--sets", "nothing"]).env("XDG_CACHE_HOME", dir.path()).output().unwrap();
+    assert_error(&o, &["--sets nothing", "synthetic-slant"]);
 }
 
 #[test]

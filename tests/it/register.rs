@@ -7,7 +7,7 @@ use glam::DMat3;
 use painted_aperture::geometry::{corner_error, ModelClass, Transform};
 use painted_aperture::register::{register, ModelChoice, Preset, Region, Report, Settings};
 use painted_aperture::session::{FrameEntry, Mode, Session, SessionWriter};
-use painted_aperture::synthetic::Scene;
+use painted_aperture::synthetic::{Scene, Surface};
 
 use super::util::{chess, data, Synthetic};
 
@@ -50,6 +50,39 @@ fn synthetic_planes_to_a_tenth_of_a_pixel() {
         eprintln!("plane {k}: median {:.3} px, worst {worst:.3} px; translation {}/{}", median(&e), count(ModelClass::Translation), e.len());
         assert!(median(&e) <= 0.1 && worst <= 0.3, "plane {k}: median {} worst {worst}", median(&e));
     }
+}
+
+#[test]
+fn accurate_fits_a_slant_the_features_miss_and_keeps_a_shift_where_there_is_none() {
+    // A low-texture plane slanted in X and Y: the exact map is affine, a shift is off by up to
+    // a pixel across the region. The features' GRIC cannot see that at their noise level; the
+    // photometric residual can.
+    let scene = Scene::surface(5, (480, 360), 2, &[(0.06, 6)], Surface { depth: 4.0, slope: [0.5, 0.3], bend: 0.0 });
+    let s = Synthetic::new(scene);
+    let focus = Region { x: 150, y: 110, w: 180, h: 140 };
+    let truth_error = |report: &Report| -> Vec<f64> {
+        let pts: Vec<(f64, f64)> = (0..10).flat_map(|j| (0..10).map(move |i| (151.5 + 18.0 * i as f64, 111.5 + 14.0 * j as f64))).collect();
+        report.frames.iter().enumerate().map(|(i, f)| {
+            let m = Transform::from_row_major(ModelClass::Homography, f.matrix.unwrap_or_else(|| panic!("frame {i}: {:?}", f.error)));
+            pts.iter().map(|&(x, y)| {
+                let q = s.scene.frame_point(i, x, y);
+                (m.apply(glam::DVec2::from_array(q)).unwrap() - glam::DVec2::new(x, y)).length()
+            }).sum::<f64>() / pts.len() as f64
+        }).collect()
+    };
+    let run = |p| register(&s.session, focus, &Settings::preset(p, ModelChoice::Auto, 1), |_, _| {}).unwrap();
+    let (balanced, accurate) = (run(Preset::Balanced), run(Preset::Accurate));
+    let (eb, ea) = (median(&truth_error(&balanced)), median(&truth_error(&accurate)));
+    let models = |r: &Report| r.frames.iter().map(|f| f.model.unwrap()).collect::<std::collections::BTreeSet<_>>();
+    eprintln!("slant: balanced {eb:.3} px {:?}, accurate {ea:.3} px {:?}", models(&balanced), models(&accurate));
+    assert!(ea <= 0.05 && eb >= 3.0 * ea, "balanced {eb}, accurate {ea}");
+    assert!(models(&accurate).iter().all(|&m| m == ModelClass::Affine || m == ModelClass::Homography));
+    assert!(accurate.frames.iter().all(|f| f.photometric.len() >= 3), "scored classes in the report");
+    // On a fronto-parallel plane the residual asks for no more than a shift.
+    let fronto = synthetic();
+    let [x, y, w, h] = fronto.scene.plane_region(1, 120, 90).unwrap();
+    let report = register(&fronto.session, Region { x: x as u32, y: y as u32, w: w as u32, h: h as u32 }, &Settings::preset(Preset::Accurate, ModelChoice::Auto, 1), |_, _| {}).unwrap();
+    assert!(report.frames.iter().all(|f| f.model == Some(ModelClass::Translation)), "{:?}", report.frames.iter().map(|f| f.model).collect::<Vec<_>>());
 }
 
 /// A one-frame session: `detail` and `frame` as they are.
