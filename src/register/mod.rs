@@ -568,11 +568,15 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
     if settings.by_residual && settings.model == ModelChoice::Auto {
         // A class richer than the fit's that moves the inliers farther from their matches is
         // fitting something else than their surface (a depth edge in the region: on
-        // Middlebury Art the residual's affine map was 0.96 px off, the translation 0.52).
+        // Middlebury Art the residual's affine map was 0.96 px off, the translation 0.52, and
+        // it moved the inliers' RMS from 0.81 to 1.18 px).
         let spread = |m: &DMat3| (inlier_pairs.iter().map(|(q, p)| Transform { class: ModelClass::Homography, m: *m }.apply(*q).map_or(f64::INFINITY, |r| (r - *p).length_squared())).sum::<f64>() / inlier_pairs.len().max(1) as f64).sqrt();
         let base = spread(&registered.to_ref);
         let mut scored = by_residual(reference, &pyramid, offset, registered.to_ref, settings);
-        scored.retain(|(c, m, _)| c.params() <= registered.class.params() || spread(m) <= base);
+        // Within the RMS's own sampling error (about 1 / sqrt(n) of it over n inliers): on the
+        // synthetic slant the right class moves it by 1-2%, on Art the wrong one by 45%.
+        let allowed = base * (1.0 + 1.0 / (inlier_pairs.len().max(1) as f64).sqrt());
+        scored.retain(|(c, m, _)| c.params() <= registered.class.params() || spread(m) <= allowed);
         // The best class, when it is another, aligned to convergence from where its scoring
         // ended.
         if let Some(&(class, m, _)) = scored.iter().min_by(|a, b| a.2.total_cmp(&b.2)).filter(|b| b.0 != registered.class) {

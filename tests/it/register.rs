@@ -213,11 +213,16 @@ fn auto_fits_one_class_to_the_capture() {
     let report = register(&s, focus, &Settings::preset(Preset::Accurate, ModelChoice::Auto, 1), |_, _| {}).unwrap();
     let models: std::collections::BTreeSet<_> = report.frames.iter().map(|f| f.model).collect();
     assert_eq!(models.len(), 1, "{models:?}");
+    // Where each frame sees the region's centre: linear in the gantry position for one
+    // surface, whichever class maps it.
+    let centre = glam::DVec2::new(560.0 + 140.0, 300.0 + 100.0);
+    let scale = s.detail_size().0 as f64 / s.frame_size().0 as f64; // frame pixels to detail pixels
     let mut rows = Vec::new();
     for (entry, f) in s.frames().iter().zip(&report.frames) {
         let parts: Vec<&str> = entry.source.as_deref().unwrap().split('_').collect();
-        let m = f.matrix.unwrap();
-        rows.push(([1.0, parts[3].parse().unwrap(), parts[4].parse().unwrap()], [m[2], m[5]]));
+        let m = Transform::from_row_major(ModelClass::Homography, f.matrix.unwrap());
+        let seen = m.inverse().unwrap().apply(centre).unwrap() * scale;
+        rows.push(([1.0, parts[3].parse().unwrap(), parts[4].parse().unwrap()], seen.to_array()));
     }
     let resid = linear_residuals(&rows);
     let rms = (resid.iter().map(|r| r * r).sum::<f64>() / resid.len() as f64).sqrt();
