@@ -574,7 +574,8 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
         let base = spread(&registered.to_ref);
         let mut scored = by_residual(reference, &pyramid, offset, registered.to_ref, settings);
         // Within the RMS's own sampling error (about 1 / sqrt(n) of it over n inliers): on the
-        // synthetic slant the right class moves it by 1-2%, on Art the wrong one by 45%.
+        // synthetic slant the right class moves it by 1-2%, on Art the wrong one by 45%. (The
+        // featureless path has no inliers: no say.)
         let allowed = base * (1.0 + 1.0 / (inlier_pairs.len().max(1) as f64).sqrt());
         scored.retain(|(c, m, _)| c.params() <= registered.class.params() || spread(m) <= allowed);
         // The best class, when it is another, aligned to convergence from where its scoring
