@@ -66,6 +66,22 @@ impl ScenePlane {
     }
 }
 
+/// `n` pattern waves up to `kmax` cycles per world unit: frequencies log-uniform from 1/50 of
+/// it, amplitudes falling as 1/sqrt(f) (a natural-image-like spectrum, so every pyramid level
+/// keeps some texture) and summing to `amp`.
+fn waves(rng: &mut ChaCha8Rng, kmax: f64, n: usize, amp: f64) -> Vec<[f64; 4]> {
+    let mut waves: Vec<[f64; 4]> = (0..n)
+        .map(|_| {
+            let k = kmax * (0.02f64.ln() * rng.random::<f64>()).exp();
+            let a = std::f64::consts::TAU * rng.random::<f64>();
+            [k * a.cos(), k * a.sin(), std::f64::consts::TAU * rng.random::<f64>(), (kmax / k).sqrt()]
+        })
+        .collect();
+    let total: f64 = waves.iter().map(|w| w[3]).sum();
+    waves.iter_mut().for_each(|w| w[3] *= amp / total);
+    waves
+}
+
 /// A surface of [`Scene::surface`]: `Z = depth + slope . (X, Y) + bend X^2` (world units).
 #[derive(Debug, Clone, Copy)]
 pub struct Surface {
@@ -107,21 +123,9 @@ impl Scene {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let focal = detail_size.0 as f64;
         let frame_focal = focal / scale as f64;
-        // Frequencies log-uniform from 1/50 of the highest (0.3 cycles per frame pixel at the
-        // plane's depth) up to it, amplitudes falling as 1/sqrt(f): a natural-image-like
-        // spectrum, so every pyramid level keeps some texture. Amplitudes sum to `amp`.
+        // The finest texture: 0.3 cycles per frame pixel at the plane's depth.
         let mut plane = |depth: f64, rect, base, tint, n: usize, amp: f64| {
-            let kmax = 0.3 * frame_focal / depth;
-            let mut waves: Vec<[f64; 4]> = (0..n)
-                .map(|_| {
-                    let k = kmax * (0.02f64.ln() * rng.random::<f64>()).exp();
-                    let a = std::f64::consts::TAU * rng.random::<f64>();
-                    [k * a.cos(), k * a.sin(), std::f64::consts::TAU * rng.random::<f64>(), (kmax / k).sqrt()]
-                })
-                .collect();
-            let total: f64 = waves.iter().map(|w| w[3]).sum();
-            waves.iter_mut().for_each(|w| w[3] *= amp / total);
-            ScenePlane { depth, rect, base, tint, waves, slope: [0.0; 2], bend: 0.0 }
+            ScenePlane { depth, rect, base, tint, waves: waves(&mut rng, 0.3 * frame_focal / depth, n, amp), slope: [0.0; 2], bend: 0.0 }
         };
         let planes = vec![
             plane(2.5, Some([-0.9, -0.2, -0.3, 0.55]), [205.0, 195.0, 180.0], [0.6, 0.6, 0.6], 12, 18.0),
@@ -145,18 +149,10 @@ impl Scene {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED);
         let Surface { depth, slope, bend } = shape;
         let flat = ScenePlane { depth, rect: None, base: [180.0, 170.0, 155.0], tint: [0.7, 0.7, 0.7], waves: Vec::new(), slope, bend };
-        let half = [0, 1].map(|k| [detail_size.0, detail_size.1][k] as f64 / 2.0 / scene.focal);
-        let near = (0..81).filter_map(|i| flat.meet([0.0; 2], half[0] * ((i % 9) as f64 / 4.0 - 1.0), half[1] * ((i / 9) as f64 / 4.0 - 1.0))).fold(depth, f64::min);
-        let kmax = 0.3 * scene.focal / scale as f64 / near;
-        let mut waves: Vec<[f64; 4]> = (0..14)
-            .map(|_| {
-                let k = kmax * (0.02f64.ln() * rng.random::<f64>()).exp();
-                let a = std::f64::consts::TAU * rng.random::<f64>();
-                [k * a.cos(), k * a.sin(), std::f64::consts::TAU * rng.random::<f64>(), (kmax / k).sqrt()]
-            })
-            .collect();
-        let total: f64 = waves.iter().map(|w| w[3]).sum();
-        waves.iter_mut().for_each(|w| w[3] *= 30.0 / total);
+        // Its nearest point the detail camera sees, on a 9x9 grid of rays over the view.
+        let (hx, hy) = (detail_size.0 as f64 / 2.0 / scene.focal, detail_size.1 as f64 / 2.0 / scene.focal);
+        let near = (0..81).filter_map(|i| flat.meet([0.0; 2], hx * ((i % 9) as f64 / 4.0 - 1.0), hy * ((i / 9) as f64 / 4.0 - 1.0))).fold(depth, f64::min);
+        let waves = waves(&mut rng, 0.3 * scene.focal / scale as f64 / near, 14, 30.0);
         scene.planes = vec![ScenePlane { waves, ..flat }];
         scene
     }

@@ -134,6 +134,11 @@ pub(crate) fn timed(reference: &Reference, frames: &[Gray], settings: &Settings,
     (times[times.len() / 2], found.into_iter().map(|m| m.map(|m| DMat3::from_cols_array(&m).transpose())).collect())
 }
 
+/// The first `n` frames of `session`, grey.
+pub(crate) fn gray_frames(session: &Session, n: usize) -> Result<Vec<Gray>, SessionError> {
+    (0..n).map(|i| session.load_frame(i).map(|f| f.to_gray())).collect()
+}
+
 /// The median and the largest of `v` (NaN when empty).
 pub(crate) fn median_worst(mut v: Vec<f64>) -> (f64, f64) {
     v.sort_by(f64::total_cmp);
@@ -144,7 +149,7 @@ pub(crate) fn median_worst(mut v: Vec<f64>) -> (f64, f64) {
 /// the frames and prepares the reference: the baseline an instruction count subtracts.
 pub fn run(scene: &Scene, session: &Session, presets: &[Preset], repeat: usize, register: bool) -> Result<Vec<PresetResult>, SessionError> {
     let focus = focus(scene);
-    let frames: Vec<_> = (0..session.len()).map(|i| session.load_frame(i).map(|f| f.to_gray())).collect::<Result<_, _>>()?;
+    let frames = gray_frames(session, session.len())?;
     let detail = session.load_detail()?.to_gray();
     let mut out = Vec::new();
     for &p in presets {
@@ -188,7 +193,7 @@ pub struct SessionResult {
 
 /// Runs `presets` on `focus` of a user's `session`, `repeat` times each.
 pub fn run_session(session: &Session, focus: Region, presets: &[Preset], repeat: usize) -> Result<Vec<SessionResult>, SessionError> {
-    let frames: Vec<Gray> = (0..session.len()).map(|i| session.load_frame(i).map(|f| f.to_gray())).collect::<Result<_, _>>()?;
+    let frames = gray_frames(session, session.len())?;
     let detail = session.load_detail()?.to_gray();
     let small = resize(&detail, session.frame_size().0, session.frame_size().1, Filter::Area);
     let to_detail = scaling(session.frame_size(), session.detail_size());

@@ -13,7 +13,7 @@ use serde::Serialize;
 
 use super::data::{errors, floor, DataSet, Truth};
 use crate::geometry::ModelClass;
-use crate::raster::{resize, Filter, Gray};
+use crate::raster::{resize, Filter};
 use crate::register::{scaling, ModelChoice, Preset, Reference, Settings};
 use crate::session::SessionError;
 
@@ -138,7 +138,7 @@ pub fn sweep(sets: &[DataSet], configs: &[Config], external: &[External], max_fr
     for set in sets {
         let s = &set.session;
         let n = s.len().min(max_frames);
-        let frames: Vec<Gray> = (0..n).map(|i| s.load_frame(i).map(|f| f.to_gray())).collect::<Result<_, _>>()?;
+        let frames = super::gray_frames(s, n)?;
         let detail = s.load_detail()?.to_gray();
         let small = resize(&detail, s.frame_size().0, s.frame_size().1, Filter::Area);
         let to_detail = scaling(s.frame_size(), s.detail_size());

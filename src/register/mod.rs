@@ -29,7 +29,7 @@ use serde::Serialize;
 use crate::align::{self, DirectAlign};
 use crate::estimate::{self, Ransac};
 use crate::features::{self, BoxSums, Detector, Feature, Matcher, PATCH_RADIUS};
-use crate::geometry::{corner_error, ModelClass, Transform};
+use crate::geometry::{corner_error, residuals, ModelClass, Transform};
 use crate::raster::{resize, Filter, Gray, Pyramid};
 use crate::session::{Session, SessionError};
 
@@ -494,12 +494,12 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
 
     // The feature fit's inliers (frame, reference): the features' say on a class the
     // residual prefers.
-    let mut inlier_pairs: Vec<(DVec2, DVec2)> = Vec::new();
+    let (mut inlier_src, mut inlier_dst): (Vec<DVec2>, Vec<DVec2>) = (Vec::new(), Vec::new());
     let mut registered = match feature_fit {
         Ok((est, scores)) => {
             let class = est.transform.class;
             let inliers = est.inliers.len();
-            inlier_pairs = est.inliers.iter().map(|&i| (src[i], dst[i])).collect();
+            (inlier_src, inlier_dst) = est.inliers.iter().map(|&i| (src[i], dst[i])).unzip();
             let rms = Some(est.rms);
             let init = to_crop * est.transform.inverse().ok_or(Failure { kind: FailureKind::Inconsistent, detail: "feature fit is singular".into() })?.m;
             // Refine. Keep the feature fit only when refinement fails, or both moves the region
@@ -570,13 +570,14 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
         // fitting something else than their surface (a depth edge in the region: on
         // Middlebury Art the residual's affine map was 0.96 px off, the translation 0.52, and
         // it moved the inliers' RMS from 0.81 to 1.18 px).
-        let spread = |m: &DMat3| (inlier_pairs.iter().map(|(q, p)| Transform { class: ModelClass::Homography, m: *m }.apply(*q).map_or(f64::INFINITY, |r| (r - *p).length_squared())).sum::<f64>() / inlier_pairs.len().max(1) as f64).sqrt();
+        let n = inlier_src.len().max(1) as f64;
+        let spread = |m: &DMat3| (residuals(m, &inlier_src, &inlier_dst).map(|r| r * r).sum::<f64>() / n).sqrt();
         let base = spread(&registered.to_ref);
         let mut scored = by_residual(reference, &pyramid, offset, registered.to_ref, settings);
         // Within the RMS's own sampling error (about 1 / sqrt(n) of it over n inliers): on the
         // synthetic slant the right class moves it by 1-2%, on Art the wrong one by 45%. (The
         // featureless path has no inliers: no say.)
-        let allowed = base * (1.0 + 1.0 / (inlier_pairs.len().max(1) as f64).sqrt());
+        let allowed = base * (1.0 + 1.0 / n.sqrt());
         scored.retain(|(c, m, _)| c.params() <= registered.class.params() || spread(m) <= allowed);
         // The best class, when it is another, aligned to convergence from where its scoring
         // ended.
@@ -618,8 +619,8 @@ fn by_residual(reference: &Reference, pyramid: &Pyramid<1>, offset: DMat3, to_re
     let mut last = offset.inverse() * to_ref.inverse(); // reference to crop
     let mut out: Vec<(ModelClass, DMat3, f64)> = Vec::new();
     for class in ModelClass::ALL {
-        let best = out.iter().map(|o| o.2).fold(f64::INFINITY, f64::min);
-        if class == ModelClass::Homography && out.last().is_none_or(|o| o.0 != ModelClass::Affine || o.2 > best) {
+        let affine_won = || out.last().is_some_and(|a| a.0 == ModelClass::Affine && out.iter().all(|o| o.2 >= a.2));
+        if class == ModelClass::Homography && !affine_won() {
             break;
         }
         let warp = Transform { class: ModelClass::Homography, m: last };
