@@ -228,6 +228,12 @@ struct RenderArgs {
     /// Write N images (2 to 64) refocused from far to near instead (OUT-01, OUT-02, ...).
     #[arg(long, value_name = "N")]
     focus_stack: Option<usize>,
+    /// How the aperture between the frames is filled: `none`, each frame is one point of it
+    /// (few frames leave shifted copies of the background); `spread`, each frame fills its
+    /// share of the aperture, moved by each pixel's depth (a smooth blur from few frames,
+    /// and a drawn --bokeh shape filled; costs a depth sweep).
+    #[arg(long, value_enum, default_value_t = ReconstructArg::None)]
+    reconstruct: ReconstructArg,
     /// Render a session whose capture or import stopped before the end.
     #[arg(long)]
     allow_incomplete: bool,
@@ -338,6 +344,12 @@ enum PaceArg {
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
+enum ReconstructArg {
+    None,
+    Spread,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
 enum MatteArg {
     Seed,
     Stack,
@@ -383,6 +395,7 @@ fn render_cmd(a: RenderArgs) -> Result<(), Box<dyn std::error::Error>> {
         matte: compose::Matte { kind: match a.matte { MatteArg::Seed => compose::MatteKind::Seed, MatteArg::Stack => compose::MatteKind::Stack }, ..Default::default() },
         register: a.fit.settings(),
         focus_stack: a.focus_stack,
+        reconstruct: match a.reconstruct { ReconstructArg::None => render::Reconstruct::None, ReconstructArg::Spread => render::Reconstruct::Spread },
     };
     // The numbers first (the mask is read only once they are right), then the mask.
     settings.check(s.detail_size(), s.frame_size())?;

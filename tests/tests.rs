@@ -20,6 +20,7 @@ mod it {
     pub mod device_camera;
     pub mod kernels;
     pub mod register;
+    pub mod reconstruct;
     pub mod render;
     pub mod safety;
     pub mod session;

@@ -12,10 +12,12 @@
 //! row span, Q8 bilinear weights. A row of an affine map is one span; a homography's rows are
 //! cut into spans of [`PROJECTIVE_SPAN`] outputs, exact at both ends and linear between.
 
+pub mod reconstruct;
 pub mod weights;
 
 use glam::{DMat3, DVec3};
 
+pub use reconstruct::{Cells, Fineness, Parallax, Spread, Sweep, SWEEP};
 pub use weights::{Aperture, ApertureError, Shape, Weights};
 
 use crate::kernels::{self, Span, WarpRow, WARP_COORD_BITS, WARP_FRAC_BITS, WARP_WEIGHT_TOTAL};

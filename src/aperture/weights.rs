@@ -223,7 +223,7 @@ impl Aperture {
     }
 }
 
-fn dist2(p: [f64; 2], x: f64, y: f64) -> f64 {
+pub(super) fn dist2(p: [f64; 2], x: f64, y: f64) -> f64 {
     (p[0] - x) * (p[0] - x) + (p[1] - y) * (p[1] - y)
 }
 

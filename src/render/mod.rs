@@ -26,7 +26,7 @@ use glam::{DMat3, DVec3};
 pub use files::{render_to_files, Outputs};
 pub use report::{ApertureFrame, ApertureReport, FailedReport, PlaneReport, RenderReport, Timings};
 
-use crate::aperture::{Accumulator, Aperture, ApertureError, Blend};
+use crate::aperture::{Accumulator, Aperture, ApertureError, Blend, Cells, Fineness, Spread, Sweep, SWEEP};
 use crate::fsio::FsError;
 use crate::compose::{self, Matte, MatteKind};
 use crate::kernels::WARP_WEIGHT_TOTAL;
@@ -49,13 +49,37 @@ pub struct RenderSettings {
     pub register: Settings,
     /// Instead of one image, this many refocused images sweeping depth.
     pub focus_stack: Option<usize>,
+    /// How the aperture between the frames is filled.
+    pub reconstruct: Reconstruct,
+}
+
+/// How the aperture between the frames is filled ([`crate::aperture::reconstruct`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Reconstruct {
+    /// Each frame is one point of the aperture: the plain weighted average (few frames leave
+    /// shifted copies of what is out of focus).
+    #[default]
+    None,
+    /// Each frame fills its cell of the aperture, moved by each pixel's parallax (from a
+    /// depth sweep): a smooth blur from few frames.
+    Spread,
+}
+
+impl Reconstruct {
+    /// The name in reports and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Reconstruct::None => "none",
+            Reconstruct::Spread => "spread",
+        }
+    }
 }
 
 impl RenderSettings {
     /// One plane in focus at `focus`, registered with `register`: every frame in the
     /// aperture, the default (`stack`) matte, one image.
     pub fn new(focus: Region, register: Settings) -> Self {
-        RenderSettings { focus, planes: Vec::new(), aperture: Aperture::default(), matte: Matte::default(), register, focus_stack: None }
+        RenderSettings { focus, planes: Vec::new(), aperture: Aperture::default(), matte: Matte::default(), register, focus_stack: None, reconstruct: Reconstruct::None }
     }
 }
 
@@ -337,15 +361,41 @@ impl Registered<'_> {
         let weights = settings.aperture.weights(&positions)?;
         let quantized = weights.quantized(WARP_WEIGHT_TOTAL);
         let inverse_to_ref = |m: &DMat3| (to_ref * *m).inverse();
+        // The focal plane's map of a frame with its parallax scaled by `a`: the map of the plane
+        // at `a` times the focal plane's inverse depth, reference pixels to frame pixels.
+        let scaled = |m: DMat3, a: f64| inverse_to_ref(&(to_detail + (m - to_detail) * a));
+        let first = matrices(0);
         // A focus stack's parallax scales, 0 (the detail's viewpoint) to 2.
         let scales: Option<Vec<f64>> = settings.focus_stack.map(|n| (0..n).map(|k| 2.0 * k as f64 / (n - 1) as f64).collect());
         let jobs: Vec<Maps> = match &scales {
-            Some(scales) => {
-                let first = matrices(0);
-                scales.iter().map(|&a| first.iter().map(|m| m.map(|m| inverse_to_ref(&(to_detail + (m - to_detail) * a)))).collect()).collect()
-            }
+            Some(scales) => scales.iter().map(|&a| first.iter().map(|m| m.map(|m| scaled(m, a))).collect()).collect(),
             None => (0..regions.len()).map(|p| matrices(p).iter().map(|m| m.map(|m| inverse_to_ref(&m))).collect()).collect(),
         };
+
+        // Reconstruction's depth sweep: one more pass over the frames, at half resolution.
+        let t = Instant::now();
+        let spread = match settings.reconstruct {
+            Reconstruct::None => None,
+            Reconstruct::Spread => {
+                let mut sweep = Sweep::new(&reference, (fw, fh));
+                for (i, m) in first.iter().enumerate() {
+                    if let Some(m) = m.filter(|_| quantized[i] > 0) {
+                        sweep.add(&*session.frame(i)?, &SWEEP.map(|a| scaled(m, a)), quantized[i]);
+                    }
+                    progress("depth", i + 1, session.len());
+                }
+                let parallax = sweep.finish();
+                // The parallax scale each image is focused at: a stack's own, the focal plane's 1,
+                // another plane's the median over its region.
+                let focus: Vec<f64> = scales.clone().unwrap_or_else(|| {
+                    let (sx, sy) = (fw as f64 / dw as f64, fh as f64 / dh as f64);
+                    let at = |v: u32, s: f64| (v as f64 * s) as usize;
+                    regions.iter().enumerate().map(|(p, r)| if p == 0 { 1.0 } else { parallax.median((at(r.x, sx), at(r.y, sy), at(r.x + r.w, sx), at(r.y + r.h, sy))) }).collect()
+                });
+                Some((parallax, Cells::new(&settings.aperture.shape, &positions, &weights, Fineness::RENDER), focus))
+            }
+        };
+        let depth = if spread.is_some() { t.elapsed() } else { Duration::ZERO };
 
         // Pass 2, one image at a time: the planes of one image share a pass over the frames
         // and are combined; each depth of a focus stack takes its own pass, and its image goes
@@ -357,7 +407,13 @@ impl Registered<'_> {
         let mut in_focus = 0.0;
         for (g, group) in groups.iter().enumerate() {
             let t = Instant::now();
-            let mut accs: Vec<Accumulator> = group.iter().map(|_| Accumulator::new(fw, fh)).collect();
+            let mut accs: Vec<Blender> = group
+                .iter()
+                .map(|&j| match &spread {
+                    Some((parallax, cells, focus)) => Blender::Spread(Spread::new(parallax, focus[j], cells, fw as f64 / dw as f64)),
+                    None => Blender::Plain(Accumulator::new(fw, fh)),
+                })
+                .collect();
             for i in 0..session.len() {
                 if quantized[i] == 0 || group.iter().all(|&j| jobs[j][i].is_none()) {
                     continue;
@@ -365,7 +421,7 @@ impl Registered<'_> {
                 let frame = session.frame(i)?;
                 for (acc, &j) in accs.iter_mut().zip(group) {
                     if let Some(map) = &jobs[j][i] {
-                        acc.add(&frame, map, quantized[i]);
+                        acc.add(&frame, map, i, quantized[i]);
                     }
                 }
                 progress("blend", g * session.len() + i + 1, groups.len() * session.len());
@@ -400,7 +456,7 @@ impl Registered<'_> {
         let (blend, matte) = last.expect("at least one image");
 
         let ms = |d: Duration| d.as_secs_f64() * 1e3;
-        let report = RenderReport::new(
+        let mut report = RenderReport::new(
             Size { width: dw, height: dh },
             &regions,
             reports,
@@ -408,9 +464,34 @@ impl Registered<'_> {
             settings.matte,
             (in_focus, uncovered),
             scales,
-            Timings { load: ms(loaded), register: ms(registered), warp: ms(warped), compose: ms(composed), total: ms(started.elapsed()) },
+            Timings { load: ms(loaded), register: ms(registered), depth: ms(depth), warp: ms(warped), compose: ms(composed), total: ms(started.elapsed()) },
         );
+        report.reconstruct = settings.reconstruct.name();
         Ok((blend, matte, report))
+    }
+}
+
+/// One image's accumulation: plain, or reconstructing.
+enum Blender<'a> {
+    Plain(Accumulator),
+    Spread(Spread<'a>),
+}
+
+impl Blender<'_> {
+    /// Adds frame `i`, `map` its map (reference pixels to frame pixels), with its quantized
+    /// `weight` (the spread takes the cells' exact shares).
+    fn add(&mut self, frame: &Rgb, map: &DMat3, i: usize, weight: u16) {
+        match self {
+            Blender::Plain(acc) => acc.add(frame, map, weight),
+            Blender::Spread(acc) => acc.add(frame, map, i),
+        }
+    }
+
+    fn finish(&self, fallback: &Rgb) -> Blend {
+        match self {
+            Blender::Plain(acc) => acc.finish(fallback),
+            Blender::Spread(acc) => acc.finish(fallback),
+        }
     }
 }
 

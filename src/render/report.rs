@@ -75,6 +75,8 @@ pub struct Timings {
     pub load: f64,
     /// Registration (with frame decoding).
     pub register: f64,
+    /// The depth sweep of `--reconstruct` (with frame decoding; 0 without).
+    pub depth: f64,
     /// Warp and accumulate (with frame decoding).
     pub warp: f64,
     /// Upsample, matte and composite.
@@ -110,6 +112,9 @@ pub struct RenderReport {
     pub uncovered_px: usize,
     /// The focus stack's parallax scales, far (0: infinity) to near; null for one image.
     pub focus_stack: Option<Vec<f64>>,
+    /// How the aperture between the frames was filled: `none` (each frame is a point of it)
+    /// or `spread` (each frame fills its cell).
+    pub reconstruct: &'static str,
     /// Stage timings.
     pub timings_ms: Timings,
 }
@@ -132,6 +137,7 @@ impl RenderReport {
             in_focus_share: measures.0,
             uncovered_px: measures.1,
             focus_stack,
+            reconstruct: "none",
             timings_ms,
         }
     }

@@ -305,10 +305,14 @@ fn render_writes_image_blend_matte_report_and_a_focus_stack() {
     assert_eq!((v["frames"].as_array().map(Vec::len), v["aperture"]["frames"].as_array().map(Vec::len)), (Some(24), Some(24)));
     assert_eq!((v["aperture"]["shape"].as_str(), v["matte"]["kind"].as_str()), (Some("hexagon"), Some("stack")));
     assert!(v["timings_ms"]["total"].as_f64().unwrap() > 0.0 && v["left_out"].as_array().unwrap().is_empty());
-    let o = aperture(&["render", chess, "--focus", "970,440,90,160", "--out", &p("s.png"), "--focus-stack", "3", "--matte", "seed", "--preset", "fast", "--quiet"]);
+    assert_eq!((v["reconstruct"].as_str(), v["timings_ms"]["depth"].as_f64()), (Some("none"), Some(0.0)));
+    // A focus stack, reconstructed: the depth sweep runs once for all its images.
+    let o = aperture(&["render", chess, "--focus", "970,440,90,160", "--out", &p("s.png"), "--focus-stack", "3", "--matte", "seed", "--preset", "fast", "--reconstruct", "spread", "--report", &p("s.json"), "--quiet"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let printed: Vec<String> = String::from_utf8_lossy(&o.stdout).lines().map(str::to_owned).collect();
     assert_eq!(printed, [p("s-01.png"), p("s-02.png"), p("s-03.png")]);
+    let v: serde_json::Value = serde_json::from_str(&fs::read_to_string(p("s.json")).unwrap()).unwrap();
+    assert!(v["reconstruct"] == "spread" && v["timings_ms"]["depth"].as_f64().unwrap() > 0.0, "{v}");
     assert!(printed.iter().all(|f| Path::new(f).exists()) && !Path::new(&p("s.png")).exists());
 }
 

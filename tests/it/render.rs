@@ -19,16 +19,16 @@ fn synthetic() -> &'static Synthetic {
     S.get_or_init(|| Synthetic::new(Scene::standard(3)))
 }
 
-fn settings(focus: Region) -> RenderSettings {
+pub(super) fn settings(focus: Region) -> RenderSettings {
     RenderSettings::new(focus, Settings::preset(Preset::Balanced, ModelChoice::Auto, 1))
 }
 
-fn region([x, y, w, h]: [usize; 4]) -> Region {
+pub(super) fn region([x, y, w, h]: [usize; 4]) -> Region {
     Region { x: x as u32, y: y as u32, w: w as u32, h: h as u32 }
 }
 
 /// PSNR (dB, 8-bit RGB) of `a` against `b` over the pixels where `mask` holds.
-fn psnr(a: &Rgb, b: &Rgb, mask: impl Fn(usize) -> bool) -> f64 {
+pub(super) fn psnr(a: &Rgb, b: &Rgb, mask: impl Fn(usize) -> bool) -> f64 {
     let (mut se, mut n) = (0.0, 0usize);
     for (i, (p, q)) in a.as_slice().chunks_exact(3).zip(b.as_slice().chunks_exact(3)).enumerate() {
         if mask(i) {
@@ -39,7 +39,7 @@ fn psnr(a: &Rgb, b: &Rgb, mask: impl Fn(usize) -> bool) -> f64 {
     10.0 * (255.0f64.powi(2) / (se / n as f64).max(1e-12)).log10()
 }
 
-fn iou(matte: &Gray, truth: impl Fn(usize) -> bool) -> f64 {
+pub(super) fn iou(matte: &Gray, truth: impl Fn(usize) -> bool) -> f64 {
     let (mut both, mut either) = (0, 0);
     for (i, &m) in matte.as_slice().iter().enumerate() {
         let (a, b) = (m >= 128, truth(i));
@@ -53,16 +53,23 @@ fn iou(matte: &Gray, truth: impl Fn(usize) -> bool) -> f64 {
 /// for plane `k` (f64 bilinear sampling, straight to detail pixels), weighted by the aperture
 /// of the true positions, each pixel the mean of the frames that see it.
 fn ideal(s: &Synthetic, k: usize) -> Rgb {
-    let scene = &s.scene;
+    let frames: Vec<Rgb> = (0..s.scene.offsets.len()).map(|i| s.session.load_frame(i).unwrap()).collect();
+    ideal_of(&s.scene, &frames, &Aperture::default(), k)
+}
+
+/// [`ideal`] of `frames`, the frames of `scene`, through `aperture`.
+pub(super) fn ideal_of(scene: &Scene, frames: &[Rgb], aperture: &Aperture, k: usize) -> Rgb {
     let positions: Vec<Option<[f64; 2]>> = (0..scene.offsets.len()).map(|i| Some(scene.aperture_position(i, k))).collect();
-    let w = Aperture::default().weights(&positions).unwrap().share;
-    let frames: Vec<Rgb> = (0..scene.offsets.len()).map(|i| s.session.load_frame(i).unwrap()).collect();
+    let w = aperture.weights(&positions).unwrap().share;
     let maps: Vec<DMat3> = (0..frames.len()).map(|i| DMat3::from_cols_array(&scene.frame_to_detail(i, k)).transpose().inverse()).collect();
     let (dw, dh) = scene.detail_size;
     let (fw, fh) = scene.frame_size();
     Rgb::from_fn(dw, dh, |x, y| {
         let (mut acc, mut total) = ([0.0; 3], 0.0);
         for ((f, m), &wi) in frames.iter().zip(&maps).zip(&w) {
+            if wi == 0.0 {
+                continue;
+            }
             let p = *m * DVec3::new(x as f64, y as f64, 1.0);
             if p.x < 0.0 || p.y < 0.0 || p.x > (fw - 1) as f64 || p.y > (fh - 1) as f64 {
                 continue;
@@ -130,7 +137,7 @@ fn chess_refocuses_on_the_front_and_the_back_rows() {
 
 /// Pixels of plane `k` at least `margin` pixels from any other plane (no frame sees an
 /// occluder's edge there): a summed-area count of other labels over each window.
-fn interior(labels: &[u8], w: usize, k: usize, margin: usize) -> Vec<bool> {
+pub(super) fn interior(labels: &[u8], w: usize, k: usize, margin: usize) -> Vec<bool> {
     let h = labels.len() / w;
     let mut sat = vec![0u32; (w + 1) * (h + 1)];
     for y in 0..h {
@@ -148,7 +155,7 @@ fn interior(labels: &[u8], w: usize, k: usize, margin: usize) -> Vec<bool> {
 }
 
 /// Mean squared gradient of grey where `mask` holds.
-fn masked_sharpness(img: &Rgb, mask: &[bool]) -> f64 {
+pub(super) fn masked_sharpness(img: &Rgb, mask: &[bool]) -> f64 {
     let g = img.to_gray();
     let w = g.width();
     let (mut sum, mut n) = (0.0, 0);
@@ -182,7 +189,7 @@ fn a_smaller_aperture_gives_a_sharper_background() {
 }
 
 /// `n` aperture positions filling a disc of radius `r` evenly (Vogel's sunflower spiral).
-fn sunflower(n: usize, r: f64) -> Vec<[f64; 2]> {
+pub(super) fn sunflower(n: usize, r: f64) -> Vec<[f64; 2]> {
     let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
     (0..n).map(|k| {
         let (rho, a) = (r * ((k as f64 + 0.5) / n as f64).sqrt(), golden * k as f64);

@@ -1,0 +1,494 @@
+//! Reconstruction between the aperture samples: each frame stands for its whole aperture cell,
+//! not for one point of it, so a few frames blur the background smoothly instead of leaving
+//! shifted copies of it (the ghosting of a plain average).
+//!
+//! The method is the wide reconstruction filter of Isaksen et al. 2000 with the plane +
+//! parallax model of Vaish et al. 2004. A translating camera moves a point whose parallax
+//! scale is `a` (0 at infinity, 1 on the focal plane) by `(a - 1) u` in a frame registered on
+//! the focal plane, `u` the frame's aperture position. So the view from any other position `u'`
+//! of the frame's cell is the registered frame moved by `(a - 1) (u' - u)`
+//! ([`Spread::add`] samples it so, over the cell), and the cells together are the drawn
+//! aperture: the bokeh of a point light is the shape, filled.
+//!
+//! The parallax scale of each pixel comes from a sweep ([`Sweep`]): the frames, at half
+//! resolution, aligned on each of [`SWEEP`]'s planes; per pixel, the plane on which they agree
+//! best with the reference over a 5x5 window. Where nothing varies (no texture), the plane
+//! nearest the focal plane is kept: spreading a flat area changes nothing and costs nothing.
+//!
+//! Occlusion is handled as the reference view sees it: each output pixel spreads by its own
+//! surface's parallax, so an in-focus pixel is a plain average (it takes one sample a frame),
+//! and a background pixel beside a foreground edge takes what each virtual view sees there.
+
+use std::borrow::Cow;
+
+use glam::{DMat3, DVec3};
+
+use super::weights::dist2;
+use super::{Accumulator, Blend, Shape, Weights};
+use crate::raster::{resize, Filter, Rgb};
+use crate::register::scaling;
+
+/// The parallax scales the sweep tries: infinity (0) to a third of the focal distance (3).
+pub const SWEEP: [f64; 13] = [0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5, 2.75, 3.0];
+
+/// How finely the cells are sampled.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fineness {
+    /// Largest spacing of the samples of a cell, output pixels: each sample is read from the
+    /// frame's pyramid level as coarse as that spacing, so they overlap into a continuous
+    /// blur.
+    pub spacing: f64,
+    /// Finest sampling grid over the aperture, `2^max_level` points a side (the cost a pixel
+    /// is at most about `0.8 * 4^max_level` samples).
+    pub max_level: u32,
+}
+
+impl Fineness {
+    /// The render's: samples at most 2 pixels apart, up to 32 a side of the aperture.
+    pub const RENDER: Fineness = Fineness { spacing: 1.0, max_level: 5 };
+}
+
+/// Per reference pixel, the parallax scale of the surface it shows (0 at infinity, 1 on the
+/// focal plane).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Parallax {
+    /// Width in reference pixels.
+    pub width: usize,
+    /// Height.
+    pub height: usize,
+    /// The scales, row-major.
+    pub scale: Vec<f32>,
+}
+
+impl Parallax {
+    /// Median scale over the reference pixels `[x0, x1) x [y0, y1)` (clamped to the image; 1
+    /// for an empty box): the plane a region shows.
+    pub fn median(&self, (x0, y0, x1, y1): (usize, usize, usize, usize)) -> f64 {
+        let (x1, y1) = (x1.min(self.width), y1.min(self.height));
+        let mut v: Vec<f32> = (y0.min(y1)..y1).flat_map(|y| self.scale[y * self.width + x0.min(x1)..y * self.width + x1].iter().copied()).collect();
+        if v.is_empty() {
+            return 1.0;
+        }
+        v.sort_by(f32::total_cmp);
+        v[v.len() / 2] as f64
+    }
+}
+
+/// The depth sweep: frames accumulated at half resolution on each plane of [`SWEEP`].
+#[derive(Debug)]
+pub struct Sweep {
+    accs: Vec<Accumulator>,
+    /// The reference at half resolution.
+    reference: Rgb,
+    /// Reference pixels to half-resolution reference pixels, and frame pixels likewise.
+    to_half: DMat3,
+    frame_to_half: DMat3,
+    full: (usize, usize),
+}
+
+impl Sweep {
+    /// A sweep against `reference` (the detail at frame resolution), for frames of
+    /// `frame_size`.
+    pub fn new(reference: &Rgb, frame_size: (usize, usize)) -> Sweep {
+        let full = (reference.width(), reference.height());
+        let half = (full.0.div_ceil(2).max(1), full.1.div_ceil(2).max(1));
+        let frame_half = (frame_size.0.div_ceil(2).max(1), frame_size.1.div_ceil(2).max(1));
+        Sweep {
+            accs: SWEEP.iter().map(|_| Accumulator::new(half.0, half.1)).collect(),
+            reference: resize(reference, half.0, half.1, Filter::Area),
+            to_half: scaling(full, half),
+            frame_to_half: scaling(frame_size, frame_half),
+            full,
+        }
+    }
+
+    /// Adds `frame` with `weight`, `maps[j]` its map (reference pixels to frame pixels) for
+    /// the plane `SWEEP[j]`.
+    ///
+    /// # Panics
+    /// As [`Accumulator::add`], or when `maps` is not one a plane.
+    pub fn add(&mut self, frame: &Rgb, maps: &[DMat3], weight: u16) {
+        assert_eq!(maps.len(), SWEEP.len(), "a map a plane");
+        let small = resize(frame, frame.width().div_ceil(2).max(1), frame.height().div_ceil(2).max(1), Filter::Area);
+        let from_half = self.to_half.inverse();
+        for (acc, m) in self.accs.iter_mut().zip(maps) {
+            acc.add(&small, &(self.frame_to_half * *m * from_half), weight);
+        }
+    }
+
+    /// The parallax scale of every reference pixel.
+    pub fn finish(self) -> Parallax {
+        let (hw, hh) = (self.reference.width(), self.reference.height());
+        let costs: Vec<Vec<f32>> = self.accs.iter().map(|a| box5(&a.finish(&self.reference).deviation(&self.reference), hw, hh)).collect();
+        // The planes in order of distance from the focal plane: among those that fit about as
+        // well as the best, the nearest wins (flat areas fit every plane).
+        let mut order: Vec<usize> = (0..SWEEP.len()).collect();
+        order.sort_by(|&a, &b| (SWEEP[a] - 1.0).abs().total_cmp(&(SWEEP[b] - 1.0).abs()));
+        let half: Vec<f32> = (0..hw * hh)
+            .map(|i| {
+                let best = costs.iter().map(|c| c[i]).fold(f32::INFINITY, f32::min);
+                let j = *order.iter().find(|&&j| costs[j][i] <= best * 1.05 + 1.0).expect("the best is in the order");
+                // Between planes: the vertex of the parabola through the neighbours.
+                let mut a = SWEEP[j];
+                if j > 0 && j + 1 < SWEEP.len() {
+                    let (l, c, r) = (costs[j - 1][i] as f64, costs[j][i] as f64, costs[j + 1][i] as f64);
+                    let curve = l - 2.0 * c + r;
+                    if curve > 0.0 {
+                        a += ((l - r) / (2.0 * curve)).clamp(-0.5, 0.5) * (SWEEP[1] - SWEEP[0]);
+                    }
+                }
+                a as f32
+            })
+            .collect();
+        // Back to full resolution: nearest half pixel (the scale is smooth within surfaces,
+        // and bilinear would invent scales between surfaces at their edges).
+        let (w, h) = self.full;
+        let to_half = self.to_half;
+        let scale = (0..w * h)
+            .map(|i| {
+                let p = to_half * DVec3::new((i % w) as f64, (i / w) as f64, 1.0);
+                let (x, y) = ((p.x + 0.5).clamp(0.0, (hw - 1) as f64) as usize, (p.y + 0.5).clamp(0.0, (hh - 1) as f64) as usize);
+                half[y * hw + x]
+            })
+            .collect();
+        Parallax { width: w, height: h, scale }
+    }
+}
+
+/// The mean over each pixel's 5x5 window (clamped at the borders).
+fn box5(v: &[f32], w: usize, h: usize) -> Vec<f32> {
+    let pass = |src: &[f32], step: usize, len: usize, lines: usize, stride: usize| -> Vec<f32> {
+        let mut out = vec![0f32; src.len()];
+        for l in 0..lines {
+            for i in 0..len {
+                let (a, b) = (i.saturating_sub(2), (i + 3).min(len));
+                let s: f32 = (a..b).map(|k| src[l * stride + k * step]).sum();
+                out[l * stride + i * step] = s / (b - a) as f32;
+            }
+        }
+        out
+    };
+    let rows = pass(v, 1, w, h, w);
+    pass(&rows, w, h, w, 1)
+}
+
+/// A sample of a frame's cell: where in the aperture, relative to the frame's position (detail
+/// pixels), and its share of the frame's weight.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Sample {
+    offset: [f64; 2],
+    share: f64,
+}
+
+/// Each frame's cell sampled on grids of `2^l` points a side over the aperture, `l = 0..=`
+/// [`Fineness::max_level`]: the grid points nearest to the frame among the kept ones, weighted
+/// by the shape's openness. A frame with no point of a grid samples its own position.
+#[derive(Debug, Clone)]
+pub struct Cells {
+    /// Per level, per frame, the samples.
+    levels: Vec<Vec<Vec<Sample>>>,
+    extent: f64,
+    fineness: Fineness,
+}
+
+impl Cells {
+    /// The cells of the frames at `positions` with `weights` (frames of weight 0 have none).
+    pub fn new(shape: &Shape, positions: &[Option<[f64; 2]>], weights: &Weights, fineness: Fineness) -> Cells {
+        let kept: Vec<(usize, [f64; 2])> = positions.iter().enumerate().filter_map(|(i, p)| p.filter(|_| weights.share[i] > 0.0).map(|p| (i, p))).collect();
+        let extent = weights.extent;
+        let levels = (0..=fineness.max_level)
+            .map(|l| {
+                let n = 1usize << l;
+                let mut cells: Vec<Vec<Sample>> = vec![Vec::new(); positions.len()];
+                for j in 0..n {
+                    for i in 0..n {
+                        let (u, v) = ((2 * i + 1) as f64 / n as f64 - 1.0, (2 * j + 1) as f64 / n as f64 - 1.0);
+                        let open = shape.openness(u, v);
+                        let (x, y) = (u * extent, v * extent);
+                        if let Some(&(k, p)) = kept.iter().min_by(|a, b| dist2(a.1, x, y).total_cmp(&dist2(b.1, x, y))).filter(|_| open > 0.0) {
+                            cells[k].push(Sample { offset: [x - p[0], y - p[1]], share: open });
+                        }
+                    }
+                }
+                for (k, cell) in cells.iter_mut().enumerate() {
+                    if cell.is_empty() {
+                        cell.push(Sample { offset: [0.0, 0.0], share: 1.0 });
+                    }
+                    let total: f64 = cell.iter().map(|s| s.share).sum();
+                    cell.iter_mut().for_each(|s| s.share *= weights.share[k] / total);
+                }
+                cells
+            })
+            .collect();
+        Cells { levels, extent, fineness }
+    }
+
+    /// The grid level and frame pyramid level for a pixel whose parallax relative to the
+    /// plane in focus is `k`, at `s` reference pixels a detail pixel: the coarsest grid whose
+    /// samples are at most [`Fineness::spacing`] apart (or the finest), and the pyramid level
+    /// whose pixels are about as large as that spacing.
+    fn level(&self, k: f64, s: f64) -> (usize, usize) {
+        let blur = 2.0 * self.extent * k.abs() * s;
+        let mut l = 0;
+        while l < self.fineness.max_level && blur / (1u64 << l) as f64 > self.fineness.spacing {
+            l += 1;
+        }
+        let spacing = blur / (1u64 << l) as f64;
+        let mut m = 0;
+        while m < MAX_PYRAMID && (2u64 << m) as f64 <= spacing {
+            m += 1;
+        }
+        (l as usize, m)
+    }
+}
+
+/// Coarsest frame pyramid level a sample reads (16-pixel blocks).
+const MAX_PYRAMID: usize = 4;
+
+/// Weighted sums of frames spread over their cells, at the reference size: the reconstructing
+/// twin of [`Accumulator`] (f32, one gather a sample), for one image focused at one parallax
+/// scale.
+#[derive(Debug, Clone)]
+pub struct Spread<'a> {
+    width: usize,
+    height: usize,
+    cells: &'a Cells,
+    /// Reference pixels a detail pixel.
+    detail_to_ref: f64,
+    /// Per pixel, the parallax relative to the plane in focus.
+    rel: Vec<f32>,
+    /// Sum of weight times sample, per channel, interleaved.
+    acc: Vec<f32>,
+    /// Sum of weight times the squared green sample.
+    sq: Vec<f32>,
+    /// Sum of weight.
+    cover: Vec<f32>,
+}
+
+impl<'a> Spread<'a> {
+    /// An empty accumulation for an image focused at parallax scale `focus`, over the
+    /// reference pixels of `parallax`, `detail_to_ref` reference pixels a detail pixel.
+    pub fn new(parallax: &Parallax, focus: f64, cells: &'a Cells, detail_to_ref: f64) -> Spread<'a> {
+        let (width, height) = (parallax.width, parallax.height);
+        let rel: Vec<f32> = parallax.scale.iter().map(|&a| (a as f64 - focus) as f32).collect();
+        let n = width * height;
+        Spread { width, height, cells, detail_to_ref, rel, acc: vec![0.0; 3 * n], sq: vec![0.0; n], cover: vec![0.0; n] }
+    }
+
+    /// Adds frame `i` of the cells, `frame`, moved by `to_frame` (reference pixels to frame
+    /// pixels, registered on the plane in focus): each sample of its cell is the view from
+    /// that point of the aperture, the frame moved by the pixel's parallax.
+    pub fn add(&mut self, frame: &Rgb, to_frame: &DMat3, i: usize) {
+        let cells = self.cells;
+        if cells.levels[0][i].iter().all(|s| s.share == 0.0) {
+            return;
+        }
+        let s = self.detail_to_ref;
+        // The frame pyramid, as deep as the widest blur needs.
+        let widest = self.rel.iter().fold(0f32, |m, &k| m.max(k.abs()));
+        let depth = cells.level(widest as f64, s).1;
+        let mut pyramid = vec![Cow::Borrowed(frame)];
+        for m in 1..=depth {
+            let last = &pyramid[m - 1];
+            let next = resize(last.as_ref(), last.width().div_ceil(2).max(1), last.height().div_ceil(2).max(1), Filter::Area);
+            pyramid.push(Cow::Owned(next));
+        }
+        // Cell offsets (detail pixels of aperture) to frame pixels: the map's linear part at
+        // the frame's centre, times reference pixels a detail pixel.
+        let h = to_frame.transpose().to_cols_array();
+        let jac = jacobian(&h, (self.width as f64 / 2.0, self.height as f64 / 2.0));
+        let steps: Vec<Vec<([f64; 2], f32)>> = cells
+            .levels
+            .iter()
+            .map(|frames| {
+                frames[i]
+                    .iter()
+                    .map(|c| {
+                        let (dx, dy) = (c.offset[0] * s, c.offset[1] * s);
+                        ([jac[0] * dx + jac[1] * dy, jac[2] * dx + jac[3] * dy], c.share as f32)
+                    })
+                    .collect()
+            })
+            .collect();
+        let w = self.width;
+        for y in 0..self.height {
+            for x in 0..w {
+                let idx = y * w + x;
+                let k = self.rel[idx] as f64;
+                let (l, m) = cells.level(k, s);
+                let z = h[6] * x as f64 + h[7] * y as f64 + h[8];
+                let (bx, by) = ((h[0] * x as f64 + h[1] * y as f64 + h[2]) / z, (h[3] * x as f64 + h[4] * y as f64 + h[5]) / z);
+                let level = &pyramid[m];
+                // Frame pixels to this level's pixels (the pixel-centre convention).
+                let (sx, sy) = (level.width() as f64 / frame.width() as f64, level.height() as f64 / frame.height() as f64);
+                let (mut acc, mut sq, mut cover) = ([0f32; 3], 0f32, 0f32);
+                for &(d, share) in &steps[l] {
+                    let (px, py) = ((bx + k * d[0] + 0.5) * sx - 0.5, (by + k * d[1] + 0.5) * sy - 0.5);
+                    if let Some(v) = bilinear(level, px, py) {
+                        for (a, v) in acc.iter_mut().zip(v) {
+                            *a += share * v;
+                        }
+                        sq += share * v[1] * v[1];
+                        cover += share;
+                    }
+                }
+                for (a, v) in self.acc[3 * idx..3 * idx + 3].iter_mut().zip(acc) {
+                    *a += v;
+                }
+                self.sq[idx] += sq;
+                self.cover[idx] += cover;
+            }
+        }
+    }
+
+    /// The blend; pixels no frame covered take `fallback`'s.
+    ///
+    /// # Panics
+    /// When `fallback` is not the accumulation's size.
+    pub fn finish(&self, fallback: &Rgb) -> Blend {
+        assert_eq!((fallback.width(), fallback.height()), (self.width, self.height), "fallback size");
+        let mut image = fallback.clone();
+        let mut spread = vec![0f32; self.width * self.height];
+        let mut uncovered = 0;
+        for (i, &c) in self.cover.iter().enumerate() {
+            if c <= 1e-9 {
+                uncovered += 1;
+                continue;
+            }
+            for (o, &a) in image.as_mut_slice()[3 * i..3 * i + 3].iter_mut().zip(&self.acc[3 * i..3 * i + 3]) {
+                *o = (a / c).round().clamp(0.0, 255.0) as u8;
+            }
+            let mean = self.acc[3 * i + 1] / c;
+            spread[i] = (self.sq[i] / c - mean * mean).max(0.0);
+        }
+        Blend { image, spread, uncovered }
+    }
+}
+
+/// The 2x2 linear part of the projective map `h` (row-major) at `p`.
+fn jacobian(h: &[f64; 9], (x, y): (f64, f64)) -> [f64; 4] {
+    let z = h[6] * x + h[7] * y + h[8];
+    let (u, v) = ((h[0] * x + h[1] * y + h[2]) / z, (h[3] * x + h[4] * y + h[5]) / z);
+    [(h[0] - u * h[6]) / z, (h[1] - u * h[7]) / z, (h[3] - v * h[6]) / z, (h[4] - v * h[7]) / z]
+}
+
+/// Bilinear sample of `img` at `(x, y)` (pixel centres at integers), `None` outside the
+/// area where all four neighbours exist.
+fn bilinear(img: &Rgb, x: f64, y: f64) -> Option<[f32; 3]> {
+    let (w, h) = (img.width(), img.height());
+    if !(x >= 0.0 && y >= 0.0 && x <= (w - 1) as f64 && y <= (h - 1) as f64) {
+        return None;
+    }
+    let (x0, y0) = ((x as usize).min(w.saturating_sub(2)), (y as usize).min(h.saturating_sub(2)));
+    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+    let (ax, ay) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+    let s = img.as_slice();
+    let at = |u: usize, v: usize, c: usize| s[3 * (v * w + u) + c] as f32;
+    Some([0, 1, 2].map(|c| (at(x0, y0, c) * (1.0 - ax) + at(x1, y0, c) * ax) * (1.0 - ay) + (at(x0, y1, c) * (1.0 - ax) + at(x1, y1, c) * ax) * ay))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::aperture::Aperture;
+    use crate::kernels::WARP_WEIGHT_TOTAL;
+
+    /// Frame positions filling a disc of radius `r` (Vogel's spiral).
+    fn sunflower(n: usize, r: f64) -> Vec<Option<[f64; 2]>> {
+        let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+        (0..n).map(|k| {
+            let (rho, a) = (r * ((k as f64 + 0.5) / n as f64).sqrt(), golden * k as f64);
+            Some([rho * a.cos(), rho * a.sin()])
+        }).collect()
+    }
+
+    fn texture(w: usize, h: usize, shift: [f64; 2]) -> Rgb {
+        Rgb::from_fn(w, h, |x, y| {
+            let (u, v) = (x as f64 - shift[0], y as f64 - shift[1]);
+            [(128.0 + 60.0 * (u * 0.31).sin() + 40.0 * (v * 0.23).cos()) as u8, (128.0 + 70.0 * (u * 0.17 + v * 0.11).sin()) as u8, (100.0 + 50.0 * (v * 0.29).sin()) as u8]
+        })
+    }
+
+    #[test]
+    fn in_focus_pixels_are_the_plain_average() {
+        // Every pixel on the plane in focus: one sample a frame, at its own position, so the
+        // blend is the fixed-point accumulator's within a grey level.
+        let positions = sunflower(9, 6.0);
+        let aperture = Aperture::default();
+        let weights = aperture.weights(&positions).unwrap();
+        let cells = Cells::new(&aperture.shape, &positions, &weights, Fineness::RENDER);
+        let parallax = Parallax { width: 48, height: 40, scale: vec![1.0; 48 * 40] };
+        let mut spread = Spread::new(&parallax, 1.0, &cells, 1.0);
+        let mut plain = Accumulator::new(48, 40);
+        let q = weights.quantized(WARP_WEIGHT_TOTAL);
+        for (i, p) in positions.iter().enumerate() {
+            let p = p.unwrap();
+            let frame = texture(52, 44, [p[0] * 0.3, p[1] * 0.3]);
+            let map = DMat3::from_translation(glam::DVec2::new(1.5 + p[0] * 0.3, 2.0 + p[1] * 0.3));
+            spread.add(&frame, &map, i);
+            plain.add(&frame, &map, q[i]);
+        }
+        let fallback = Rgb::new(48, 40);
+        let (a, b) = (spread.finish(&fallback), plain.finish(&fallback));
+        assert_eq!(a.uncovered, b.uncovered);
+        let worst = a.image.as_slice().iter().zip(b.image.as_slice()).map(|(&u, &v)| (u as i32 - v as i32).abs()).max().unwrap();
+        assert!(worst <= 1, "{worst}");
+        // The frames agree (each is the texture moved by its map): no spread.
+        let most = a.spread.iter().fold(0f32, |m, &v| m.max(v));
+        assert!(most < 1.0, "{most}");
+    }
+
+    /// IoU of the pixels above `threshold` with `truth`.
+    fn iou(img: &Rgb, threshold: u8, truth: impl Fn(usize, usize) -> bool) -> f64 {
+        let (mut both, mut either) = (0, 0);
+        for y in 0..img.height() {
+            for x in 0..img.width() {
+                let (a, b) = (img.pixel(x, y)[1] > threshold, truth(x, y));
+                both += (a && b) as usize;
+                either += (a || b) as usize;
+            }
+        }
+        both as f64 / either as f64
+    }
+
+    #[test]
+    fn an_out_of_focus_point_light_is_the_drawn_shape_filled() {
+        // A point light at infinity (parallax scale 0, one unit of relative parallax from the
+        // plane in focus) seen by 16 frames: a plain average leaves 16 dots; spread, the
+        // star, filled (moved by -k u = u: the shape as the frame positions draw it).
+        let (w, r, c) = (96usize, 24.0, 48.0);
+        let positions = sunflower(16, r);
+        let aperture = Aperture { radius: None, shape: Shape::Star };
+        let weights = aperture.weights(&positions).unwrap();
+        let cells = Cells::new(&aperture.shape, &positions, &weights, Fineness::RENDER);
+        let parallax = Parallax { width: w, height: w, scale: vec![0.0; w * w] };
+        let q = weights.quantized(WARP_WEIGHT_TOTAL);
+        let mut spread = Spread::new(&parallax, 1.0, &cells, 1.0);
+        let mut plain = Accumulator::new(w, w);
+        for (i, p) in positions.iter().enumerate() {
+            // Registered on the focal plane, a point at infinity sits at c + u (k = -1).
+            let p = p.unwrap();
+            let frame = Rgb::from_fn(w, w, |x, y| if (x as f64 - c - p[0]).hypot(y as f64 - c - p[1]) <= 3.0 { [255; 3] } else { [0; 3] });
+            spread.add(&frame, &DMat3::IDENTITY, i);
+            plain.add(&frame, &DMat3::IDENTITY, q[i]);
+        }
+        let black = Rgb::new(w, w);
+        let (a, b) = (spread.finish(&black).image, plain.finish(&black).image);
+        let extent = weights.extent;
+        let star = |x: usize, y: usize| Shape::Star.openness((x as f64 - c) / extent, (y as f64 - c) / extent) > 0.0;
+        let truth_mean = {
+            let (mut s, mut n) = (0.0, 0);
+            for y in 0..w {
+                for x in (0..w).filter(|&x| star(x, y)) {
+                    s += a.pixel(x, y)[1] as f64;
+                    n += 1;
+                }
+            }
+            s / n as f64
+        };
+        let t = (truth_mean / 2.0) as u8;
+        let (filled, dots) = (iou(&a, t, star), iou(&b, t, star));
+        eprintln!("point light through a star: IoU with the shape {filled:.3} spread, {dots:.3} plain");
+        assert!(filled >= 0.8 && dots < 0.5, "spread IoU {filled:.3}, plain {dots:.3} (threshold {t})");
+    }
+}
