@@ -3,21 +3,23 @@
 //! shifted copies of it (the ghosting of a plain average).
 //!
 //! The method is the wide reconstruction filter of Isaksen et al. 2000 with the plane +
-//! parallax model of Vaish et al. 2004. A translating camera moves a point whose parallax
-//! scale is `a` (0 at infinity, 1 on the focal plane) by `(a - 1) u` in a frame registered on
-//! the focal plane, `u` the frame's aperture position. So the view from any other position `u'`
-//! of the frame's cell is the registered frame moved by `(a - 1) (u' - u)`
-//! ([`Spread::add`] samples it so, over the cell), and the cells together are the drawn
-//! aperture: the bokeh of a point light is the shape, filled.
+//! parallax model of Vaish et al. 2004. A translating camera shows a point whose parallax
+//! scale is `a` (0 at infinity, 1 on the focal plane) `(a - 1) u` away from where the
+//! reference shows it, in a frame registered on the focal plane, `u` the frame's aperture
+//! position (the sign as in the code). So the view from another position `u'` of the frame's
+//! cell is the registered frame read `(a - 1) (u' - u)` away ([`Spread::add`] samples it so,
+//! over the cell), and the cells together are the drawn aperture: the bokeh of a point light
+//! is the shape, filled.
 //!
 //! The parallax scale of each pixel comes from a sweep ([`Sweep`]): the frames, at half
 //! resolution, aligned on each of [`SWEEP`]'s planes; per pixel, the plane on which they agree
 //! best with the reference over a 5x5 window. Where nothing varies (no texture), the plane
 //! nearest the focal plane is kept: spreading a flat area changes nothing and costs nothing.
 //!
-//! Occlusion is handled as the reference view sees it: each output pixel spreads by its own
-//! surface's parallax, so an in-focus pixel is a plain average (it takes one sample a frame),
-//! and a background pixel beside a foreground edge takes what each virtual view sees there.
+//! Occlusion is as the reference view sees it: each output pixel spreads by its own surface's
+//! parallax, so an in-focus pixel is a plain average (one sample a frame). A nearer surface's
+//! blur over a farther one is not modelled: at depth edges the result is what each frame
+//! shows there (BENCHMARKS.md measures the cost of that).
 
 use std::borrow::Cow;
 
