@@ -60,6 +60,8 @@ pub struct Parallax {
     pub height: usize,
     /// The scales, row-major.
     pub scale: Vec<f32>,
+    /// Where the sweep found one plane clearly best (texture to tell the planes apart).
+    pub textured: Vec<bool>,
 }
 
 impl Parallax {
@@ -73,6 +75,29 @@ impl Parallax {
         }
         v.sort_by(f32::total_cmp);
         v[v.len() / 2] as f64
+    }
+
+    /// `n` (at least 2) parallax scales for a focus stack, far to near: evenly over the
+    /// scene's own depth range (the 2nd to 98th percentile of the textured pixels' scales,
+    /// stretched to take in the focal plane, at least a sweep step a slice), the one nearest
+    /// the focal plane moved onto it, so the chosen plane is always one of them.
+    pub fn stack(&self, n: usize) -> Vec<f64> {
+        let mut v: Vec<f32> = self.scale.iter().zip(&self.textured).filter(|(_, &t)| t).map(|(&a, _)| a).collect();
+        v.sort_by(f32::total_cmp);
+        let at = |q: f64| v.get(((v.len() as f64 - 1.0) * q).round() as usize).map_or(1.0, |&a| a as f64);
+        let (mut lo, mut hi) = (at(0.02).min(1.0), at(0.98).max(1.0));
+        let least = (SWEEP[1] - SWEEP[0]) * (n - 1) as f64;
+        if hi - lo < least {
+            let grow = (least - (hi - lo)) / 2.0;
+            (lo, hi) = (lo - grow, hi + grow);
+            if lo < 0.0 {
+                (lo, hi) = (0.0, hi - lo);
+            }
+        }
+        let mut scales: Vec<f64> = (0..n).map(|k| lo + (hi - lo) * k as f64 / (n - 1) as f64).collect();
+        let nearest = (0..n).min_by(|&a, &b| (scales[a] - 1.0).abs().total_cmp(&(scales[b] - 1.0).abs())).expect("n >= 2");
+        scales[nearest] = 1.0;
+        scales
     }
 }
 
@@ -126,9 +151,12 @@ impl Sweep {
         // well as the best, the nearest wins (flat areas fit every plane).
         let mut order: Vec<usize> = (0..SWEEP.len()).collect();
         order.sort_by(|&a, &b| (SWEEP[a] - 1.0).abs().total_cmp(&(SWEEP[b] - 1.0).abs()));
+        let mut textured_half = vec![false; hw * hh];
         let half: Vec<f32> = (0..hw * hh)
             .map(|i| {
                 let best = costs.iter().map(|c| c[i]).fold(f32::INFINITY, f32::min);
+                let mean = costs.iter().map(|c| c[i]).sum::<f32>() / costs.len() as f32;
+                textured_half[i] = mean > 2.0 * best + 4.0;
                 let j = *order.iter().find(|&&j| costs[j][i] <= best * 1.05 + 1.0).expect("the best is in the order");
                 // Between planes: the vertex of the parabola through the neighbours.
                 let mut a = SWEEP[j];
@@ -146,14 +174,14 @@ impl Sweep {
         // and bilinear would invent scales between surfaces at their edges).
         let (w, h) = self.full;
         let to_half = self.to_half;
-        let scale = (0..w * h)
+        let source: Vec<usize> = (0..w * h)
             .map(|i| {
                 let p = to_half * DVec3::new((i % w) as f64, (i / w) as f64, 1.0);
                 let (x, y) = ((p.x + 0.5).clamp(0.0, (hw - 1) as f64) as usize, (p.y + 0.5).clamp(0.0, (hh - 1) as f64) as usize);
-                half[y * hw + x]
+                y * hw + x
             })
             .collect();
-        Parallax { width: w, height: h, scale }
+        Parallax { width: w, height: h, scale: source.iter().map(|&j| half[j]).collect(), textured: source.iter().map(|&j| textured_half[j]).collect() }
     }
 }
 
@@ -412,6 +440,24 @@ mod tests {
     }
 
     #[test]
+    fn a_focus_stack_spans_the_scenes_depths_through_the_focal_plane() {
+        // Textured pixels at scales 0.5 and 1.75, a flat area the sweep put at 3.
+        let scale: Vec<f32> = (0..300).map(|i| if i < 100 { 0.5 } else if i < 200 { 1.75 } else { 3.0 }).collect();
+        let p = Parallax { width: 30, height: 10, textured: (0..300).map(|i| i < 200).collect(), scale };
+        assert_eq!(p.stack(3), vec![0.5, 1.0, 1.75]);
+        let four = p.stack(4);
+        assert!(four.contains(&1.0) && four[0] == 0.5 && four[3] == 1.75, "{four:?}");
+        // The focal plane alone: slices a sweep step apart around it; never behind infinity.
+        let one = Parallax { width: 2, height: 1, scale: vec![1.0; 2], textured: vec![true; 2] };
+        assert_eq!(one.stack(3), vec![0.75, 1.0, 1.25]);
+        let far = Parallax { scale: vec![0.0; 2], ..one.clone() };
+        assert_eq!(far.stack(8).first(), Some(&0.0));
+        assert!((far.stack(8)[7] - 1.75).abs() < 1e-12);
+        // Nothing textured: the focal plane's neighbourhood.
+        assert_eq!(Parallax { textured: vec![false; 2], ..one }.stack(2), vec![1.0, 1.125]);
+    }
+
+    #[test]
     fn in_focus_pixels_are_the_plain_average() {
         // Every pixel on the plane in focus: one sample a frame, at its own position, so the
         // blend is the fixed-point accumulator's within a grey level.
@@ -419,7 +465,7 @@ mod tests {
         let aperture = Aperture::default();
         let weights = aperture.weights(&positions).unwrap();
         let cells = Cells::new(&aperture.shape, &positions, &weights, Fineness::RENDER);
-        let parallax = Parallax { width: 48, height: 40, scale: vec![1.0; 48 * 40] };
+        let parallax = Parallax { width: 48, height: 40, scale: vec![1.0; 48 * 40], textured: vec![true; 48 * 40] };
         let mut spread = Spread::new(&parallax, 1.0, &cells, 1.0);
         let mut plain = Accumulator::new(48, 40);
         let q = weights.quantized(WARP_WEIGHT_TOTAL);
@@ -463,7 +509,7 @@ mod tests {
         let aperture = Aperture { radius: None, shape: Shape::Star };
         let weights = aperture.weights(&positions).unwrap();
         let cells = Cells::new(&aperture.shape, &positions, &weights, Fineness::RENDER);
-        let parallax = Parallax { width: w, height: w, scale: vec![0.0; w * w] };
+        let parallax = Parallax { width: w, height: w, scale: vec![0.0; w * w], textured: vec![true; w * w] };
         let q = weights.quantized(WARP_WEIGHT_TOTAL);
         let mut spread = Spread::new(&parallax, 1.0, &cells, 1.0);
         let mut plain = Accumulator::new(w, w);

@@ -11,7 +11,8 @@
 //! Refocusing needs no recapture: any region can be a focal plane. A focus stack sweeps depth
 //! without registering again: the camera translates, so the map of a plane at inverse depth
 //! `a / Z` is the focal plane's map with its parallax scaled by `a` (exact for
-//! fronto-parallel planes), from `a = 0` (infinity) to `a = 2` (half the focal distance).
+//! fronto-parallel planes). The stack's scales span the scene's own depths, through the focal
+//! plane (`a = 1`): a depth sweep ([`crate::aperture::Sweep`]) finds each pixel's scale first.
 
 pub mod bench;
 mod files;
@@ -365,26 +366,30 @@ impl Registered<'_> {
         // at `a` times the focal plane's inverse depth, reference pixels to frame pixels.
         let scaled = |m: DMat3, a: f64| inverse_to_ref(&(to_detail + (m - to_detail) * a));
         let first = matrices(0);
-        // A focus stack's parallax scales, 0 (the detail's viewpoint) to 2.
-        let scales: Option<Vec<f64>> = settings.focus_stack.map(|n| (0..n).map(|k| 2.0 * k as f64 / (n - 1) as f64).collect());
+        // The depth sweep, for reconstruction and for a focus stack's depths: one more pass
+        // over the frames, at half resolution.
+        let t = Instant::now();
+        let parallax = if settings.reconstruct == Reconstruct::Spread || settings.focus_stack.is_some() {
+            let mut sweep = Sweep::new(&reference, (fw, fh));
+            for (i, m) in first.iter().enumerate() {
+                if let Some(m) = m.filter(|_| quantized[i] > 0) {
+                    sweep.add(&*session.frame(i)?, &SWEEP.map(|a| scaled(m, a)), quantized[i]);
+                }
+                progress("depth", i + 1, session.len());
+            }
+            Some(sweep.finish())
+        } else {
+            None
+        };
+        let depth = if parallax.is_some() { t.elapsed() } else { Duration::ZERO };
+        // A focus stack's parallax scales: the scene's own depth range, through the focal plane.
+        let scales: Option<Vec<f64>> = settings.focus_stack.zip(parallax.as_ref()).map(|(n, p)| p.stack(n));
         let jobs: Vec<Maps> = match &scales {
             Some(scales) => scales.iter().map(|&a| first.iter().map(|m| m.map(|m| scaled(m, a))).collect()).collect(),
             None => (0..regions.len()).map(|p| matrices(p).iter().map(|m| m.map(|m| inverse_to_ref(&m))).collect()).collect(),
         };
-
-        // Reconstruction's depth sweep: one more pass over the frames, at half resolution.
-        let t = Instant::now();
-        let spread = match settings.reconstruct {
-            Reconstruct::None => None,
-            Reconstruct::Spread => {
-                let mut sweep = Sweep::new(&reference, (fw, fh));
-                for (i, m) in first.iter().enumerate() {
-                    if let Some(m) = m.filter(|_| quantized[i] > 0) {
-                        sweep.add(&*session.frame(i)?, &SWEEP.map(|a| scaled(m, a)), quantized[i]);
-                    }
-                    progress("depth", i + 1, session.len());
-                }
-                let parallax = sweep.finish();
+        let spread = match (settings.reconstruct, &parallax) {
+            (Reconstruct::Spread, Some(parallax)) => {
                 // The parallax scale each image is focused at: a stack's own, the focal plane's 1,
                 // another plane's the median over its region.
                 let focus: Vec<f64> = scales.clone().unwrap_or_else(|| {
@@ -394,8 +399,8 @@ impl Registered<'_> {
                 });
                 Some((parallax, Cells::new(&settings.aperture.shape, &positions, &weights, Fineness::RENDER), focus))
             }
+            _ => None,
         };
-        let depth = if spread.is_some() { t.elapsed() } else { Duration::ZERO };
 
         // Pass 2, one image at a time: the planes of one image share a pass over the frames
         // and are combined; each depth of a focus stack takes its own pass, and its image goes

@@ -238,17 +238,20 @@ fn two_planes_in_focus_at_once_and_a_focus_stack() {
     let (box1, back1, box2, back2) = (psnr(&one.images[0], &detail, on(&inner_box)), psnr(&one.images[0], &detail, on(&inner_back)), psnr(&two.images[0], &detail, on(&inner_box)), psnr(&two.images[0], &detail, on(&inner_back)));
     eprintln!("one plane: box {box1:.1} dB, background {back1:.1} dB; two planes: box {box2:.1} dB, background {back2:.1} dB");
     assert!(box2 >= 42.0 && back2 >= 42.0 && back2 > back1 + 10.0, "box {box2:.1}, background {back2:.1} (one plane: {back1:.1})");
-    // A focus stack from infinity to half the focal distance: the box (the focal plane, at
-    // parallax scale 1) is sharpest in the middle image, the background (scale 1/2) earlier.
+    // A focus stack over the scene's depths (the sweep's): the box (the focal plane, parallax
+    // scale 1) is sharpest in the image at 1, the background (scale 1/2) in the one nearest
+    // 1/2.
     let stack = render(&s.session, &RenderSettings { focus_stack: Some(5), ..settings(box_region) }, &mut |_, _, _| {}).unwrap();
     assert_eq!(stack.images.len(), 5);
-    assert_eq!(stack.report.focus_stack.as_deref(), Some(&[0.0, 0.5, 1.0, 1.5, 2.0][..]));
+    let scales = stack.report.focus_stack.clone().unwrap();
+    assert!(scales.windows(2).all(|p| p[0] < p[1]) && scales.contains(&1.0), "{scales:?}");
     let db = |mask: &[bool]| -> Vec<f64> { (0..5).map(|a| psnr(&stack.images[a], &detail, |i| mask[i])).collect() };
     let (box_db, back_db) = (db(&inner_box), db(&inner_back));
-    eprintln!("focus stack, box: {box_db:.1?} dB; background: {back_db:.1?} dB");
+    eprintln!("focus stack at {scales:.2?}, box: {box_db:.1?} dB; background: {back_db:.1?} dB");
     let best = |v: &[f64]| (0..v.len()).max_by(|&a, &b| v[a].total_cmp(&v[b])).unwrap();
-    assert_eq!((best(&box_db), best(&back_db)), (2, 1));
-    assert!(box_db[2] >= 42.0 && back_db[1] >= 42.0, "{box_db:?} {back_db:?}");
+    let (b, g) = (best(&box_db), best(&back_db));
+    assert!(scales[b] == 1.0 && (scales[g] - 0.5).abs() <= 0.15, "{scales:?}: box sharpest at {b}, background at {g}");
+    assert!(box_db[b] >= 42.0 && back_db[g] >= 42.0, "{box_db:?} {back_db:?}");
 }
 
 #[test]
