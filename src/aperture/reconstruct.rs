@@ -25,8 +25,9 @@ use std::borrow::Cow;
 
 use glam::{DMat3, DVec3};
 
-use super::weights::dist2;
+use super::weights::grid_cells;
 use super::{Accumulator, Blend, Shape, Weights};
+use crate::compose::box_mean;
 use crate::raster::{resize, Filter, Rgb};
 use crate::register::scaling;
 
@@ -46,7 +47,7 @@ pub struct Fineness {
 }
 
 impl Fineness {
-    /// The render's: samples at most 2 pixels apart, up to 32 a side of the aperture.
+    /// The render's: samples at most a pixel apart, up to 32 a side of the aperture.
     pub const RENDER: Fineness = Fineness { spacing: 1.0, max_level: 5 };
 }
 
@@ -118,8 +119,8 @@ impl Sweep {
     /// `frame_size`.
     pub fn new(reference: &Rgb, frame_size: (usize, usize)) -> Sweep {
         let full = (reference.width(), reference.height());
-        let half = (full.0.div_ceil(2).max(1), full.1.div_ceil(2).max(1));
-        let frame_half = (frame_size.0.div_ceil(2).max(1), frame_size.1.div_ceil(2).max(1));
+        let half = halved(full);
+        let frame_half = halved(frame_size);
         Sweep {
             accs: SWEEP.iter().map(|_| Accumulator::new(half.0, half.1)).collect(),
             reference: resize(reference, half.0, half.1, Filter::Area),
@@ -136,7 +137,7 @@ impl Sweep {
     /// As [`Accumulator::add`], or when `maps` is not one a plane.
     pub fn add(&mut self, frame: &Rgb, maps: &[DMat3], weight: u16) {
         assert_eq!(maps.len(), SWEEP.len(), "a map a plane");
-        let small = resize(frame, frame.width().div_ceil(2).max(1), frame.height().div_ceil(2).max(1), Filter::Area);
+        let small = halve(frame);
         let from_half = self.to_half.inverse();
         for (acc, m) in self.accs.iter_mut().zip(maps) {
             acc.add(&small, &(self.frame_to_half * *m * from_half), weight);
@@ -146,7 +147,7 @@ impl Sweep {
     /// The parallax scale of every reference pixel.
     pub fn finish(self) -> Parallax {
         let (hw, hh) = (self.reference.width(), self.reference.height());
-        let costs: Vec<Vec<f32>> = self.accs.iter().map(|a| box5(&a.finish(&self.reference).deviation(&self.reference), hw, hh)).collect();
+        let costs: Vec<Vec<f32>> = self.accs.iter().map(|a| box_mean(&a.finish(&self.reference).deviation(&self.reference), hw, hh, 2)).collect();
         // The planes in order of distance from the focal plane: among those that fit about as
         // well as the best, the nearest wins (flat areas fit every plane).
         let mut order: Vec<usize> = (0..SWEEP.len()).collect();
@@ -185,23 +186,6 @@ impl Sweep {
     }
 }
 
-/// The mean over each pixel's 5x5 window (clamped at the borders).
-fn box5(v: &[f32], w: usize, h: usize) -> Vec<f32> {
-    let pass = |src: &[f32], step: usize, len: usize, lines: usize, stride: usize| -> Vec<f32> {
-        let mut out = vec![0f32; src.len()];
-        for l in 0..lines {
-            for i in 0..len {
-                let (a, b) = (i.saturating_sub(2), (i + 3).min(len));
-                let s: f32 = (a..b).map(|k| src[l * stride + k * step]).sum();
-                out[l * stride + i * step] = s / (b - a) as f32;
-            }
-        }
-        out
-    };
-    let rows = pass(v, 1, w, h, w);
-    pass(&rows, w, h, w, 1)
-}
-
 /// A sample of a frame's cell: where in the aperture, relative to the frame's position (detail
 /// pixels), and its share of the frame's weight.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -228,18 +212,8 @@ impl Cells {
         let extent = weights.extent;
         let levels = (0..=fineness.max_level)
             .map(|l| {
-                let n = 1usize << l;
                 let mut cells: Vec<Vec<Sample>> = vec![Vec::new(); positions.len()];
-                for j in 0..n {
-                    for i in 0..n {
-                        let (u, v) = ((2 * i + 1) as f64 / n as f64 - 1.0, (2 * j + 1) as f64 / n as f64 - 1.0);
-                        let open = shape.openness(u, v);
-                        let (x, y) = (u * extent, v * extent);
-                        if let Some(&(k, p)) = kept.iter().min_by(|a, b| dist2(a.1, x, y).total_cmp(&dist2(b.1, x, y))).filter(|_| open > 0.0) {
-                            cells[k].push(Sample { offset: [x - p[0], y - p[1]], share: open });
-                        }
-                    }
-                }
+                grid_cells(shape, &kept, extent, 1 << l, |k, at, p, open| cells[k].push(Sample { offset: [at[0] - p[0], at[1] - p[1]], share: open }));
                 for (k, cell) in cells.iter_mut().enumerate() {
                     if cell.is_empty() {
                         cell.push(Sample { offset: [0.0, 0.0], share: 1.0 });
@@ -287,6 +261,10 @@ pub struct Spread<'a> {
     detail_to_ref: f64,
     /// Per pixel, the parallax relative to the plane in focus.
     rel: Vec<f32>,
+    /// Per pixel, its grid level and frame pyramid level ([`Cells::level`]).
+    levels: Vec<(u8, u8)>,
+    /// The deepest pyramid level any pixel reads.
+    depth: usize,
     /// Sum of weight times sample, per channel, interleaved.
     acc: Vec<f32>,
     /// Sum of weight times the squared green sample.
@@ -301,8 +279,11 @@ impl<'a> Spread<'a> {
     pub fn new(parallax: &Parallax, focus: f64, cells: &'a Cells, detail_to_ref: f64) -> Spread<'a> {
         let (width, height) = (parallax.width, parallax.height);
         let rel: Vec<f32> = parallax.scale.iter().map(|&a| (a as f64 - focus) as f32).collect();
+        // Each pixel's levels depend on its parallax alone: found once, not once a frame.
+        let levels: Vec<(u8, u8)> = rel.iter().map(|&k| cells.level(k as f64, detail_to_ref)).map(|(l, m)| (l as u8, m as u8)).collect();
+        let depth = levels.iter().map(|&(_, m)| m as usize).max().unwrap_or(0);
         let n = width * height;
-        Spread { width, height, cells, detail_to_ref, rel, acc: vec![0.0; 3 * n], sq: vec![0.0; n], cover: vec![0.0; n] }
+        Spread { width, height, cells, detail_to_ref, rel, levels, depth, acc: vec![0.0; 3 * n], sq: vec![0.0; n], cover: vec![0.0; n] }
     }
 
     /// Adds frame `i` of the cells, `frame`, moved by `to_frame` (reference pixels to frame
@@ -315,12 +296,9 @@ impl<'a> Spread<'a> {
         }
         let s = self.detail_to_ref;
         // The frame pyramid, as deep as the widest blur needs.
-        let widest = self.rel.iter().fold(0f32, |m, &k| m.max(k.abs()));
-        let depth = cells.level(widest as f64, s).1;
         let mut pyramid = vec![Cow::Borrowed(frame)];
-        for m in 1..=depth {
-            let last = &pyramid[m - 1];
-            let next = resize(last.as_ref(), last.width().div_ceil(2).max(1), last.height().div_ceil(2).max(1), Filter::Area);
+        for m in 1..=self.depth {
+            let next = halve(&pyramid[m - 1]);
             pyramid.push(Cow::Owned(next));
         }
         // Cell offsets (detail pixels of aperture) to frame pixels: the map's linear part at
@@ -345,7 +323,7 @@ impl<'a> Spread<'a> {
             for x in 0..w {
                 let idx = y * w + x;
                 let k = self.rel[idx] as f64;
-                let (l, m) = cells.level(k, s);
+                let (l, m) = (self.levels[idx].0 as usize, self.levels[idx].1 as usize);
                 let z = h[6] * x as f64 + h[7] * y as f64 + h[8];
                 let (bx, by) = ((h[0] * x as f64 + h[1] * y as f64 + h[2]) / z, (h[3] * x as f64 + h[4] * y as f64 + h[5]) / z);
                 let level = &pyramid[m];
@@ -393,6 +371,17 @@ impl<'a> Spread<'a> {
         }
         Blend { image, spread, uncovered }
     }
+}
+
+/// Half of `(w, h)`, rounded up (at least 1): a pyramid level's size.
+fn halved((w, h): (usize, usize)) -> (usize, usize) {
+    (w.div_ceil(2).max(1), h.div_ceil(2).max(1))
+}
+
+/// `img` at half size, each pixel the mean of the area it covers.
+fn halve(img: &Rgb) -> Rgb {
+    let (w, h) = halved((img.width(), img.height()));
+    resize(img, w, h, Filter::Area)
 }
 
 /// The 2x2 linear part of the projective map `h` (row-major) at `p`.

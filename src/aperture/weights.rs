@@ -203,17 +203,7 @@ impl Aperture {
         let far = kept.iter().map(|(_, p)| p[0].hypot(p[1])).fold(0.0, f64::max);
         let extent = (far + median_spacing(&kept) / 2.0).min(self.radius.unwrap_or(f64::INFINITY)).max(1e-6);
         let mut share = vec![0.0; positions.len()];
-        for j in 0..GRID {
-            for i in 0..GRID {
-                let (u, v) = ((2 * i + 1) as f64 / GRID as f64 - 1.0, (2 * j + 1) as f64 / GRID as f64 - 1.0);
-                let open = self.shape.openness(u, v);
-                if open > 0.0 {
-                    let (x, y) = (u * extent, v * extent);
-                    let nearest = kept.iter().min_by(|a, b| dist2(a.1, x, y).total_cmp(&dist2(b.1, x, y))).expect("kept is not empty");
-                    share[nearest.0] += open;
-                }
-            }
-        }
+        grid_cells(&self.shape, &kept, extent, GRID, |k, _, _, open| share[k] += open);
         let total: f64 = share.iter().sum();
         if total <= 0.0 {
             return Err(empty());
@@ -223,7 +213,25 @@ impl Aperture {
     }
 }
 
-pub(super) fn dist2(p: [f64; 2], x: f64, y: f64) -> f64 {
+/// Every open point of an `n x n` grid over the aperture of radius `extent`, with the kept
+/// frame `(index, position)` nearest to it: `each(frame, point, frame position, openness)`.
+/// Nothing when `kept` is empty.
+pub(super) fn grid_cells(shape: &Shape, kept: &[(usize, [f64; 2])], extent: f64, n: usize, mut each: impl FnMut(usize, [f64; 2], [f64; 2], f64)) {
+    for j in 0..n {
+        for i in 0..n {
+            let (u, v) = ((2 * i + 1) as f64 / n as f64 - 1.0, (2 * j + 1) as f64 / n as f64 - 1.0);
+            let open = shape.openness(u, v);
+            if open > 0.0 {
+                let (x, y) = (u * extent, v * extent);
+                if let Some(&(k, p)) = kept.iter().min_by(|a, b| dist2(a.1, x, y).total_cmp(&dist2(b.1, x, y))) {
+                    each(k, [x, y], p, open);
+                }
+            }
+        }
+    }
+}
+
+fn dist2(p: [f64; 2], x: f64, y: f64) -> f64 {
     (p[0] - x) * (p[0] - x) + (p[1] - y) * (p[1] - y)
 }
 

@@ -66,7 +66,7 @@ impl Default for Matte {
 const STACK_RADIUS: usize = 2;
 
 /// Per-pixel mean over a `(2r + 1)^2` window clamped at the borders (separable running sums).
-fn box_mean(src: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
+pub(crate) fn box_mean(src: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
     let pass = |src: &[f32], len: usize, stride: usize, lines: usize, step: usize| {
         let mut out = vec![0f32; src.len()];
         for l in 0..lines {
