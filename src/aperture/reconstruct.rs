@@ -66,16 +66,23 @@ pub struct Parallax {
 }
 
 impl Parallax {
-    /// Median scale over the reference pixels `[x0, x1) x [y0, y1)` (clamped to the image; 1
-    /// for an empty box): the plane a region shows.
-    pub fn median(&self, (x0, y0, x1, y1): (usize, usize, usize, usize)) -> f64 {
+    /// The scales at quantiles `qs` (0..1) of the reference pixels `[x0, x1) x [y0, y1)`
+    /// (clamped to the image): of its textured pixels, of all where none is, 1 for an empty
+    /// box.
+    pub fn quantiles(&self, (x0, y0, x1, y1): (usize, usize, usize, usize), qs: &[f64]) -> Vec<f64> {
         let (x1, y1) = (x1.min(self.width), y1.min(self.height));
-        let mut v: Vec<f32> = (y0.min(y1)..y1).flat_map(|y| self.scale[y * self.width + x0.min(x1)..y * self.width + x1].iter().copied()).collect();
+        let inside = || (y0.min(y1)..y1).flat_map(|y| y * self.width + x0.min(x1)..y * self.width + x1);
+        let mut v: Vec<f32> = inside().filter(|&i| self.textured[i]).map(|i| self.scale[i]).collect();
         if v.is_empty() {
-            return 1.0;
+            v = inside().map(|i| self.scale[i]).collect();
         }
         v.sort_by(f32::total_cmp);
-        v[v.len() / 2] as f64
+        qs.iter().map(|q| v.get(((v.len() as f64 - 1.0) * q).round() as usize).map_or(1.0, |&a| a as f64)).collect()
+    }
+
+    /// Median scale over a box, as [`Parallax::quantiles`]: the plane a region shows.
+    pub fn median(&self, within: (usize, usize, usize, usize)) -> f64 {
+        self.quantiles(within, &[0.5])[0]
     }
 
     /// `n` (at least 2) parallax scales for a focus stack, far to near: evenly over the
@@ -102,31 +109,39 @@ impl Parallax {
     }
 }
 
-/// The depth sweep: frames accumulated at half resolution on each plane of [`SWEEP`].
+/// The depth sweep: frames accumulated at half resolution on each plane of [`SWEEP`], over a
+/// window of the reference (the whole of it, or only the focus regions the matte reads).
 #[derive(Debug)]
 pub struct Sweep {
     accs: Vec<Accumulator>,
-    /// The reference at half resolution.
+    /// The window of the reference at half resolution.
     reference: Rgb,
-    /// Reference pixels to half-resolution reference pixels, and frame pixels likewise.
-    to_half: DMat3,
+    /// Half-resolution window pixels to reference pixels, and frame pixels to half-resolution
+    /// frame pixels.
+    from_half: DMat3,
     frame_to_half: DMat3,
+    /// The reference's size, and the window `[x0, x1) x [y0, y1)` in it.
     full: (usize, usize),
+    window: (usize, usize, usize, usize),
 }
 
 impl Sweep {
-    /// A sweep against `reference` (the detail at frame resolution), for frames of
-    /// `frame_size`.
-    pub fn new(reference: &Rgb, frame_size: (usize, usize)) -> Sweep {
+    /// A sweep against `reference` (the detail at frame resolution) over its pixels
+    /// `window` (`[x0, x1) x [y0, y1)`, clamped to it), for frames of `frame_size`.
+    pub fn new(reference: &Rgb, frame_size: (usize, usize), window: (usize, usize, usize, usize)) -> Sweep {
         let full = (reference.width(), reference.height());
-        let half = halved(full);
-        let frame_half = halved(frame_size);
+        let (x1, y1) = (window.2.clamp(1, full.0), window.3.clamp(1, full.1));
+        let window = (window.0.min(x1 - 1), window.1.min(y1 - 1), x1, y1);
+        let size = (window.2 - window.0, window.3 - window.1);
+        let half = halved(size);
+        let offset = DMat3::from_translation(glam::DVec2::new(window.0 as f64, window.1 as f64));
         Sweep {
             accs: SWEEP.iter().map(|_| Accumulator::new(half.0, half.1)).collect(),
-            reference: resize(reference, half.0, half.1, Filter::Area),
-            to_half: scaling(full, half),
-            frame_to_half: scaling(frame_size, frame_half),
+            reference: resize(&reference.crop(window.0, window.1, window.2, window.3), half.0, half.1, Filter::Area),
+            from_half: offset * scaling(size, half).inverse(),
+            frame_to_half: scaling(frame_size, halved(frame_size)),
             full,
+            window,
         }
     }
 
@@ -138,9 +153,8 @@ impl Sweep {
     pub fn add(&mut self, frame: &Rgb, maps: &[DMat3], weight: u16) {
         assert_eq!(maps.len(), SWEEP.len(), "a map a plane");
         let small = halve(frame);
-        let from_half = self.to_half.inverse();
         for (acc, m) in self.accs.iter_mut().zip(maps) {
-            acc.add(&small, &(self.frame_to_half * *m * from_half), weight);
+            acc.add(&small, &(self.frame_to_half * *m * self.from_half), weight);
         }
     }
 
@@ -172,17 +186,21 @@ impl Sweep {
             })
             .collect();
         // Back to full resolution: nearest half pixel (the scale is smooth within surfaces,
-        // and bilinear would invent scales between surfaces at their edges).
+        // and bilinear would invent scales between surfaces at their edges). Outside the
+        // window: the focal plane, untextured.
         let (w, h) = self.full;
-        let to_half = self.to_half;
-        let source: Vec<usize> = (0..w * h)
-            .map(|i| {
-                let p = to_half * DVec3::new((i % w) as f64, (i / w) as f64, 1.0);
-                let (x, y) = ((p.x + 0.5).clamp(0.0, (hw - 1) as f64) as usize, (p.y + 0.5).clamp(0.0, (hh - 1) as f64) as usize);
-                y * hw + x
-            })
-            .collect();
-        Parallax { width: w, height: h, scale: source.iter().map(|&j| half[j]).collect(), textured: source.iter().map(|&j| textured_half[j]).collect() }
+        let (x0, y0, x1, y1) = self.window;
+        let to_half = self.from_half.inverse();
+        let mut parallax = Parallax { width: w, height: h, scale: vec![1.0; w * h], textured: vec![false; w * h] };
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let p = to_half * DVec3::new(x as f64, y as f64, 1.0);
+                let j = (p.y + 0.5).clamp(0.0, (hh - 1) as f64) as usize * hw + (p.x + 0.5).clamp(0.0, (hw - 1) as f64) as usize;
+                parallax.scale[y * w + x] = half[j];
+                parallax.textured[y * w + x] = textured_half[j];
+            }
+        }
+        parallax
     }
 }
 

@@ -18,6 +18,7 @@
 
 use serde::Serialize;
 
+use crate::aperture::Parallax;
 use crate::kernels;
 use crate::raster::{luma, resize, resize_rows, Filter, Gray, Rgb};
 
@@ -113,6 +114,27 @@ pub fn stack_evidence(reference: &Gray, deviation: &[f32], m: &Matte) -> Vec<f32
         .zip(&variance)
         .map(|(&s, &v)| ((m.out_of_focus_ratio - s / (v + m.noise_variance)) / span).clamp(0.0, 1.0))
         .collect()
+}
+
+/// The `stack` matte inside the focus regions: `evidence` raised to 1 over each box (frame
+/// pixels `[x0, x1) x [y0, y1)`) except where the sweep found a textured surface more than
+/// `margin` (parallax scale) outside the box's own depths (the 10th to 90th percentile of its
+/// textured pixels), falling to the frames' evidence `margin` further. The user picked the
+/// region as the subject: a subject with depth of its own (grass, a face) stays as sharp as
+/// the detail through its depth, though the aperture blurs it a little; a far background seen
+/// within the region still blurs.
+pub fn region_evidence(evidence: &mut [f32], parallax: &Parallax, boxes: &[(usize, usize, usize, usize)], margin: f64) {
+    let w = parallax.width;
+    for &b @ (x0, y0, x1, y1) in boxes {
+        let [lo, hi] = parallax.quantiles(b, &[0.05, 0.95])[..] else { unreachable!("two quantiles") };
+        for y in y0..y1.min(parallax.height) {
+            for i in y * w + x0.min(w)..y * w + x1.min(w) {
+                let a = parallax.scale[i] as f64;
+                let off = if parallax.textured[i] { (lo - a).max(a - hi) - margin } else { 0.0 };
+                evidence[i] = evidence[i].max((1.0 - off.max(0.0) / margin).clamp(0.0, 1.0) as f32);
+            }
+        }
+    }
 }
 
 /// Where the guided filter's output is stretched from (0.2..0.8 becomes 0..1): the soft
@@ -257,6 +279,37 @@ mod tests {
         let calm = stack_evidence(&reference, &vec![100.0; 256], &m);
         let moved = stack_evidence(&reference, &vec![6400.0; 256], &m);
         assert!(calm.iter().all(|&v| v == 1.0) && moved.iter().all(|&v| v == 0.0));
+    }
+
+    #[test]
+    fn region_evidence_keeps_the_regions_depths_in_focus() {
+        // A 12x6 picture; the box [2, 10) x [1, 5) shows a subject over scales 0.9..1.1, one
+        // far pixel (0.2) and one untextured pixel; the margin is 0.05.
+        let (w, h) = (12, 6);
+        let mut scale: Vec<f32> = (0..w * h).map(|i| 0.9 + 0.2 * (i % 7) as f32 / 6.0).collect();
+        let mut textured = vec![true; w * h];
+        let (far, flat) = (2 * w + 4, 3 * w + 6);
+        scale[far] = 0.2;
+        textured[flat] = false;
+        scale[flat] = 3.0;
+        let parallax = Parallax { width: w, height: h, scale, textured };
+        let mut evidence = vec![0.25f32; w * h];
+        evidence[far - 1] = 0.0;
+        region_evidence(&mut evidence, &parallax, &[(2, 1, 10, 5)], 0.05);
+        for i in 0..w * h {
+            let inside = (2..10).contains(&(i % w)) && (1..5).contains(&(i / w));
+            let want = if inside && i != far { 1.0 } else { 0.25 };
+            assert_eq!(evidence[i], want, "pixel {i}");
+        }
+        // A surface the margin past the depths is still in focus, twice the margin past it is
+        // at the frames' evidence, between them half way.
+        let edge = |a: f32| {
+            let p = Parallax { scale: parallax.scale.iter().enumerate().map(|(i, &s)| if i == far { a } else { s }).collect(), ..parallax.clone() };
+            let mut e = vec![0f32; w * h];
+            region_evidence(&mut e, &p, &[(2, 1, 10, 5)], 0.05);
+            e[far]
+        };
+        assert!((edge(1.1 + 0.075) - 0.5).abs() < 1e-3 && edge(1.1 + 0.05) == 1.0 && edge(1.1 + 0.1) == 0.0, "{} {} {}", edge(1.175), edge(1.15), edge(1.2));
     }
 
     #[test]

@@ -366,37 +366,53 @@ impl Registered<'_> {
         // at `a` times the focal plane's inverse depth, reference pixels to frame pixels.
         let scaled = |m: DMat3, a: f64| inverse_to_ref(&(to_detail + (m - to_detail) * a));
         let first = matrices(0);
-        // The depth sweep, for reconstruction and for a focus stack's depths: one more pass
-        // over the frames, at half resolution.
+        // The regions in reference pixels.
+        let boxes: Vec<(usize, usize, usize, usize)> = {
+            let (sx, sy) = (fw as f64 / dw as f64, fh as f64 / dh as f64);
+            let at = |v: u32, s: f64| (v as f64 * s) as usize;
+            regions.iter().map(|r| (at(r.x, sx), at(r.y, sy), at(r.x + r.w, sx), at(r.y + r.h, sy))).collect()
+        };
+        // The depth sweep at half resolution: over the whole picture for reconstruction and for
+        // a focus stack's depths, a pass of its own before the blend; else over the focus
+        // regions for the `stack` matte, fed during the blend's pass.
         let t = Instant::now();
+        let sweep = |window| Sweep::new(&reference, (fw, fh), window);
+        let swept = |i: usize| first[i].filter(|_| quantized[i] > 0);
+        let add = |sweep: &mut Sweep, i: usize, m: DMat3, frame: &Rgb| sweep.add(frame, &SWEEP.map(|a| scaled(m, a)), quantized[i]);
         let parallax = if settings.reconstruct == Reconstruct::Spread || settings.focus_stack.is_some() {
-            let mut sweep = Sweep::new(&reference, (fw, fh));
-            for (i, m) in first.iter().enumerate() {
-                if let Some(m) = m.filter(|_| quantized[i] > 0) {
-                    sweep.add(&*session.frame(i)?, &SWEEP.map(|a| scaled(m, a)), quantized[i]);
+            let mut whole = sweep((0, 0, fw, fh));
+            for i in 0..session.len() {
+                if let Some(m) = swept(i) {
+                    add(&mut whole, i, m, &*session.frame(i)?);
                 }
                 progress("depth", i + 1, session.len());
             }
-            Some(sweep.finish())
+            Some(whole.finish())
         } else {
             None
         };
-        let depth = if parallax.is_some() { t.elapsed() } else { Duration::ZERO };
+        let mut regional = (parallax.is_none() && settings.matte.kind == MatteKind::Stack).then(|| sweep(boxes.iter().fold((fw, fh, 0, 0), |u, b| (u.0.min(b.0), u.1.min(b.1), u.2.max(b.2), u.3.max(b.3)))));
+        let mut depth = t.elapsed();
         // A focus stack's parallax scales: the scene's own depth range, through the focal plane.
         let scales: Option<Vec<f64>> = settings.focus_stack.zip(parallax.as_ref()).map(|(n, p)| p.stack(n));
         let jobs: Vec<Maps> = match &scales {
             Some(scales) => scales.iter().map(|&a| first.iter().map(|m| m.map(|m| scaled(m, a))).collect()).collect(),
             None => (0..regions.len()).map(|p| matrices(p).iter().map(|m| m.map(|m| inverse_to_ref(&m))).collect()).collect(),
         };
+        // Each image's focus regions, with their own depths (the matte keeps them in focus
+        // through those): every plane of a plain image; the focal region, in the stack's image
+        // focused on it.
+        let subjects: Vec<Vec<usize>> = match &scales {
+            Some(scales) => scales.iter().map(|&a| if a == 1.0 { vec![0] } else { Vec::new() }).collect(),
+            None => vec![(0..regions.len()).collect()],
+        };
+        // A pixel whose depth is this much off its region's depths is blurred by about a pixel.
+        let margin = 1.0 / (weights.moments(&positions).1 * fw as f64 / dw as f64).max(1e-9);
         let spread = match (settings.reconstruct, &parallax) {
             (Reconstruct::Spread, Some(parallax)) => {
                 // The parallax scale each image is focused at: a stack's own, the focal plane's 1,
                 // another plane's the median over its region.
-                let focus: Vec<f64> = scales.clone().unwrap_or_else(|| {
-                    let (sx, sy) = (fw as f64 / dw as f64, fh as f64 / dh as f64);
-                    let at = |v: u32, s: f64| (v as f64 * s) as usize;
-                    regions.iter().enumerate().map(|(p, r)| if p == 0 { 1.0 } else { parallax.median((at(r.x, sx), at(r.y, sy), at(r.x + r.w, sx), at(r.y + r.h, sy))) }).collect()
-                });
+                let focus: Vec<f64> = scales.clone().unwrap_or_else(|| boxes.iter().enumerate().map(|(p, &b)| if p == 0 { 1.0 } else { parallax.median(b) }).collect());
                 Some((parallax, Cells::new(&settings.aperture.shape, &positions, &weights, Fineness::RENDER), focus))
             }
             _ => None,
@@ -411,7 +427,7 @@ impl Registered<'_> {
         let mut last = None;
         let mut in_focus = 0.0;
         for (g, group) in groups.iter().enumerate() {
-            let t = Instant::now();
+            let (t, mut swept_here) = (Instant::now(), Duration::ZERO);
             let mut accs: Vec<Blender> = group
                 .iter()
                 .map(|&j| match &spread {
@@ -429,16 +445,29 @@ impl Registered<'_> {
                         acc.add(&frame, map, i, quantized[i]);
                     }
                 }
+                if let Some((sweep, m)) = regional.as_mut().zip(swept(i)) {
+                    let t = Instant::now();
+                    add(sweep, i, m, &frame);
+                    swept_here += t.elapsed();
+                }
                 progress("blend", g * session.len() + i + 1, groups.len() * session.len());
             }
             let blends: Vec<Blend> = accs.iter().map(|a| a.finish(&reference)).collect();
             uncovered = blends.iter().map(|b| b.uncovered).fold(uncovered, usize::max);
-            warped += t.elapsed();
+            warped += t.elapsed() - swept_here;
+            let t = Instant::now();
+            let found = regional.take().map(Sweep::finish);
+            depth += swept_here + t.elapsed();
 
             let t = Instant::now();
             let (small, deviation) = combine(&blends, &reference);
             drop(blends);
-            let evidence = compose::stack_evidence(&reference_gray, &deviation, &settings.matte);
+            let mut evidence = compose::stack_evidence(&reference_gray, &deviation, &settings.matte);
+            if let (Some(parallax), MatteKind::Stack) = (parallax.as_ref().or(found.as_ref()), settings.matte.kind) {
+                let within: Vec<_> = subjects[g].iter().map(|&p| boxes[p]).collect();
+                compose::region_evidence(&mut evidence, parallax, &within, margin);
+            }
+            drop(found);
             in_focus = evidence.iter().map(|&v| v as f64).sum::<f64>() / evidence.len().max(1) as f64;
             // The `stack` matte composes from the blend as it is (enlarged a row at a time); the
             // `seed` matte compares with the enlarged blend, which then goes in whole.

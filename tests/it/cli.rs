@@ -305,7 +305,8 @@ fn render_writes_image_blend_matte_report_and_a_focus_stack() {
     assert_eq!((v["frames"].as_array().map(Vec::len), v["aperture"]["frames"].as_array().map(Vec::len)), (Some(24), Some(24)));
     assert_eq!((v["aperture"]["shape"].as_str(), v["matte"]["kind"].as_str()), (Some("hexagon"), Some("stack")));
     assert!(v["timings_ms"]["total"].as_f64().unwrap() > 0.0 && v["left_out"].as_array().unwrap().is_empty());
-    assert_eq!((v["reconstruct"].as_str(), v["timings_ms"]["depth"].as_f64()), (Some("none"), Some(0.0)));
+    // The `stack` matte sweeps the focus region's depths.
+    assert!(v["reconstruct"] == "none" && v["timings_ms"]["depth"].as_f64().unwrap() > 0.0, "{v}");
     // A focus stack, reconstructed: the depth sweep runs once for all its images.
     let o = aperture(&["render", chess, "--focus", "970,440,90,160", "--out", &p("s.png"), "--focus-stack", "3", "--matte", "seed", "--preset", "fast", "--reconstruct", "spread", "--report", &p("s.json"), "--quiet"]);
     assert!(o.status.success(), "{}", stderr(&o));

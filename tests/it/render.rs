@@ -11,7 +11,9 @@ use painted_aperture::register::{ModelChoice, Preset, Region, Settings};
 use painted_aperture::render::{render, RenderSettings};
 use painted_aperture::synthetic::Scene;
 
-use super::util::{chess, write_scene, Synthetic};
+use painted_aperture::session::{import, ImportOptions};
+
+use super::util::{chess, shared, write_scene, Synthetic};
 
 /// The standard synthetic scene (three planes, 36 frames on three rings) as a session.
 fn synthetic() -> &'static Synthetic {
@@ -132,6 +134,25 @@ fn chess_refocuses_on_the_front_and_the_back_rows() {
         eprintln!("chess focus {focus:?}: its sharpness {kept:.3} of the detail's, the other region {blurred:.2}x blurrier");
         assert!((kept - 1.0).abs() <= 0.1, "focus region sharpness ratio {kept:.3}");
         assert!(blurred >= 2.0, "other region only {blurred:.2}x blurrier");
+    }
+}
+
+#[test]
+fn handheld_focus_regions_are_as_sharp_as_the_detail() {
+    // The hand-held desk video (62 frames): the grass planters' thin blades in front of a far
+    // window, and the book's cover. Each, as the focus region, keeps the detail's sharpness;
+    // the tissue box behind the book stays blurred either way.
+    let dir = tempfile::tempdir().unwrap();
+    let s = import(&shared("handheld_iphone5_desk_video/frames_every8"), &dir.path().join("s"), &ImportOptions::default(), |_| {}).unwrap();
+    let detail = s.load_detail().unwrap();
+    let (grass, book, tissues) = (Region { x: 100, y: 20, w: 250, h: 70 }, Region { x: 150, y: 100, w: 90, h: 150 }, Region { x: 280, y: 145, w: 115, h: 70 });
+    for (focus, least) in [(grass, 0.95), (book, 0.99)] {
+        let out = render(&s, &settings(focus), &mut |_, _, _| {}).unwrap();
+        let kept = sharpness(&out.images[0], focus) / sharpness(&detail, focus);
+        let behind = sharpness(&out.images[0], tissues) / sharpness(&detail, tissues);
+        eprintln!("handheld focus {focus:?}: its sharpness {kept:.3} of the detail's, the tissue box {behind:.3}");
+        assert!(kept >= least, "focus region sharpness ratio {kept:.3}");
+        assert!(behind <= 0.4, "the tissue box kept {behind:.3} of its sharpness");
     }
 }
 

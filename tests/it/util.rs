@@ -10,6 +10,14 @@ pub fn data(rel: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(rel)
 }
 
+/// A folder of the shared third-party data beside the repository (`../shared/data`, as CI
+/// has it); a clear failure where it is missing.
+pub fn shared(rel: &str) -> PathBuf {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data").join(rel);
+    assert!(path.is_dir(), "{} not found: this test reads the shared data beside the repository (../shared/data)", path.display());
+    path
+}
+
 /// The bundled chess session.
 pub fn chess() -> Session {
     Session::load(&data("chess")).expect("bundled chess session loads")
