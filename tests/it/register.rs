@@ -321,8 +321,11 @@ fn noise_small_regions_and_featureless_frames() {
     let s = synthetic();
     let every = |k: usize| (0..s.scene.offsets.len()).step_by(k).collect::<Vec<_>>();
     // Sigma 10 grey levels on every frame (the detail stays clean, as a still would be).
-    let frames: Vec<_> = every(3).iter().map(|&i| noisy(&s.scene.frame(i), 10.0, i as u64)).collect();
-    let (session, _d) = session_of(&s.scene.detail(), &frames);
+    // The session's frames and detail are the scene's, read back rather than drawn again (drawing
+    // is most of this test's time under qemu-arm).
+    let detail = s.session.load_detail().unwrap();
+    let frames: Vec<_> = every(3).iter().map(|&i| noisy(&s.session.load_frame(i).unwrap(), 10.0, i as u64)).collect();
+    let (session, _d) = session_of(&detail, &frames);
     let [x, y, w, h] = s.scene.plane_region(1, 160, 120).unwrap();
     let focus = Region { x: x as u32, y: y as u32, w: w as u32, h: h as u32 };
     let report = register(&session, focus, &Settings::preset(Preset::Balanced, ModelChoice::Auto, 1), |_, _| {}).unwrap();
@@ -344,7 +347,7 @@ fn noise_small_regions_and_featureless_frames() {
     // Flat and saturated frames: every frame fails with a reason, none gets a matrix.
     for v in [0u8, 255] {
         let flat = painted_aperture::raster::Rgb::from_fn(400, 300, |_, _| [v; 3]);
-        let (session, _d) = session_of(&s.scene.detail(), &[flat.clone(), flat]);
+        let (session, _d) = session_of(&detail, &[flat.clone(), flat]);
         let report = register(&session, Region { x: 300, y: 200, w: 100, h: 80 }, &Settings::preset(Preset::Fast, ModelChoice::Auto, 1), |_, _| {}).unwrap();
         for f in &report.frames {
             assert!(f.status == "failed" && f.matrix.is_none() && f.error.as_deref().is_some_and(|e| !e.is_empty()), "{f:?}");
