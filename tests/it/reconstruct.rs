@@ -6,13 +6,14 @@ use std::time::Instant;
 
 use glam::DMat3;
 use painted_aperture::aperture::{Aperture, Shape, Sweep, SWEEP};
+use painted_aperture::demo;
 use painted_aperture::raster::{resize, Filter, Rgb};
 use painted_aperture::register::scaling;
 use painted_aperture::render::{render, Reconstruct, RenderSettings};
 use painted_aperture::synthetic::Scene;
 
-use super::render::{ideal_of, interior, psnr, region, settings, sunflower};
-use super::util::write_scene;
+use super::render::{ghosting, ideal_of, interior, psnr, region, settings, sunflower};
+use super::util::{chess, write_scene};
 
 /// Camera offsets fill a disc of this radius (world units): 20 detail pixels of parallax on
 /// the box (depth 5), 10 on the background and 20 the other way on the front panel.
@@ -47,6 +48,8 @@ fn few_frames_reconstructed_score_as_many_averaged() {
     let box_inner = interior(&labels, w, k, 2);
     let out: Vec<bool> = (0..labels.len()).map(|i| labels[i] as usize != k).collect();
     let inside = |i: usize| box_inner[i];
+    // Ghosting on the background's interior, whose blur radius is 10 detail pixels.
+    let background = interior(&labels, w, 2, 24);
     let mut table = Vec::new();
     for &n in COUNTS {
         scene.offsets = sunflower(n, R);
@@ -56,9 +59,11 @@ fn few_frames_reconstructed_score_as_many_averaged() {
         for reconstruct in [Reconstruct::None, Reconstruct::Spread] {
             let t = Instant::now();
             let r = render(&session, &RenderSettings { aperture: aperture.clone(), reconstruct, ..settings(focus) }, &mut |_, _, _| {}).unwrap();
-            let (out_db, blend_db, in_db) = (psnr(&r.images[0], &ideal, |i| out[i]), psnr(&r.enlarged_blend(), &ideal, |i| out[i]), psnr(&r.images[0], &detail, inside));
-            eprintln!("{n} frames, {}: out of focus {blend_db:.2} dB vs the ideal (composite {out_db:.2}), in focus {in_db:.2} dB vs the detail, {:.2} s", reconstruct.name(), t.elapsed().as_secs_f64());
-            table.push((n, reconstruct, blend_db, in_db));
+            let blend = r.enlarged_blend();
+            let (out_db, blend_db, in_db) = (psnr(&r.images[0], &ideal, |i| out[i]), psnr(&blend, &ideal, |i| out[i]), psnr(&r.images[0], &detail, inside));
+            let ghosts = ghosting(&blend, Some(&ideal), &background, 10.0);
+            eprintln!("{n} frames, {}: out of focus {blend_db:.2} dB vs the ideal (composite {out_db:.2}), ghosting {ghosts:.4}, in focus {in_db:.2} dB vs the detail, {:.2} s", reconstruct.name(), t.elapsed().as_secs_f64());
+            table.push((n, reconstruct, blend_db, in_db, ghosts));
         }
     }
     // Measured (host): blend alone 44.6 / 48.0 dB (8 frames, plain / spread), 48.9 / 51.4 (16),
@@ -70,6 +75,13 @@ fn few_frames_reconstructed_score_as_many_averaged() {
     assert!(gain(16).is_none_or(|g| g >= 1.5), "{table:?}");
     assert!(gain(64).is_none_or(|g| g >= -0.3), "{table:?}");
     assert!(table.iter().all(|t| t.3 >= 42.0), "{table:?}");
+    // Ghosting (the energy of the difference above the background's blur cut-off), measured
+    // (host): 0.562 / 0.257 (8 frames), 0.423 / 0.230 (16), 0.249 / 0.221 (32), 0.232 / 0.220
+    // (64); 8 reconstructed frames ghost about as little as 32 averaged, 16 as 64.
+    let ghosts = |n: usize, r: Reconstruct| table.iter().find(|t| t.0 == n && t.1 == r).map(|t| t.4);
+    assert!(ghosts(8, Reconstruct::Spread).unwrap() <= 0.6 * ghosts(8, Reconstruct::None).unwrap(), "{table:?}");
+    assert!(ghosts(16, Reconstruct::Spread).zip(ghosts(64, Reconstruct::None)).is_none_or(|(s, p)| s <= 1.02 * p), "{table:?}");
+    assert!(ghosts(8, Reconstruct::Spread).zip(ghosts(32, Reconstruct::None)).is_none_or(|(s, p)| s <= 1.1 * p), "{table:?}");
 }
 
 #[test]
@@ -103,4 +115,22 @@ fn the_depth_sweep_finds_each_planes_parallax() {
         eprintln!("plane {plane} (scale {truth}): sweep error median {median:.3}, 90th percentile {p90:.3}");
         assert!(plane == 0 || (median <= 0.05 && p90 <= 0.35), "plane {plane}: {median} {p90}");
     }
+}
+
+#[test]
+fn the_chess_demos_back_row_loses_its_copies() {
+    // The demo: 24 views focused on the front pawn. A plain blend shows the back row as a grid
+    // of copies; its blur radius is the difference of the two rows' aperture extents. No
+    // reference there: the ghosting measure is the render's own energy above the blur's cut-off.
+    let s = chess();
+    let (front, back) = (demo::FOCUS, region([330, 90, 80, 160]));
+    let run = |focus, reconstruct| render(&s, &RenderSettings { reconstruct, ..settings(focus) }, &mut |_, _, _| {}).unwrap();
+    let plain = run(front, Reconstruct::None);
+    let blur = (plain.report.aperture.extent - run(back, Reconstruct::None).report.aperture.extent).abs();
+    let spread = run(front, Reconstruct::Spread);
+    let w = plain.images[0].width();
+    let row: Vec<bool> = (0..w * plain.images[0].height()).map(|i| (330..410).contains(&(i % w)) && (90..250).contains(&(i / w))).collect();
+    let (before, after) = (ghosting(&plain.images[0], None, &row, blur), ghosting(&spread.images[0], None, &row, blur));
+    eprintln!("chess demo, back row (blur radius {blur:.1} px): ghosting plain {before:.3}, spread {after:.3} ({:.2}x less)", before / after);
+    assert!(before >= 3.0 * after, "ghosting {before} -> {after}");
 }

@@ -175,6 +175,43 @@ pub(super) fn interior(labels: &[u8], w: usize, k: usize, margin: usize) -> Vec<
         .collect()
 }
 
+/// Ghosting: the mean energy, where `mask` holds, of the grey of `a` minus `b` (or of `a` alone,
+/// where there is no reference) in the band above a defocus blur of radius `blur` pixels: the
+/// difference minus its Gaussian blur of sigma `blur / 4` (three box passes), whose half-power
+/// frequency (0.53 / blur) is about a disc blur's first zero (0.61 / blur). A smooth blur of
+/// that radius has almost nothing there; shifted copies of the background are all there.
+pub(super) fn ghosting(a: &Rgb, b: Option<&Rgb>, mask: &[bool], blur: f64) -> f64 {
+    let (w, h) = (a.width(), a.height());
+    let grey = |img: &Rgb| img.to_gray().as_slice().iter().map(|&v| v as f64).collect::<Vec<_>>();
+    let mut d = grey(a);
+    if let Some(b) = b {
+        d.iter_mut().zip(grey(b)).for_each(|(x, y)| *x -= y);
+    }
+    // Three passes of a box of radius r: variance r (r + 1).
+    let sigma = blur / 4.0;
+    let r = ((sigma * sigma + 0.25).sqrt() - 0.5).round().max(1.0) as usize;
+    let pass = |v: &[f64], stride: usize, len: usize, lines: usize, step: usize| {
+        let mut out = vec![0.0; v.len()];
+        for l in 0..lines {
+            for i in 0..len {
+                let (lo, hi) = (i.saturating_sub(r), (i + r).min(len - 1));
+                out[l * step + i * stride] = (lo..=hi).map(|k| v[l * step + k * stride]).sum::<f64>() / (hi - lo + 1) as f64;
+            }
+        }
+        out
+    };
+    let mut low = d.clone();
+    for _ in 0..3 {
+        low = pass(&pass(&low, 1, w, h, w), w, h, w, 1);
+    }
+    let (mut sum, mut n) = (0.0, 0);
+    for i in (0..w * h).filter(|&i| mask[i]) {
+        sum += (d[i] - low[i]).powi(2);
+        n += 1;
+    }
+    sum / n as f64
+}
+
 /// Mean squared gradient of grey where `mask` holds.
 pub(super) fn masked_sharpness(img: &Rgb, mask: &[bool]) -> f64 {
     let g = img.to_gray();
