@@ -23,7 +23,7 @@
 
 use std::borrow::Cow;
 
-use glam::{DMat3, DVec3};
+use glam::{DMat3, DVec2, DVec3};
 
 use super::weights::grid_cells;
 use super::{Accumulator, Blend, Shape, Weights};
@@ -116,10 +116,8 @@ pub struct Sweep {
     accs: Vec<Accumulator>,
     /// The window of the reference at half resolution.
     reference: Rgb,
-    /// Half-resolution window pixels to reference pixels, and frame pixels to half-resolution
-    /// frame pixels.
+    /// Half-resolution window pixels to reference pixels.
     from_half: DMat3,
-    frame_to_half: DMat3,
     /// The reference's size, and the window `[x0, x1) x [y0, y1)` in it.
     full: (usize, usize),
     window: (usize, usize, usize, usize),
@@ -127,19 +125,18 @@ pub struct Sweep {
 
 impl Sweep {
     /// A sweep against `reference` (the detail at frame resolution) over its pixels
-    /// `window` (`[x0, x1) x [y0, y1)`, clamped to it), for frames of `frame_size`.
-    pub fn new(reference: &Rgb, frame_size: (usize, usize), window: (usize, usize, usize, usize)) -> Sweep {
+    /// `window` (`[x0, x1) x [y0, y1)`, clamped to it).
+    pub fn new(reference: &Rgb, window: (usize, usize, usize, usize)) -> Sweep {
         let full = (reference.width(), reference.height());
         let (x1, y1) = (window.2.clamp(1, full.0), window.3.clamp(1, full.1));
         let window = (window.0.min(x1 - 1), window.1.min(y1 - 1), x1, y1);
         let size = (window.2 - window.0, window.3 - window.1);
         let half = halved(size);
-        let offset = DMat3::from_translation(glam::DVec2::new(window.0 as f64, window.1 as f64));
+        let offset = DMat3::from_translation(DVec2::new(window.0 as f64, window.1 as f64));
         Sweep {
             accs: SWEEP.iter().map(|_| Accumulator::new(half.0, half.1)).collect(),
             reference: resize(&reference.crop(window.0, window.1, window.2, window.3), half.0, half.1, Filter::Area),
             from_half: offset * scaling(size, half).inverse(),
-            frame_to_half: scaling(frame_size, halved(frame_size)),
             full,
             window,
         }
@@ -152,9 +149,25 @@ impl Sweep {
     /// As [`Accumulator::add`], or when `maps` is not one a plane.
     pub fn add(&mut self, frame: &Rgb, maps: &[DMat3], weight: u16) {
         assert_eq!(maps.len(), SWEEP.len(), "a map a plane");
-        let small = halve(frame);
+        // Only the part of the frame the window's maps reach is halved, from an even corner
+        // (the same 2x2 blocks as the whole frame's).
+        let (x0, y0, x1, y1) = self.window;
+        let (mut lo, mut hi) = (DVec2::INFINITY, DVec2::NEG_INFINITY);
+        for m in maps {
+            for (x, y) in [(x0, y0), (x1, y0), (x0, y1), (x1, y1)] {
+                let p = *m * DVec3::new(x as f64, y as f64, 1.0);
+                (lo, hi) = (lo.min(p.truncate() / p.z), hi.max(p.truncate() / p.z));
+            }
+        }
+        let span = |lo: f64, hi: f64, n: usize| {
+            let a = ((lo - 2.0).clamp(0.0, (n - 1) as f64) as usize) & !1;
+            (a, ((hi + 3.0).clamp(0.0, n as f64) as usize).max(a + 1))
+        };
+        let ((cx0, cx1), (cy0, cy1)) = (span(lo.x, hi.x, frame.width()), span(lo.y, hi.y, frame.height()));
+        let small = halve(&frame.crop(cx0, cy0, cx1, cy1));
+        let to_half = scaling((cx1 - cx0, cy1 - cy0), (small.width(), small.height())) * DMat3::from_translation(DVec2::new(-(cx0 as f64), -(cy0 as f64)));
         for (acc, m) in self.accs.iter_mut().zip(maps) {
-            acc.add(&small, &(self.frame_to_half * *m * self.from_half), weight);
+            acc.add(&small, &(to_half * *m * self.from_half), weight);
         }
     }
 

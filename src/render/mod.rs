@@ -376,7 +376,7 @@ impl Registered<'_> {
         // a focus stack's depths, a pass of its own before the blend; else over the focus
         // regions for the `stack` matte, fed during the blend's pass.
         let t = Instant::now();
-        let sweep = |window| Sweep::new(&reference, (fw, fh), window);
+        let sweep = |window| Sweep::new(&reference, window);
         let swept = |i: usize| first[i].filter(|_| quantized[i] > 0);
         let add = |sweep: &mut Sweep, i: usize, m: DMat3, frame: &Rgb| sweep.add(frame, &SWEEP.map(|a| scaled(m, a)), quantized[i]);
         let parallax = if settings.reconstruct == Reconstruct::Spread || settings.focus_stack.is_some() {

@@ -97,7 +97,7 @@ fn the_depth_sweep_finds_each_planes_parallax() {
     let to_ref = scaling(scene.detail_size, (fw, fh));
     let to_detail = scaling((fw, fh), scene.detail_size);
     let reference = resize(&scene.detail(), fw, fh, Filter::Area);
-    let mut sweep = Sweep::new(&reference, (fw, fh), (0, 0, fw, fh));
+    let mut sweep = Sweep::new(&reference, (0, 0, fw, fh));
     for i in 0..scene.offsets.len() {
         let m = DMat3::from_cols_array(&scene.frame_to_detail(i, k)).transpose();
         sweep.add(&scene.frame(i), &SWEEP.map(|a| (to_ref * (to_detail + (m - to_detail) * a)).inverse()), 1000);
