@@ -433,8 +433,15 @@ fn bilinear(img: &Rgb, x: f64, y: f64) -> Option<[f32; 3]> {
     let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
     let (ax, ay) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
     let s = img.as_slice();
-    let at = |u: usize, v: usize, c: usize| s[3 * (v * w + u) + c] as f32;
-    Some([0, 1, 2].map(|c| (at(x0, y0, c) * (1.0 - ax) + at(x1, y0, c) * ax) * (1.0 - ay) + (at(x0, y1, c) * (1.0 - ax) + at(x1, y1, c) * ax) * ay))
+    let (p00, p10, p01, p11) = (3 * (y0 * w + x0), 3 * (y0 * w + x1), 3 * (y1 * w + x0), 3 * (y1 * w + x1));
+    // A plain loop, not `[0, 1, 2].map`: on ARM that closure stayed a call a channel (3.7 G
+    // of a render's 14.9 G instructions).
+    let mut out = [0f32; 3];
+    for (c, o) in out.iter_mut().enumerate() {
+        let at = |p: usize| s[p + c] as f32;
+        *o = (at(p00) * (1.0 - ax) + at(p10) * ax) * (1.0 - ay) + (at(p01) * (1.0 - ax) + at(p11) * ax) * ay;
+    }
+    Some(out)
 }
 
 #[cfg(test)]
