@@ -118,7 +118,7 @@ pub fn stack_evidence(reference: &Gray, deviation: &[f32], m: &Matte) -> Vec<f32
 
 /// The `stack` matte inside the focus regions: `evidence` raised to 1 over each box (frame
 /// pixels `[x0, x1) x [y0, y1)`) except where the sweep found a textured surface more than
-/// `margin` (parallax scale) outside the box's own depths (the 10th to 90th percentile of its
+/// `margin` (parallax scale) outside the box's own depths (the 5th to 95th percentile of its
 /// textured pixels), falling to the frames' evidence `margin` further. The user picked the
 /// region as the subject: a subject with depth of its own (grass, a face) stays as sharp as
 /// the detail through its depth, though the aperture blurs it a little; a far background seen
