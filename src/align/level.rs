@@ -134,7 +134,8 @@ impl Template {
     ///
     /// Positions are rounded to Q8 (nearest, ties to even) in f64; one outside
     /// `[0, w - 1] x [0, h - 1]` after rounding, or not finite, is outside. A pure shift
-    /// inside the frame takes the vector kernel; any other warp a per-pixel gather.
+    /// inside the frame takes the vector kernel; any other warp a per-pixel gather, whose
+    /// positions an affine warp steps through in integers (below).
     fn sample(&self, img: &Gray, wl: &DMat3, v: &mut [i16], outside: &mut Vec<usize>) {
         outside.clear();
         let [x0, y0, x1, y1] = self.rect;
@@ -150,10 +151,60 @@ impl Template {
         let inside = |x: f64, y: f64| x >= 0.0 && y >= 0.0 && x <= xmax && y <= ymax;
         if wl.x_axis == DVec3::X && wl.y_axis == DVec3::Y && wl.z_axis.z == 1.0 {
             let (sx, sy) = (q8(x0 as f64 + wl.z_axis.x), q8(y0 as f64 + wl.z_axis.y));
-            if inside(sx, sy) && inside(sx + ((cols - 1) << POS_BITS) as f64, sy + ((rows - 1) << POS_BITS) as f64) {
+            // The columns and rows whose positions are inside: a rectangle, sampled by the
+            // kernel; the rest is outside (a region near the frame's edge often sticks out).
+            let one = (1 << POS_BITS) as f64;
+            let span = |s: f64, max: f64, n: usize| ((-s / one).ceil().max(0.0), ((max - s) / one).floor().min((n - 1) as f64));
+            let ((ca, cb), (ra, rb)) = (span(sx, xmax, cols), span(sy, ymax, rows));
+            if ca == 0.0 && ra == 0.0 && cb == (cols - 1) as f64 && rb == (rows - 1) as f64 {
                 kernels::bilinear_shift(img.as_slice(), w, h, (sx as i32, sy as i32), cols, v);
                 return;
             }
+            if sx.is_finite() && sy.is_finite() && ca <= cb && ra <= rb {
+                let ((ca, cb), (ra, rb)) = ((ca as usize, cb as usize), (ra as usize, rb as usize));
+                let n = cb - ca + 1;
+                let mut inner = vec![0i16; n * (rb - ra + 1)];
+                let at = |s: f64, k: usize| (s + (k << POS_BITS) as f64) as i32;
+                kernels::bilinear_shift(img.as_slice(), w, h, (at(sx, ca), at(sy, ra)), n, &mut inner);
+                v.fill(0);
+                for (r, row) in v.chunks_exact_mut(cols).enumerate() {
+                    if (ra..=rb).contains(&r) {
+                        row[ca..=cb].copy_from_slice(&inner[(r - ra) * n..(r - ra + 1) * n]);
+                        outside.extend((0..ca).chain(cb + 1..cols).map(|c| r * cols + c));
+                    } else {
+                        outside.extend(r * cols..(r + 1) * cols);
+                    }
+                }
+                return;
+            }
+        }
+        // An affine warp moves a row's positions by one constant a pixel: Q40 integers (the
+        // row's first position and the step, each rounded once, then added), rounded to Q8
+        // half up, are the f64 positions within 2^-29 pixel (the step's rounding over 4096
+        // columns), and cost no f64 work a pixel (the Cortex-A8's VFP is not pipelined: that
+        // work was most of a `fast` registration's sampling). Corners within a million pixels
+        // keep every position inside i64.
+        let affine = wl.x_axis.z == 0.0 && wl.y_axis.z == 0.0 && wl.z_axis.z == 1.0;
+        if affine && self.corners().iter().all(|&p| (*wl * p).truncate().abs().max_element() < 1e6) {
+            const FRACTION: u32 = 32;
+            let q40 = |c: f64| (c * (1u64 << (POS_BITS + FRACTION)) as f64).round() as i64;
+            let (dx, dy, half) = (q40(wl.x_axis.x), q40(wl.x_axis.y), 1i64 << (FRACTION - 1));
+            let (xmax, ymax) = (((w - 1) << POS_BITS) as i64, ((h - 1) << POS_BITS) as i64);
+            for (r, row) in v.chunks_exact_mut(cols).enumerate() {
+                let p = *wl * DVec3::new(x0 as f64, (y0 + r) as f64, 1.0);
+                let (mut x, mut y) = (q40(p.x), q40(p.y));
+                for (c, o) in row.iter_mut().enumerate() {
+                    let (qx, qy) = ((x + half) >> FRACTION, (y + half) >> FRACTION);
+                    if qx >= 0 && qy >= 0 && qx <= xmax && qy <= ymax {
+                        *o = kernels::bilinear_point(img.as_slice(), w, h, qx as i32, qy as i32);
+                    } else {
+                        *o = 0;
+                        outside.push(r * cols + c);
+                    }
+                    (x, y) = (x + dx, y + dy);
+                }
+            }
+            return;
         }
         for (r, row) in v.chunks_exact_mut(cols).enumerate() {
             for (c, o) in row.iter_mut().enumerate() {
@@ -244,10 +295,11 @@ fn round_even(v: f64) -> f64 {
 /// whatever the configured tolerance.
 const RESOLVED: f64 = 0.5 / (1 << POS_BITS) as f64;
 
-/// One level of [`super::align`]: Gauss-Newton steps from `warp` (level 0 coordinates); the
-/// new warp, the residual at the start and at the end, and the pixels used.
-pub(super) fn align_level(t: &Gray, img: &Gray, l: usize, region: [f64; 4], class: ModelClass, warp: DMat3, cfg: &DirectAlign) -> Result<(DMat3, f64, f64, usize), AlignError> {
-    let tpl = Template::new(t, l, region, class).ok_or(AlignError::TooFewPixels { have: 0, need: cfg.min_pixels })?;
+/// One level (`l`) of [`super::align`]: Gauss-Newton steps of `tpl` into `img` from `warp`
+/// (level 0 coordinates); the new warp, the residual at the start and at the end, and the
+/// pixels used.
+pub(super) fn align_level(tpl: &Template, img: &Gray, l: usize, warp: DMat3, cfg: &DirectAlign) -> Result<(DMat3, f64, f64, usize), AlignError> {
+    let class = tpl.class;
     let lm = level_matrix(l);
     let norm = tpl.norm();
     // Coarse levels may use few pixels (their answer is only a start); level 0 must have the
@@ -259,7 +311,14 @@ pub(super) fn align_level(t: &Gray, img: &Gray, l: usize, region: [f64; 4], clas
     let (mut v, mut outside) = (vec![0; tpl.len()], Vec::new());
     for _ in 0..cfg.iterations {
         let s = tpl.step(img, &wl, need, &mut v, &mut outside)?;
-        let step = norm.inverse() * increment(class, &s.dp[..class.params()]) * norm;
+        let step = if class == ModelClass::Translation {
+            // A shift made as one, exactly: a warp that is a pure shift stays one, and sampling
+            // keeps the shift kernel (through `norm` and back, 1e-16 left in the linear part
+            // sent every pixel down the general gather).
+            DMat3::from_translation(DVec2::new(s.dp[0], s.dp[1]) * tpl.scale)
+        } else {
+            norm.inverse() * increment(class, &s.dp[..class.params()]) * norm
+        };
         wl *= step.inverse();
         if !wl.is_finite() {
             return Err(AlignError::Diverged);

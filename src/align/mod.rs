@@ -30,6 +30,8 @@
 //! stops once its steps fall under that; the accuracy tests of the integration suite and the
 //! golden report hold with it.
 
+use std::sync::OnceLock;
+
 use glam::DMat3;
 
 use crate::geometry::ModelClass;
@@ -109,6 +111,44 @@ pub struct Aligned {
     pub pixels: usize,
 }
 
+/// The reference side of direct alignment: the template pyramid and the region every frame
+/// aligns, with each level's template (its Q4 pixels, steepest-descent images and their sums)
+/// built for a class on first use and kept. That is the inverse-compositional method's point:
+/// the template side is the same for every frame, so it is made once, not once a frame (it
+/// cost more than the Gauss-Newton steps of a `fast` refinement).
+#[derive(Debug)]
+pub struct Target {
+    pyramid: Pyramid<1>,
+    region: [f64; 4],
+    /// Per level, per class of [`ModelClass::ALL`].
+    templates: Vec<[OnceLock<Option<level::Template>>; 4]>,
+}
+
+impl Target {
+    /// Aligns `region` (`[x0, y0, x1, y1]`, level-0 pixels) of `pyramid`.
+    pub fn new(pyramid: Pyramid<1>, region: [f64; 4]) -> Target {
+        let templates = (0..pyramid.len()).map(|_| Default::default()).collect();
+        Target { pyramid, region, templates }
+    }
+
+    /// The template pyramid.
+    pub fn pyramid(&self) -> &Pyramid<1> {
+        &self.pyramid
+    }
+
+    /// The region, level-0 pixels.
+    pub fn region(&self) -> [f64; 4] {
+        self.region
+    }
+
+    /// Level `l`'s template for `class`; `None` when the region has no pixel inside that
+    /// level's gradient border.
+    fn template(&self, l: usize, class: ModelClass) -> Option<&level::Template> {
+        let c = ModelClass::ALL.iter().position(|&a| a == class).expect("every class is in ALL");
+        self.templates[l][c].get_or_init(|| level::Template::new(self.pyramid.level(l), l, self.region, class)).as_ref()
+    }
+}
+
 /// Fewest pixels a coarse level works with.
 const COARSE_MIN_PIXELS: usize = 16;
 
@@ -179,11 +219,11 @@ fn solve_spd(a: &[[f64; 8]; 8], b: &[f64; 8], k: usize) -> Option<[f64; 8]> {
     Some(x)
 }
 
-/// Aligns `region` (`[x0, y0, x1, y1]`, reference level-0 pixels) of the template pyramid
-/// into the image pyramid under `class`, starting from `init` (reference to frame, level 0),
-/// from level `start_level` (clamped to both pyramids) down to 0.
-pub fn align(template: &Pyramid<1>, image: &Pyramid<1>, region: [f64; 4], class: ModelClass, init: DMat3, start_level: usize, cfg: &DirectAlign) -> Result<Aligned, AlignError> {
-    let top = start_level.min(template.len() - 1).min(image.len() - 1);
+/// Aligns the target's region into the image pyramid under `class`, starting from `init`
+/// (reference to frame, level 0), from level `start_level` (clamped to both pyramids) down
+/// to 0.
+pub fn align(target: &Target, image: &Pyramid<1>, class: ModelClass, init: DMat3, start_level: usize, cfg: &DirectAlign) -> Result<Aligned, AlignError> {
+    let top = start_level.min(target.pyramid.len() - 1).min(image.len() - 1);
     let mut warp = init;
     let mut last = None;
     for l in (0..=top).rev() {
@@ -191,7 +231,8 @@ pub fn align(template: &Pyramid<1>, image: &Pyramid<1>, region: [f64; 4], class:
         // blur instead); levels 1 and 0 fit the full class. A coarse level too small or too
         // flat to say anything is skipped; level 0 decides.
         let class_here = if l >= 2 { ModelClass::Translation } else { class };
-        match level::align_level(template.level(l), image.level(l), l, region, class_here, warp, cfg) {
+        let tpl = target.template(l, class_here).ok_or(AlignError::TooFewPixels { have: 0, need: cfg.min_pixels });
+        match tpl.and_then(|tpl| level::align_level(tpl, image.level(l), l, warp, cfg)) {
             Ok((w, start, residual, pixels)) => {
                 warp = w;
                 last = Some((start, residual, pixels));

@@ -46,7 +46,7 @@ fn each_plane_from_a_coarse_search_to_sub_pixel() {
             let frame = Pyramid::new(s.scene.frame(i).to_gray(), 4);
             let (start, _, _) = search_translation(&s.template, &frame, r, DMat3::IDENTITY, 2, 4);
             for class in [ModelClass::Translation, ModelClass::Homography] {
-                let a = align(&s.template, &frame, r, class, start, 2, &DirectAlign::default()).unwrap();
+                let a = align(&Target::new(s.template.clone(), r), &frame, class, start, 2, &DirectAlign::default()).unwrap();
                 let est = Transform { class, m: a.warp.inverse() };
                 let err = corner_error(&est, &truth(&s, i, k), rect);
                 // Reference (frame-size) pixels. The homography's 8 parameters fit some of the
@@ -64,7 +64,7 @@ fn exposure_changes_do_not_move_the_answer() {
     let (r, rect) = region(&s, 2);
     let frame = s.scene.frame(6).to_gray();
     let darker = Gray::from_fn(frame.width(), frame.height(), |x, y| [(frame.pixel(x, y)[0] as f64 * 0.6 + 30.0) as u8]);
-    let a = align(&s.template, &Pyramid::new(darker, 4), r, ModelClass::Similarity, DMat3::IDENTITY, 3, &DirectAlign::default()).unwrap();
+    let a = align(&Target::new(s.template.clone(), r), &Pyramid::new(darker, 4), ModelClass::Similarity, DMat3::IDENTITY, 3, &DirectAlign::default()).unwrap();
     let err = corner_error(&Transform { class: ModelClass::Similarity, m: a.warp.inverse() }, &truth(&s, 6, 2), rect);
     assert!(err < 0.05, "corner error {err}");
 }
@@ -74,13 +74,13 @@ fn flat_and_outside_regions_are_errors() {
     let s = setup();
     let flat = Pyramid::new(Gray::from_fn(320, 240, |_, _| [128]), 3);
     let r = [100.0, 80.0, 150.0, 120.0];
-    assert_eq!(align(&flat, &flat, r, ModelClass::Translation, DMat3::IDENTITY, 2, &DirectAlign::default()), Err(AlignError::Flat));
+    assert_eq!(align(&Target::new(flat.clone(), r), &flat, ModelClass::Translation, DMat3::IDENTITY, 2, &DirectAlign::default()), Err(AlignError::Flat));
     let frame = Pyramid::new(s.scene.frame(0).to_gray(), 3);
     let far = DMat3::from_translation(DVec2::new(5000.0, 0.0));
-    assert!(matches!(align(&s.template, &frame, r, ModelClass::Translation, far, 0, &DirectAlign::default()), Err(AlignError::TooFewPixels { .. })));
+    assert!(matches!(align(&Target::new(s.template.clone(), r), &frame, ModelClass::Translation, far, 0, &DirectAlign::default()), Err(AlignError::TooFewPixels { .. })));
     // A region of vertical stripes fixes x only: singular for translation.
     let stripes = Pyramid::new(Gray::from_fn(320, 240, |x, _| [((x as f64 * 0.7).sin() * 80.0 + 128.0) as u8]), 1);
-    assert_eq!(align(&stripes, &stripes, r, ModelClass::Translation, DMat3::IDENTITY, 0, &DirectAlign::default()), Err(AlignError::Singular(ModelClass::Translation)));
+    assert_eq!(align(&Target::new(stripes.clone(), r), &stripes, ModelClass::Translation, DMat3::IDENTITY, 0, &DirectAlign::default()), Err(AlignError::Singular(ModelClass::Translation)));
 }
 
 /// The step of the f64 implementation this module had before it was fixed point, at `wl`
@@ -149,7 +149,9 @@ fn fixed_point_steps_are_within_their_bound_of_f64() {
     let t = s.template.level(0);
     let rot = DMat3::from_angle(0.01);
     for class in [ModelClass::Translation, ModelClass::Similarity, ModelClass::Homography] {
-        for (w, wl) in [DMat3::IDENTITY, DMat3::from_translation(DVec2::new(0.3, -0.7)), DMat3::from_translation(DVec2::new(-2.6, 1.2)) * rot].into_iter().enumerate() {
+        // A shift, a turn (the affine gather) and a slight perspective (the projective one).
+        let tilt = DMat3::from_cols_array(&[1.0, 0.0, 2e-5, 0.0, 1.0, -1e-5, 0.0, 0.0, 1.0]);
+        for (w, wl) in [DMat3::IDENTITY, DMat3::from_translation(DVec2::new(0.3, -0.7)), DMat3::from_translation(DVec2::new(-2.6, 1.2)) * rot, rot * tilt].into_iter().enumerate() {
             let tpl = level::Template::new(t, 0, r, class).unwrap();
             let mut v = vec![0; tpl.len()];
             let got = tpl.step(&frame, &wl, 1, &mut v, &mut Vec::new()).unwrap();

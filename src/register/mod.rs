@@ -324,10 +324,10 @@ pub struct Size {
 
 /// The reference side, prepared once per registration.
 pub struct Reference {
-    pyramid: Pyramid<1>,
+    /// The pyramid and the focus region in reference pixels, `[x0, y0, x1, y1]`, with the
+    /// region's direct-alignment templates.
+    target: align::Target,
     features: Vec<Feature>,
-    /// Focus region in reference pixels, `[x0, y0, x1, y1]`.
-    region: [f64; 4],
     /// Reference pixels to detail pixels.
     to_detail: DMat3,
     /// Mean absolute intensity step inside the focus region (grey levels a pixel).
@@ -398,7 +398,7 @@ impl Reference {
         let detector = settings.detector.dense_enough(region[2] - region[0], region[3] - region[1], MIN_FEATURES);
         let features = describe_all(&small, features::detect(&small, r, &detector), settings.oriented);
         let texture = mean_gradient(&small, r);
-        Reference { pyramid: Pyramid::new(small, 5), features, region, to_detail, texture, detector }
+        Reference { target: align::Target::new(Pyramid::new(small, 5), region), features, to_detail, texture, detector }
     }
 
     /// Reference features inside the focus region.
@@ -457,7 +457,7 @@ pub fn register_frame(reference: &Reference, frame: &Gray, settings: &Settings, 
 
 fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut ChaCha8Rng) -> Result<Registered, Failure> {
     let gate = settings.gate * frame.width() as f64;
-    let [x0, y0, x1, y1] = reference.region;
+    let [x0, y0, x1, y1] = reference.target.region();
     // Everything per frame works on the part the focus region can reach (the region plus the
     // gate), plus a descriptor patch and some pyramid margin; `offset` maps that crop's
     // pixels to the frame's.
@@ -506,13 +506,13 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
             // farther than the inlier threshold allows and scores a worse photometric residual
             // than the feature fit (a refinement that wandered off); a small move is trusted
             // even when noise makes the residuals too close to compare.
-            let refined = align::align(&reference.pyramid, &pyramid, reference.region, class, init, settings.refine_from, &settings.direct);
+            let refined = align::align(&reference.target, &pyramid, class, init, settings.refine_from, &settings.direct);
             let rect = [x0, y0, x1 - x0, y1 - y0];
             let feature_fit = Transform { class, m: est.transform.m };
             let trusted = |a: &align::Aligned, m: &DMat3| {
                 corner_error(&Transform { class, m: *m }, &feature_fit, rect) <= settings.ransac.inlier_threshold() || {
                     // The residual the feature fit itself scores (one pass at level 0).
-                    let start = align::align(&reference.pyramid, &pyramid, reference.region, class, init, 0, &settings.direct.iterations(1));
+                    let start = align::align(&reference.target, &pyramid, class, init, 0, &settings.direct.iterations(1));
                     start.is_ok_and(|s| a.residual <= s.start_residual)
                 }
             };
@@ -522,7 +522,7 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
             // what the whole region says is the last word, as on the featureless path.
             // (With direct refinement off, zero steps measure nothing: one step at level 0 does.)
             let left = refined.as_ref().map(|(a, _)| a.residual).filter(|r| r.is_finite()).or_else(|| {
-                align::align(&reference.pyramid, &pyramid, reference.region, class, init, 0, &settings.direct.iterations(1)).ok().map(|s| s.start_residual)
+                align::align(&reference.target, &pyramid, class, init, 0, &settings.direct.iterations(1)).ok().map(|s| s.start_residual)
             });
             if let Some(r) = left.filter(|&r| r > MAX_RESIDUAL) {
                 return Err(Failure { kind: FailureKind::NotAligned, detail: format!("the {} fit on {inliers} of {} matches leaves a residual of {r:.2} over the region (at most {MAX_RESIDUAL})", class.name(), matches.len()) });
@@ -542,7 +542,7 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
             let side = (x1 - x0).min(y1 - y0);
             let level = (0..=2).rev().find(|&l| side / (1u32 << l) as f64 >= 12.0).unwrap_or(0);
             let radius = (gate / (1u32 << level) as f64).ceil() as i32 + 1;
-            let (start, ncc, runner_up) = align::search_translation(&reference.pyramid, &pyramid, reference.region, to_crop, level, radius);
+            let (start, ncc, runner_up) = align::search_translation(reference.target.pyramid(), &pyramid, reference.target.region(), to_crop, level, radius);
             if ncc < 0.5 || ncc - runner_up < 0.05 {
                 // The region's own intensity steps say whether it has texture at all; a good but not
                 // unique peak is a repeating pattern; otherwise the frame does not show it
@@ -558,7 +558,7 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
                 return Err(Failure { kind, detail });
             }
             let not_aligned = |detail| Failure { kind: FailureKind::NotAligned, detail };
-            let a = align::align(&reference.pyramid, &pyramid, reference.region, class, start, level, &settings.direct).map_err(|e| not_aligned(format!("{why}; {e}")))?;
+            let a = align::align(&reference.target, &pyramid, class, start, level, &settings.direct).map_err(|e| not_aligned(format!("{why}; {e}")))?;
             if a.residual > MAX_RESIDUAL {
                 return Err(not_aligned(format!("{why}; direct alignment left a residual of {:.2}", a.residual)));
             }
@@ -582,7 +582,7 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
         // The best class, when it is another, aligned to convergence from where its scoring
         // ended.
         if let Some(&(class, m, _)) = scored.iter().min_by(|a, b| a.2.total_cmp(&b.2)).filter(|b| b.0 != registered.class) {
-            let a = align::align(&reference.pyramid, &pyramid, reference.region, class, to_crop * m.inverse(), 0, &settings.direct);
+            let a = align::align(&reference.target, &pyramid, class, to_crop * m.inverse(), 0, &settings.direct);
             if let Some(m) = a.ok().filter(|a| a.residual <= MAX_RESIDUAL).map(|a| (offset * a.warp).inverse()).filter(|m| m.is_finite()) {
                 (registered.class, registered.to_ref) = (class, m);
             }
@@ -614,7 +614,7 @@ const SCORE_STEPS: usize = 8;
 /// Frame to reference pixels and [`photometric_score`] of each that aligns within
 /// [`MAX_RESIDUAL`].
 fn by_residual(reference: &Reference, pyramid: &Pyramid<1>, offset: DMat3, to_ref: DMat3, settings: &Settings) -> Vec<(ModelClass, DMat3, f64)> {
-    let [x0, y0, x1, y1] = reference.region;
+    let [x0, y0, x1, y1] = reference.target.region();
     let grid: Vec<DVec2> = (0..9).map(|i| DVec2::new(x0 + (x1 - x0) * (i % 3) as f64 / 2.0, y0 + (y1 - y0) * (i / 3) as f64 / 2.0)).collect();
     let mut last = offset.inverse() * to_ref.inverse(); // reference to crop
     let mut out: Vec<(ModelClass, DMat3, f64)> = Vec::new();
@@ -626,7 +626,7 @@ fn by_residual(reference: &Reference, pyramid: &Pyramid<1>, offset: DMat3, to_re
         let warp = Transform { class: ModelClass::Homography, m: last };
         let Some(seen) = grid.iter().map(|&p| warp.apply(p)).collect::<Option<Vec<DVec2>>>() else { break };
         let Some(start) = crate::geometry::fit(class, &grid, &seen) else { continue };
-        let Ok(a) = align::align(&reference.pyramid, pyramid, reference.region, class, start, 0, &settings.direct.iterations(SCORE_STEPS)) else { continue };
+        let Ok(a) = align::align(&reference.target, pyramid, class, start, 0, &settings.direct.iterations(SCORE_STEPS)) else { continue };
         let m = (offset * a.warp).inverse();
         if m.is_finite() && a.residual <= MAX_RESIDUAL {
             last = a.warp;
