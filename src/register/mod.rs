@@ -189,6 +189,9 @@ pub enum RegisterError {
     Session(#[from] SessionError),
 }
 
+/// The widest gate a preset has, as a fraction of the frame width.
+const WIDE_GATE: f64 = 0.15;
+
 /// All settings of a registration.
 #[derive(Debug, Clone, Copy)]
 pub struct Settings {
@@ -220,11 +223,12 @@ impl Settings {
     /// The settings of a preset.
     pub fn preset(p: Preset, model: ModelChoice, seed: u64) -> Settings {
         // The gate is the largest expected motion of the focus region between the detail and
-        // a frame, as a fraction of the frame width: `fast` assumes a steady hand (8%).
+        // a frame, as a fraction of the frame width: `fast` assumes a steady hand (8%), and a
+        // frame that moved farther gets the wide gate's second try ([`register_frame`]).
         let (cell, per_cell, iters, lk, tol, gate) = match p {
             Preset::Fast => (16, 1, 100, 8, 1e-2, 0.08),
-            Preset::Balanced => (12, 2, 400, 20, 2e-3, 0.15),
-            Preset::Accurate => (14, 2, 2000, 50, 2e-4, 0.15),
+            Preset::Balanced => (12, 2, 400, 20, 2e-3, WIDE_GATE),
+            Preset::Accurate => (14, 2, 2000, 50, 2e-4, WIDE_GATE),
         };
         Settings {
             model,
@@ -434,9 +438,15 @@ pub fn frame_report(reference: &Reference, frame: &Gray, settings: &Settings, fi
 /// Registers frame number `index` (grey, frame size) against `reference`: the matrix from
 /// frame pixels to detail pixels, or why there is none. The frame's RNG stream comes from the
 /// seed and `index`, so a frame's answer does not depend on which frames came before it.
+/// A frame a narrow gate finds nothing in is tried once more with [`WIDE_GATE`]: a hand that
+/// is steady most of the time is not steady all of it (with `fast`'s 8%, 9 of the 62
+/// handheld book frames were lost that 15% registers), and the try costs only those frames.
 pub fn register_frame(reference: &Reference, frame: &Gray, settings: &Settings, index: usize) -> Result<FrameReport, Failure> {
     let mut rng = ChaCha8Rng::seed_from_u64(settings.seed ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-    let r = fit_frame(reference, frame, settings, &mut rng)?;
+    let r = fit_frame(reference, frame, settings, &mut rng).or_else(|e| match e.kind {
+        FailureKind::NoMatch if settings.gate < WIDE_GATE => fit_frame(reference, frame, &Settings { gate: WIDE_GATE, ..*settings }, &mut rng),
+        _ => Err(e),
+    })?;
     let m = reference.to_detail * r.to_ref;
     Ok(FrameReport {
         file: String::new(),

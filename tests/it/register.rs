@@ -6,10 +6,10 @@ use std::sync::OnceLock;
 use glam::DMat3;
 use painted_aperture::geometry::{corner_error, ModelClass, Transform};
 use painted_aperture::register::{register, ModelChoice, Preset, Region, Report, Settings};
-use painted_aperture::session::{FrameEntry, Mode, Session, SessionWriter};
+use painted_aperture::session::{import, FrameEntry, ImportOptions, Mode, Session, SessionWriter};
 use painted_aperture::synthetic::{Scene, Surface};
 
-use super::util::{chess, data, Synthetic};
+use super::util::{chess, data, shared, Synthetic};
 
 /// The standard synthetic scene written as a session once per test process.
 fn synthetic() -> &'static Synthetic {
@@ -83,6 +83,25 @@ fn accurate_fits_a_slant_the_features_miss_and_keeps_a_shift_where_there_is_none
     let [x, y, w, h] = fronto.scene.plane_region(1, 120, 90).unwrap();
     let report = register(&fronto.session, Region { x: x as u32, y: y as u32, w: w as u32, h: h as u32 }, &Settings::preset(Preset::Accurate, ModelChoice::Auto, 1), |_, _| {}).unwrap();
     assert!(report.frames.iter().all(|f| f.model == Some(ModelClass::Translation)), "{:?}", report.frames.iter().map(|f| f.model).collect::<Vec<_>>());
+}
+
+#[test]
+fn fast_takes_a_second_look_at_frames_that_moved_past_its_gate() {
+    // The handheld video of ../shared/data: the book moves past `fast`'s 8% gate in 9 of the
+    // 62 frames (17, 18, 40-42, 54-57), which its 15% second try registers. Against
+    // `balanced` (whose gate is 15%), fast's maps move the region's corners 0.9 px at the
+    // median, 2.3 px at worst: a handheld phone video's spread, not a wrong match (which
+    // would be tens of pixels).
+    let dir = tempfile::tempdir().unwrap();
+    let s = import(&shared("handheld_iphone5_desk_video/frames_every8"), &dir.path().join("s"), &ImportOptions::default(), |_| {}).unwrap();
+    let focus = Region { x: 150, y: 100, w: 90, h: 150 };
+    let run = |p| register(&s, focus, &Settings::preset(p, ModelChoice::Auto, 1), |_, _| {}).unwrap();
+    let (fast, balanced) = (run(Preset::Fast), run(Preset::Balanced));
+    let truth = |i: usize| Transform::from_row_major(ModelClass::Homography, balanced.frames[i].matrix.expect("balanced registers every frame")).m;
+    let e = errors(&fast, truth, focus.rect());
+    let worst = e.iter().copied().fold(0.0, f64::max);
+    eprintln!("handheld book, fast against balanced: median {:.3} px, worst {worst:.3} px", median(&e));
+    assert!(worst <= 3.0, "fast against balanced: {e:?}");
 }
 
 /// A one-frame session: `detail` and `frame` as they are.
