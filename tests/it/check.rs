@@ -24,6 +24,16 @@ fn scene() -> &'static Scene {
     S.get_or_init(|| Scene::new(11, (240, 160), 2, &[(0.03, 6)]))
 }
 
+/// The scene's detail and frames, drawn once (drawing is most of a capture's time under
+/// qemu-arm, and the damage test makes 20).
+fn drawn() -> &'static (Rgb, Vec<Rgb>) {
+    static D: OnceLock<(Rgb, Vec<Rgb>)> = OnceLock::new();
+    D.get_or_init(|| {
+        let s = scene();
+        (s.detail(), (0..s.offsets.len()).map(|i| s.frame(i)).collect())
+    })
+}
+
 /// What a capture records of frame `i`.
 fn entry(i: usize) -> FrameEntry {
     FrameEntry { t_ms: Some(33 * i as u64 + 5), spot: Some(i as u32), touch: Some([10.5 + i as f64, 20.25]), sharpness: Some(0.5 + i as f64 / 64.0), ..Default::default() }
@@ -36,12 +46,12 @@ fn device() -> Map<String, Value> {
 /// The scene as a capture would leave it in `dir`: PNG or raw frames, finished or stopped.
 /// Returns the frame files.
 fn capture_into(dir: &Path, storage: Storage, finished: bool) -> Vec<String> {
-    let s = scene();
-    let mut w = SessionWriter::create_stored(dir, Mode::Stream, device(), &s.detail(), None, storage).unwrap();
-    for i in 0..s.offsets.len() {
-        w.add_frame(&s.frame(i), entry(i)).unwrap();
+    let (detail, frames) = drawn();
+    let mut w = SessionWriter::create_stored(dir, Mode::Stream, device(), detail, None, storage).unwrap();
+    for (i, frame) in frames.iter().enumerate() {
+        w.add_frame(frame, entry(i)).unwrap();
     }
-    let files = (1..=s.offsets.len()).map(|i| format!("frames/{i:04}.{}", if storage == Storage::Png { "png" } else { "ppm" })).collect();
+    let files = (1..=frames.len()).map(|i| format!("frames/{i:04}.{}", if storage == Storage::Png { "png" } else { "ppm" })).collect();
     if finished {
         w.finish().unwrap();
     }
@@ -345,9 +355,9 @@ fn a_broken_detail_or_no_whole_frame_fails_the_repair_and_changes_nothing() {
 #[test]
 fn a_repair_never_races_a_running_capture() {
     let tmp = tempfile::tempdir().unwrap();
-    let s = scene();
-    let mut w = SessionWriter::create_stored(tmp.path(), Mode::Stream, device(), &s.detail(), None, Storage::Raw).unwrap();
-    w.add_frame(&s.frame(0), entry(0)).unwrap();
+    let (detail, frames) = drawn();
+    let mut w = SessionWriter::create_stored(tmp.path(), Mode::Stream, device(), detail, None, Storage::Raw).unwrap();
+    w.add_frame(&frames[0], entry(0)).unwrap();
     let before = contents(tmp.path());
     assert!(matches!(session::repair(tmp.path()), Err(SessionError::Busy { .. })));
     assert!(matches!(session::check(tmp.path()), Err(SessionError::Busy { .. })));

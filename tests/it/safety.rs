@@ -32,9 +32,14 @@ pub fn session_of(detail: &Rgb, frames: &[Rgb]) -> (Session, tempfile::TempDir) 
     (w.finish().unwrap(), dir)
 }
 
+/// The scene as a new session; drawn once (under qemu-arm drawing costs more than the rest).
 pub fn textured() -> (Session, tempfile::TempDir) {
-    let s = scene();
-    session_of(&s.detail(), &(0..s.offsets.len()).map(|i| s.frame(i)).collect::<Vec<_>>())
+    static D: OnceLock<(Rgb, Vec<Rgb>)> = OnceLock::new();
+    let (detail, frames) = D.get_or_init(|| {
+        let s = scene();
+        (s.detail(), (0..s.offsets.len()).map(|i| s.frame(i)).collect())
+    });
+    session_of(detail, frames)
 }
 
 pub fn focus() -> Region {
