@@ -26,7 +26,7 @@ pub struct Config {
     pub settings: Settings,
 }
 
-/// The configurations of a sweep: with `quick`, the presets and six variations; else 23.
+/// The configurations of a sweep: with `quick`, the presets and twelve variations; else 23.
 pub fn configs(quick: bool) -> Vec<Config> {
     let base = |p| Settings::preset(p, ModelChoice::Auto, 1);
     let mut out: Vec<Config> = [Preset::Fast, Preset::Balanced, Preset::Accurate].into_iter().map(|p| Config { name: super::name(p).into(), settings: base(p) }).collect();
@@ -38,20 +38,21 @@ pub fn configs(quick: bool) -> Vec<Config> {
     vary(Preset::Balanced, "ransac100", &|s| Settings { ransac: s.ransac.max_iterations(100), ..s });
     vary(Preset::Balanced, "translation", &fixed(ModelClass::Translation));
     vary(Preset::Accurate, "homography", &fixed(ModelClass::Homography));
+    // What the full sweep found on its front (2026-12-22), so the quick one shows the trade.
+    vary(Preset::Fast, "2-per-cell", &|s| Settings { detector: s.detector.per_cell(2), ..s });
+    vary(Preset::Fast, "ransac400", &|s| Settings { ransac: s.ransac.max_iterations(400), ..s });
+    vary(Preset::Fast, "levels1", &|s| Settings { refine_from: 1, ..s });
+    vary(Preset::Balanced, "affine", &fixed(ModelClass::Affine));
+    vary(Preset::Accurate, "levels0", &|s| Settings { refine_from: 0, ..s });
+    vary(Preset::Accurate, "lk100", &|s| Settings { direct: s.direct.iterations(100), ..s });
     if !quick {
-        vary(Preset::Fast, "2-per-cell", &|s| Settings { detector: s.detector.per_cell(2), ..s });
-        vary(Preset::Fast, "ransac400", &|s| Settings { ransac: s.ransac.max_iterations(400), ..s });
-        vary(Preset::Fast, "levels1", &|s| Settings { refine_from: 1, ..s });
         vary(Preset::Balanced, "threshold1", &|s| Settings { ransac: s.ransac.threshold(1.0), ..s });
         vary(Preset::Balanced, "threshold3", &|s| Settings { ransac: s.ransac.threshold(3.0), ..s });
         vary(Preset::Balanced, "levels0", &|s| Settings { refine_from: 0, ..s });
         vary(Preset::Balanced, "levels2", &|s| Settings { refine_from: 2, ..s });
         vary(Preset::Balanced, "similarity", &fixed(ModelClass::Similarity));
-        vary(Preset::Balanced, "affine", &fixed(ModelClass::Affine));
         vary(Preset::Balanced, "homography", &fixed(ModelClass::Homography));
-        vary(Preset::Accurate, "levels0", &|s| Settings { refine_from: 0, ..s });
         vary(Preset::Accurate, "cell10", &|s| Settings { detector: s.detector.cell(10), ..s });
-        vary(Preset::Accurate, "lk100", &|s| Settings { direct: s.direct.iterations(100), ..s });
         vary(Preset::Accurate, "translation", &fixed(ModelClass::Translation));
     }
     out
