@@ -263,7 +263,7 @@ const BENCH_HELP: &str = "Registration speed against accuracy.
           only). Per set and configuration: host ms per frame (single thread, median of 5 or
           7 runs), the median registration error (DESIGN.md) and the photometric residual;
           across the sets, the Pareto front of time against error. --quick: 8 frames a set and
-          9 configurations (under 2 minutes); else up to 64 frames and 23 (under 20).
+          15 configurations (under 2 minutes); else up to 64 frames and 23 (under 20).
           --sets synthetic,cotton: only the sets whose names start so.
   aperture bench SESSION --focus X,Y,W,H
           Your own session: per preset, time and the photometric residual in the focus region.
