@@ -32,13 +32,18 @@ pub fn session_of(detail: &Rgb, frames: &[Rgb]) -> (Session, tempfile::TempDir) 
     (w.finish().unwrap(), dir)
 }
 
-/// The scene as a new session; drawn once (under qemu-arm drawing costs more than the rest).
-pub fn textured() -> (Session, tempfile::TempDir) {
+/// The scene's detail and frames, drawn once (under qemu-arm drawing costs more than the rest).
+fn drawn() -> &'static (Rgb, Vec<Rgb>) {
     static D: OnceLock<(Rgb, Vec<Rgb>)> = OnceLock::new();
-    let (detail, frames) = D.get_or_init(|| {
+    D.get_or_init(|| {
         let s = scene();
         (s.detail(), (0..s.offsets.len()).map(|i| s.frame(i)).collect())
-    });
+    })
+}
+
+/// The scene as a new session.
+pub fn textured() -> (Session, tempfile::TempDir) {
+    let (detail, frames) = drawn();
     session_of(detail, frames)
 }
 
@@ -166,13 +171,11 @@ fn registration_failures_say_why_and_what_to_do() {
     assert_eq!(report["frames"][0]["reason"], "little_texture");
     assert!(report["error"].as_str().unwrap().contains("too little texture"));
     // A detail from another scene, and a detail turned upside down.
-    let sc = scene();
-    let frames: Vec<Rgb> = (0..sc.offsets.len()).map(|i| sc.frame(i)).collect();
+    let (d, frames) = drawn();
     let other = Scene::new(99, (240, 160), 2, &[(0.03, 6)]).detail();
-    let d = sc.detail();
     let turned = Rgb::from_fn(240, 160, |x, y| d.pixel(239 - x, 159 - y));
     for detail in [other, turned] {
-        let (s, _d) = session_of(&detail, &frames);
+        let (s, _d) = session_of(&detail, frames);
         let (e, _) = failed_render(&s, focus());
         let m = e.to_string();
         assert!(matches!(e, RenderError::Register(RegisterError::NoneRegistered { kind: FailureKind::NoMatch | FailureKind::Repeats, .. })), "{m}");
