@@ -178,12 +178,12 @@ impl Scene {
 
     /// Renders the detail image (camera at the origin).
     pub fn detail(&self) -> Rgb {
-        self.render([0.0, 0.0], self.detail_size, self.focal)
+        self.draw([0.0, 0.0], self.detail_size, self.focal, true)
     }
 
     /// Renders frame `i`.
     pub fn frame(&self, i: usize) -> Rgb {
-        self.render(self.offsets[i], self.frame_size(), self.focal / self.scale as f64)
+        self.draw(self.offsets[i], self.frame_size(), self.focal / self.scale as f64, true)
     }
 
     /// The exact map (3x3, row-major) from frame `i`'s pixels to detail pixels on plane `k`.
@@ -243,23 +243,81 @@ impl Scene {
         (0..last).filter_map(|k| within(k).map(|s| (s, k))).min_by(|a, b| a.0.total_cmp(&b.0)).map_or(last, |(_, k)| k)
     }
 
-    fn render(&self, t: [f64; 2], (w, h): (usize, usize), focal: f64) -> Rgb {
+    /// The image camera `t` sees, each pixel the mean of 3x3 samples; with `tables`, the
+    /// fronto-parallel planes' waves from [`Flat`] tables, else every sample traced alone.
+    fn draw(&self, t: [f64; 2], (w, h): (usize, usize), focal: f64, tables: bool) -> Rgb {
         const N: usize = 3; // samples per axis within a pixel
-        let (cx, cy) = ((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0);
+        // The ray slope of each sample column and row.
+        let slopes = |n: usize, c: f64| -> Vec<f64> { (0..n * N).map(|u| ((u / N) as f64 + ((u % N) as f64 + 0.5) / N as f64 - 0.5 - c) / focal).collect() };
+        let (sx, sy) = (slopes(w, (w as f64 - 1.0) / 2.0), slopes(h, (h as f64 - 1.0) / 2.0));
+        let flat: Vec<Option<Flat>> = self.planes.iter().map(|p| Flat::new(p, t, &sx, &sy).filter(|_| tables)).collect();
+        let all_flat: Option<Vec<&Flat>> = flat.iter().map(Option::as_ref).collect();
+        let last = self.planes.len() - 1;
         Rgb::from_fn(w, h, |x, y| {
             let mut acc = [0.0; 3];
-            for j in 0..N {
-                for i in 0..N {
-                    let dx = (x as f64 + (i as f64 + 0.5) / N as f64 - 0.5 - cx) / focal;
-                    let dy = (y as f64 + (j as f64 + 0.5) / N as f64 - 0.5 - cy) / focal;
-                    let p = &self.planes[self.hit(t, dx, dy)];
-                    let s = p.meet(t, dx, dy).unwrap_or(p.depth);
-                    let c = p.colour(t[0] + s * dx, t[1] + s * dy);
+            for (v, &dy) in sy.iter().enumerate().skip(y * N).take(N) {
+                for (u, &dx) in sx.iter().enumerate().skip(x * N).take(N) {
+                    let k = match &all_flat {
+                        // As `hit`: the nearest front plane that covers the sample.
+                        Some(f) => (0..last).filter(|&k| f[k].covers(u, v)).min_by(|&a, &b| self.planes[a].depth.total_cmp(&self.planes[b].depth)).unwrap_or(last),
+                        None => self.hit(t, dx, dy),
+                    };
+                    let p = &self.planes[k];
+                    let c = match &flat[k] {
+                        Some(f) => f.colour(p, u, v),
+                        None => {
+                            let s = p.meet(t, dx, dy).unwrap_or(p.depth);
+                            p.colour(t[0] + s * dx, t[1] + s * dy)
+                        }
+                    };
                     acc.iter_mut().zip(c).for_each(|(a, v)| *a += v);
                 }
             }
             acc.map(|v| (v / (N * N) as f64).round().clamp(0.0, 255.0) as u8)
         })
+    }
+}
+
+/// A fronto-parallel plane's waves at one camera's sample columns and rows. There a ray
+/// meets the plane at its depth, so world X depends on the column alone and Y on the row,
+/// and each wave `sin(a X + b Y + c)` is `sin(a X) cos(b Y + c) + cos(a X) sin(b Y + c)`:
+/// a few products a sample instead of a `sin` a wave (drawing the standard scene's 37 images
+/// took seconds on the host and minutes under qemu-arm).
+struct Flat {
+    /// Per column, then per wave: `sin` and `cos` of the X part.
+    cols: Vec<(f64, f64)>,
+    /// Per row, then per wave: of the Y part and the phase.
+    rows: Vec<(f64, f64)>,
+    /// Whether each column, and each row, is within the plane's extent.
+    within: (Vec<bool>, Vec<bool>),
+}
+
+impl Flat {
+    fn new(p: &ScenePlane, t: [f64; 2], sx: &[f64], sy: &[f64]) -> Option<Flat> {
+        (p.slope == [0.0; 2] && p.bend == 0.0).then(|| {
+            let tau = std::f64::consts::TAU;
+            let table = |s: &[f64], t: f64, f: &dyn Fn(&[f64; 4], f64) -> f64| s.iter().flat_map(|&d| p.waves.iter().map(move |w| f(w, t + p.depth * d).sin_cos())).collect();
+            let [x0, y0, x1, y1] = p.rect.unwrap_or([f64::NEG_INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::INFINITY]);
+            let within = |s: &[f64], t: f64, lo: f64, hi: f64| s.iter().map(|&d| (lo..hi).contains(&(t + p.depth * d))).collect();
+            Flat {
+                cols: table(sx, t[0], &|w, x| tau * w[0] * x),
+                rows: table(sy, t[1], &|w, y| tau * w[1] * y + w[2]),
+                within: (within(sx, t[0], x0, x1), within(sy, t[1], y0, y1)),
+            }
+        })
+    }
+
+    /// [`ScenePlane::contains`] at sample column `u` and row `v`.
+    fn covers(&self, u: usize, v: usize) -> bool {
+        self.within.0[u] && self.within.1[v]
+    }
+
+    /// [`ScenePlane::colour`] at sample column `u` and row `v`.
+    fn colour(&self, p: &ScenePlane, u: usize, v: usize) -> [f64; 3] {
+        let n = p.waves.len();
+        let (cols, rows) = (&self.cols[u * n..(u + 1) * n], &self.rows[v * n..(v + 1) * n]);
+        let s: f64 = p.waves.iter().zip(cols.iter().zip(rows)).map(|(w, (a, b))| w[3] * (a.0 * b.1 + a.1 * b.0)).sum();
+        [0, 1, 2].map(|c| p.base[c] + p.tint[c] * s)
     }
 }
 
@@ -290,6 +348,18 @@ mod tests {
         }
         assert!(n > 300, "{n} background samples");
         sum / n as f64
+    }
+
+    #[test]
+    fn the_flat_planes_tables_draw_what_tracing_each_sample_does() {
+        let scene = Scene::new(11, (120, 90), 3, &[(0.1, 3)]);
+        for t in [[0.0; 2], scene.offsets[1]] {
+            let (size, focal) = if t == [0.0; 2] { (scene.detail_size, scene.focal) } else { (scene.frame_size(), scene.focal / 3.0) };
+            let (fast, traced) = (scene.draw(t, size, focal, true), scene.draw(t, size, focal, false));
+            // Only a sum's rounding differs: at most a grey level, and rarely.
+            let off: Vec<u8> = fast.as_slice().iter().zip(traced.as_slice()).map(|(a, b)| a.abs_diff(*b)).filter(|&d| d > 0).collect();
+            assert!(off.len() * 1000 <= fast.as_slice().len() && off.iter().all(|&d| d == 1), "{} of {} values differ, by up to {:?}", off.len(), fast.as_slice().len(), off.iter().max());
+        }
     }
 
     #[test]
