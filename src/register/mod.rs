@@ -19,6 +19,7 @@ pub use failure::{check_registered, Failure, FailureKind};
 
 use std::collections::BTreeMap;
 use std::str::FromStr;
+use std::sync::OnceLock;
 use std::time::Instant;
 
 use glam::{DMat3, DVec2};
@@ -210,7 +211,11 @@ pub struct Settings {
     pub gate: f64,
     /// Fewest matches before falling back to direct alignment alone.
     pub min_matches: usize,
-    /// Steer descriptors to each feature's orientation (survives camera roll).
+    /// A frame the plain descriptors cannot place (no match, or a fit the region's residual
+    /// refuses) gets a second look with descriptors steered to each feature's orientation
+    /// (survives camera roll: graf's 20-40 degree turns). Steering on every frame cost
+    /// `accurate` a fifth of its time and matched worse without roll (Middlebury Dolls 1.134
+    /// px against 0.996).
     pub oriented: bool,
     /// With `auto`: align every class directly after the fit and keep the one the
     /// photometric residual supports ([`photometric_score`]) instead of the features' GRIC.
@@ -331,7 +336,11 @@ pub struct Reference {
     /// The pyramid and the focus region in reference pixels, `[x0, y0, x1, y1]`, with the
     /// region's direct-alignment templates.
     target: align::Target,
+    /// The corners found in the focus region, and their descriptors: as they are, and steered
+    /// (on first use, for a second look: [`Settings::oriented`]).
+    corners: Vec<(DVec2, i32)>,
     features: Vec<Feature>,
+    steered: OnceLock<Vec<Feature>>,
     /// Reference pixels to detail pixels.
     to_detail: DMat3,
     /// Mean absolute intensity step inside the focus region (grey levels a pixel).
@@ -400,14 +409,18 @@ impl Reference {
         let region = [a.x + 0.5, a.y + 0.5, b.x - 0.5, b.y - 0.5].map(|v| v.max(0.0));
         let r = [region[0].floor() as usize, region[1].floor() as usize, region[2].ceil() as usize + 1, region[3].ceil() as usize + 1];
         let detector = settings.detector.dense_enough(region[2] - region[0], region[3] - region[1], MIN_FEATURES);
-        let features = describe_all(&small, features::detect(&small, r, &detector), settings.oriented);
+        let corners = features::detect(&small, r, &detector);
+        let features = describe_all(&small, corners.clone(), false);
         let texture = mean_gradient(&small, r);
-        Reference { target: align::Target::new(Pyramid::new(small, 5), region), features, to_detail, texture, detector }
+        Reference { target: align::Target::new(Pyramid::new(small, 5), region), corners, features, steered: OnceLock::new(), to_detail, texture, detector }
     }
 
-    /// Reference features inside the focus region.
-    pub fn features(&self) -> &[Feature] {
-        &self.features
+    /// Reference features inside the focus region, their descriptors steered or not.
+    pub fn features(&self, steered: bool) -> &[Feature] {
+        match steered {
+            false => &self.features,
+            true => self.steered.get_or_init(|| describe_all(self.target.pyramid().level(0), self.corners.clone(), true)),
+        }
     }
 }
 
@@ -441,12 +454,20 @@ pub fn frame_report(reference: &Reference, frame: &Gray, settings: &Settings, fi
 /// A frame a narrow gate finds nothing in is tried once more with [`WIDE_GATE`]: a hand that
 /// is steady most of the time is not steady all of it (with `fast`'s 8%, 9 of the 62
 /// handheld book frames were lost that 15% registers), and the try costs only those frames.
+/// With [`Settings::oriented`], a frame still unplaced gets a last look with steered
+/// descriptors.
 pub fn register_frame(reference: &Reference, frame: &Gray, settings: &Settings, index: usize) -> Result<FrameReport, Failure> {
     let mut rng = ChaCha8Rng::seed_from_u64(settings.seed ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-    let r = fit_frame(reference, frame, settings, &mut rng).or_else(|e| match e.kind {
-        FailureKind::NoMatch if settings.gate < WIDE_GATE => fit_frame(reference, frame, &Settings { gate: WIDE_GATE, ..*settings }, &mut rng),
-        _ => Err(e),
-    })?;
+    let wide = Settings { gate: settings.gate.max(WIDE_GATE), ..*settings };
+    let r = fit_frame(reference, frame, settings, false, &mut rng)
+        .or_else(|e| match e.kind {
+            FailureKind::NoMatch if settings.gate < WIDE_GATE => fit_frame(reference, frame, &wide, false, &mut rng),
+            _ => Err(e),
+        })
+        .or_else(|e| match e.kind {
+            FailureKind::NoMatch | FailureKind::NotAligned if settings.oriented => fit_frame(reference, frame, &wide, true, &mut rng),
+            _ => Err(e),
+        })?;
     let m = reference.to_detail * r.to_ref;
     Ok(FrameReport {
         file: String::new(),
@@ -465,7 +486,9 @@ pub fn register_frame(reference: &Reference, frame: &Gray, settings: &Settings, 
     })
 }
 
-fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut ChaCha8Rng) -> Result<Registered, Failure> {
+/// One look at a frame: its features (descriptors `steered` or not) matched within the
+/// settings' gate and fitted, else the featureless search.
+fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, steered: bool, rng: &mut ChaCha8Rng) -> Result<Registered, Failure> {
     let gate = settings.gate * frame.width() as f64;
     let [x0, y0, x1, y1] = reference.target.region();
     // Everything per frame works on the part the focus region can reach (the region plus the
@@ -477,15 +500,16 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, rng: &mut
     let crop = frame.crop(cx0, cy0, cx1, cy1);
     let offset = DMat3::from_translation(DVec2::new(cx0 as f64, cy0 as f64));
     let to_crop = offset.inverse();
-    let mut frame_features = describe_all(&crop, features::detect(&crop, [0, 0, crop.width(), crop.height()], &reference.detector), settings.oriented);
+    let mut frame_features = describe_all(&crop, features::detect(&crop, [0, 0, crop.width(), crop.height()], &reference.detector), steered);
     // Levels: refinement starts at `refine_from`, the featureless search at level 2 at most.
     let pyramid = Pyramid::new(crop, settings.refine_from.max(2) + 1);
     for f in &mut frame_features {
         f.pos += DVec2::new(cx0 as f64, cy0 as f64);
     }
-    let matches = features::match_features(&reference.features, &frame_features, &Matcher::default().gate(gate));
+    let reference_features = reference.features(steered);
+    let matches = features::match_features(reference_features, &frame_features, &Matcher::default().gate(gate));
     let src: Vec<DVec2> = matches.iter().map(|m| frame_features[m.frame].pos).collect();
-    let dst: Vec<DVec2> = matches.iter().map(|m| reference.features[m.reference].pos).collect();
+    let dst: Vec<DVec2> = matches.iter().map(|m| reference_features[m.reference].pos).collect();
 
     let feature_fit = if matches.len() >= settings.min_matches {
         match settings.model {

@@ -177,6 +177,42 @@ fn graf_homographies_within_a_pixel() {
     }
 }
 
+/// Graf's first view turned 40 degrees about its centre: the plain descriptors match
+/// nothing consistent there, so `accurate` takes its steered last look, and registers the turn
+/// to within a pixel; without that look the frame is refused, not misplaced.
+#[test]
+fn a_turned_frame_gets_a_steered_look() {
+    use painted_aperture::raster::{io::load_rgb, Rgb};
+    let img = load_rgb(&data("oxford_graf/img1.png")).unwrap();
+    let (w, h) = (img.width(), img.height());
+    let centre = glam::DVec2::new((w - 1) as f64 / 2.0, (h - 1) as f64 / 2.0);
+    // Frame pixels to detail pixels.
+    let turn = DMat3::from_translation(centre) * DMat3::from_angle(40f64.to_radians()) * DMat3::from_translation(-centre);
+    let frame = Rgb::from_fn(w, h, |x, y| {
+        let p = turn.transform_point2(glam::DVec2::new(x as f64, y as f64));
+        if p.x < 0.0 || p.y < 0.0 || p.x >= (w - 1) as f64 || p.y >= (h - 1) as f64 {
+            return [128; 3];
+        }
+        let (x0, y0) = (p.x as usize, p.y as usize);
+        let (ax, ay) = (p.x - x0 as f64, p.y - y0 as f64);
+        let at = |u, v, c| img.pixel(u, v)[c] as f64;
+        [0, 1, 2].map(|c| ((at(x0, y0, c) * (1.0 - ax) + at(x0 + 1, y0, c) * ax) * (1.0 - ay) + (at(x0, y0 + 1, c) * (1.0 - ax) + at(x0 + 1, y0 + 1, c) * ax) * ay).round() as u8)
+    });
+    let dir = tempfile::tempdir().unwrap();
+    let mut writer = SessionWriter::create(dir.path(), Mode::Import, Default::default(), &img, None).unwrap();
+    writer.add_frame(&frame, FrameEntry::default()).unwrap();
+    let session = writer.finish().unwrap();
+    let focus = Region { x: 250, y: 170, w: 300, h: 300 };
+    let accurate = Settings::preset(Preset::Accurate, ModelChoice::Auto, 1);
+    let f = &register(&session, focus, &accurate, |_, _| {}).unwrap().frames[0];
+    let m = f.matrix.unwrap_or_else(|| panic!("the turned frame: {:?}", f.error));
+    let e = corner_error(&Transform::from_row_major(ModelClass::Homography, m), &Transform { class: ModelClass::Homography, m: turn }, focus.rect());
+    eprintln!("turned 40 degrees: corner error {e:.3} px, {:?}, {} matches, {} inliers", f.model, f.matches, f.inliers);
+    assert!(e <= 1.0, "turned 40 degrees: {e} px off");
+    let plain = &register(&session, focus, &Settings { oriented: false, ..accurate }, |_, _| {}).unwrap().frames[0];
+    assert!(plain.matrix.is_none(), "the plain look placed it: {:?}", plain.matrix);
+}
+
 /// The sparse presets cannot register graf's 20-40 degree turns (their descriptors are not
 /// steered): a frame is refused or right, never a fit on a few inliers that is wrong across
 /// the region (before the residual test, `fast` gave both frames 23-28 px off).
