@@ -23,11 +23,9 @@ const R: f64 = 0.25;
 /// margin, the largest parallax, leaves no room at this size).
 const FOCUS: [usize; 4] = [240, 100, 60, 60];
 
-/// Frame counts and the ideal's frames: under qemu-arm the whole table would take over 8
-/// minutes (most of it drawing the scene), so there the first row alone, against a coarser
-/// ideal.
-const COUNTS: &[usize] = if cfg!(target_arch = "arm") { &[8] } else { &[8, 16, 32, 64] };
-const IDEAL: usize = if cfg!(target_arch = "arm") { 48 } else { 96 };
+/// Frame counts, and the frames of the ideal they are scored against.
+const COUNTS: [usize; 4] = [8, 16, 32, 64];
+const IDEAL: usize = 96;
 
 #[test]
 fn few_frames_reconstructed_score_as_many_averaged() {
@@ -51,7 +49,7 @@ fn few_frames_reconstructed_score_as_many_averaged() {
     // Ghosting on the background's interior, whose blur radius is 10 detail pixels.
     let background = interior(&labels, w, 2, 24);
     let mut table = Vec::new();
-    for &n in COUNTS {
+    for n in COUNTS {
         scene.offsets = sunflower(n, R);
         let (session, _dir) = write_scene(&scene);
         let focus = region(FOCUS);
@@ -66,22 +64,21 @@ fn few_frames_reconstructed_score_as_many_averaged() {
             table.push((n, reconstruct, blend_db, in_db, ghosts));
         }
     }
-    // Measured (host): blend alone 44.6 / 48.0 dB (8 frames, plain / spread), 48.9 / 51.4 (16),
-    // 52.2 / 53.0 (32), 53.7 / 53.7 (64). Issue 12 asks spread 8 >= plain 32 and spread 16 >=
-    // plain 64: not yet (the gap is at depth edges; interiors are within a dB).
-    let db = |n: usize, r: Reconstruct| table.iter().find(|t| t.0 == n && t.1 == r).map(|t| t.2);
-    let gain = |n: usize| db(n, Reconstruct::Spread).zip(db(n, Reconstruct::None)).map(|(s, p)| s - p);
-    assert!(gain(8).unwrap() >= 2.5, "{table:?}");
-    assert!(gain(16).is_none_or(|g| g >= 1.5), "{table:?}");
-    assert!(gain(64).is_none_or(|g| g >= -0.3), "{table:?}");
+    // Measured, the same on the host and under qemu-arm: blend alone 44.7 / 48.1 dB (8
+    // frames, plain / spread), 48.8 / 51.4 (16), 52.3 / 53.0 (32), 53.6 / 53.7 (64). Issue 12
+    // asks spread 8 >= plain 32 and spread 16 >= plain 64: not yet (the gap is at depth
+    // edges; interiors are within a dB).
+    let find = |n: usize, r: Reconstruct| *table.iter().find(|t| t.0 == n && t.1 == r).expect("every count ran both ways");
+    let gain = |n: usize| find(n, Reconstruct::Spread).2 - find(n, Reconstruct::None).2;
+    assert!(gain(8) >= 2.5 && gain(16) >= 1.5 && gain(64) >= -0.3, "{table:?}");
     assert!(table.iter().all(|t| t.3 >= 42.0), "{table:?}");
     // Ghosting (the energy of the difference above the background's blur cut-off), measured
-    // (host): 0.562 / 0.257 (8 frames), 0.423 / 0.230 (16), 0.249 / 0.221 (32), 0.232 / 0.220
-    // (64); 8 reconstructed frames ghost about as little as 32 averaged, 16 as 64.
-    let ghosts = |n: usize, r: Reconstruct| table.iter().find(|t| t.0 == n && t.1 == r).map(|t| t.4);
-    assert!(ghosts(8, Reconstruct::Spread).unwrap() <= 0.6 * ghosts(8, Reconstruct::None).unwrap(), "{table:?}");
-    assert!(ghosts(16, Reconstruct::Spread).zip(ghosts(64, Reconstruct::None)).is_none_or(|(s, p)| s <= 1.02 * p), "{table:?}");
-    assert!(ghosts(8, Reconstruct::Spread).zip(ghosts(32, Reconstruct::None)).is_none_or(|(s, p)| s <= 1.1 * p), "{table:?}");
+    // on both targets: 0.562 / 0.257 (8 frames), 0.423 / 0.230 (16), 0.249 / 0.221 (32),
+    // 0.232 / 0.220 (64); 8 reconstructed frames ghost about as little as 32 averaged, 16 as 64.
+    let ghosts = |n: usize, r: Reconstruct| find(n, r).4;
+    assert!(ghosts(8, Reconstruct::Spread) <= 0.6 * ghosts(8, Reconstruct::None), "{table:?}");
+    assert!(ghosts(16, Reconstruct::Spread) <= 1.02 * ghosts(64, Reconstruct::None), "{table:?}");
+    assert!(ghosts(8, Reconstruct::Spread) <= 1.1 * ghosts(32, Reconstruct::None), "{table:?}");
 }
 
 #[test]
