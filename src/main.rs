@@ -255,7 +255,8 @@ const BENCH_HELP: &str = "Registration speed against accuracy.
 
   aperture bench [--quick] [--plot FILE.svg] [--json FILE]
           The sweep: the presets, and each with one knob turned (detector density, RANSAC cap
-          and threshold, model, refinement levels, direct refinement off), on every data set
+          and threshold, model, class by the residual, gate, refinement levels and
+          convergence, direct refinement off), on every data set
           found: the synthetic capture (exact maps) and a slanted and a curved synthetic
           surface (exact correspondences), tests/data (chess: gantry positions; graf:
           homographies; Middlebury: disparity) and ../shared/data where present (cotton,
@@ -263,7 +264,7 @@ const BENCH_HELP: &str = "Registration speed against accuracy.
           only). Per set and configuration: host ms per frame (single thread, median of 5 or
           7 runs), the median registration error (DESIGN.md) and the photometric residual;
           across the sets, the Pareto front of time against error. --quick: 8 frames a set and
-          15 configurations (under 2 minutes); else up to 64 frames and 23 (under 20).
+          20 configurations (under 2 minutes); else up to 64 frames and 28 (under 20).
           --sets synthetic,cotton: only the sets whose names start so.
   aperture bench SESSION --focus X,Y,W,H
           Your own session: per preset, time and the photometric residual in the focus region.

@@ -1,6 +1,6 @@
 //! The speed-accuracy sweep: registration configurations (the presets, and each with one
-//! knob turned: detector density, RANSAC cap and threshold, model, refinement levels, direct
-//! refinement off) run on every data set ([`super::data`]), timed alike (host, single thread,
+//! knob turned: detector density, RANSAC cap and threshold, model, class by the residual,
+//! gate, refinement levels and convergence, direct refinement off) run on every data set ([`super::data`]), timed alike (host, single thread,
 //! median of the repeats) and scored by the one registration error. Across the sets each
 //! configuration gets the geometric means of its times and of its median errors (each set
 //! counts alike, whatever its scale); the configurations no other beats on both are the
@@ -26,7 +26,7 @@ pub struct Config {
     pub settings: Settings,
 }
 
-/// The configurations of a sweep: with `quick`, the presets and twelve variations; else 23.
+/// The configurations of a sweep: with `quick`, the presets and 17 variations; else 28.
 pub fn configs(quick: bool) -> Vec<Config> {
     let base = |p| Settings::preset(p, ModelChoice::Auto, 1);
     let mut out: Vec<Config> = [Preset::Fast, Preset::Balanced, Preset::Accurate].into_iter().map(|p| Config { name: super::name(p).into(), settings: base(p) }).collect();
@@ -45,14 +45,22 @@ pub fn configs(quick: bool) -> Vec<Config> {
     vary(Preset::Balanced, "affine", &fixed(ModelClass::Affine));
     vary(Preset::Accurate, "levels0", &|s| Settings { refine_from: 0, ..s });
     vary(Preset::Accurate, "lk100", &|s| Settings { direct: s.direct.iterations(100), ..s });
+    // And the knobs that filled its gaps (2026-12-22, second round): the class by the
+    // residual, or affine fixed, on `fast`; its convergence finer; `accurate` at the steady-hand
+    // gate (with its wide second try), or denser.
+    vary(Preset::Fast, "residual", &|s| Settings { by_residual: true, ..s });
+    vary(Preset::Fast, "affine", &fixed(ModelClass::Affine));
+    vary(Preset::Fast, "tol1e-3", &|s| Settings { direct: s.direct.tolerance(1e-3), ..s });
+    vary(Preset::Accurate, "gate8", &|s| Settings { gate: 0.08, ..s });
+    vary(Preset::Accurate, "cell10", &|s| Settings { detector: s.detector.cell(10), ..s });
     if !quick {
+        vary(Preset::Fast, "similarity", &fixed(ModelClass::Similarity));
         vary(Preset::Balanced, "threshold1", &|s| Settings { ransac: s.ransac.threshold(1.0), ..s });
         vary(Preset::Balanced, "threshold3", &|s| Settings { ransac: s.ransac.threshold(3.0), ..s });
         vary(Preset::Balanced, "levels0", &|s| Settings { refine_from: 0, ..s });
         vary(Preset::Balanced, "levels2", &|s| Settings { refine_from: 2, ..s });
         vary(Preset::Balanced, "similarity", &fixed(ModelClass::Similarity));
         vary(Preset::Balanced, "homography", &fixed(ModelClass::Homography));
-        vary(Preset::Accurate, "cell10", &|s| Settings { detector: s.detector.cell(10), ..s });
         vary(Preset::Accurate, "translation", &fixed(ModelClass::Translation));
     }
     out
