@@ -128,10 +128,11 @@ pub fn region_evidence(evidence: &mut [f32], parallax: &Parallax, boxes: &[(usiz
     for &b @ (x0, y0, x1, y1) in boxes {
         let [lo, hi] = parallax.quantiles(b, &[0.05, 0.95])[..] else { unreachable!("two quantiles") };
         for y in y0..y1.min(parallax.height) {
-            for i in y * w + x0.min(w)..y * w + x1.min(w) {
-                let a = parallax.scale[i] as f64;
-                let off = if parallax.textured[i] { (lo - a).max(a - hi) - margin } else { 0.0 };
-                evidence[i] = evidence[i].max((1.0 - off.max(0.0) / margin).clamp(0.0, 1.0) as f32);
+            let row = y * w + x0.min(w)..y * w + x1.min(w);
+            for ((e, &a), &textured) in evidence[row.clone()].iter_mut().zip(&parallax.scale[row.clone()]).zip(&parallax.textured[row]) {
+                let a = a as f64;
+                let off = if textured { (lo - a).max(a - hi) - margin } else { 0.0 };
+                *e = e.max((1.0 - off.max(0.0) / margin).clamp(0.0, 1.0) as f32);
             }
         }
     }
@@ -296,10 +297,10 @@ mod tests {
         let mut evidence = vec![0.25f32; w * h];
         evidence[far - 1] = 0.0;
         region_evidence(&mut evidence, &parallax, &[(2, 1, 10, 5)], 0.05);
-        for i in 0..w * h {
+        for (i, &e) in evidence.iter().enumerate() {
             let inside = (2..10).contains(&(i % w)) && (1..5).contains(&(i / w));
             let want = if inside && i != far { 1.0 } else { 0.25 };
-            assert_eq!(evidence[i], want, "pixel {i}");
+            assert_eq!(e, want, "pixel {i}");
         }
         // A surface the margin past the depths is still in focus, twice the margin past it is
         // at the frames' evidence, between them half way.
