@@ -250,7 +250,7 @@ impl Scene {
         // The ray slope of each sample column and row.
         let slopes = |n: usize, c: f64| -> Vec<f64> { (0..n * N).map(|u| ((u / N) as f64 + ((u % N) as f64 + 0.5) / N as f64 - 0.5 - c) / focal).collect() };
         let (sx, sy) = (slopes(w, (w as f64 - 1.0) / 2.0), slopes(h, (h as f64 - 1.0) / 2.0));
-        let flat: Vec<Option<Flat>> = self.planes.iter().map(|p| Flat::new(p, t, &sx, &sy).filter(|_| tables)).collect();
+        let flat: Vec<Option<Flat>> = self.planes.iter().map(|p| tables.then(|| Flat::new(p, t, &sx, &sy)).flatten()).collect();
         let all_flat: Option<Vec<&Flat>> = flat.iter().map(Option::as_ref).collect();
         let last = self.planes.len() - 1;
         Rgb::from_fn(w, h, |x, y| {
@@ -293,8 +293,10 @@ struct Flat {
 }
 
 impl Flat {
+    /// The tables of `p` for camera `t` at sample slopes `sx`, `sy`; `None` unless `p` is
+    /// fronto-parallel and ahead of the camera (the rest are traced sample by sample).
     fn new(p: &ScenePlane, t: [f64; 2], sx: &[f64], sy: &[f64]) -> Option<Flat> {
-        (p.slope == [0.0; 2] && p.bend == 0.0).then(|| {
+        (p.slope == [0.0; 2] && p.bend == 0.0 && p.depth > 0.0).then(|| {
             let tau = std::f64::consts::TAU;
             let table = |s: &[f64], t: f64, f: &dyn Fn(&[f64; 4], f64) -> f64| s.iter().flat_map(|&d| p.waves.iter().map(move |w| f(w, t + p.depth * d).sin_cos())).collect();
             let [x0, y0, x1, y1] = p.rect.unwrap_or([f64::NEG_INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::INFINITY]);

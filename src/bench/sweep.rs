@@ -1,10 +1,10 @@
 //! The speed-accuracy sweep: registration configurations (the presets, and each with one
 //! knob turned: detector density, RANSAC cap and threshold, model, class by the residual,
-//! gate, refinement levels and convergence, direct refinement off) run on every data set ([`super::data`]), timed alike (host, single thread,
-//! median of the repeats) and scored by the one registration error. Across the sets each
-//! configuration gets the geometric means of its times and of its median errors (each set
-//! counts alike, whatever its scale); the configurations no other beats on both are the
-//! Pareto front.
+//! gate, refinement levels and convergence, direct refinement off) run on every data set
+//! ([`super::data`]), timed alike (host, single thread, median of the repeats) and scored by
+//! the one registration error. Across the sets each configuration gets the geometric means
+//! of its times and of its median errors (each set counts alike, whatever its scale); the
+//! configurations no other beats on both are the Pareto front.
 
 use std::path::Path;
 
@@ -26,7 +26,8 @@ pub struct Config {
     pub settings: Settings,
 }
 
-/// The configurations of a sweep: with `quick`, the presets and 17 variations; else 28.
+/// The configurations of a sweep: with `quick`, the presets and 17 variations (20 in all);
+/// else 28 in all.
 pub fn configs(quick: bool) -> Vec<Config> {
     let base = |p| Settings::preset(p, ModelChoice::Auto, 1);
     let mut out: Vec<Config> = [Preset::Fast, Preset::Balanced, Preset::Accurate].into_iter().map(|p| Config { name: super::name(p).into(), settings: base(p) }).collect();

@@ -128,7 +128,7 @@ pub fn region_evidence(evidence: &mut [f32], parallax: &Parallax, boxes: &[(usiz
     for &b @ (x0, y0, x1, y1) in boxes {
         let [lo, hi] = parallax.quantiles(b, &[0.05, 0.95])[..] else { unreachable!("two quantiles") };
         for y in y0..y1.min(parallax.height) {
-            let row = y * w + x0.min(w)..y * w + x1.min(w);
+            let row = y * w + x0.min(x1).min(w)..y * w + x1.min(w);
             for ((e, &a), &textured) in evidence[row.clone()].iter_mut().zip(&parallax.scale[row.clone()]).zip(&parallax.textured[row]) {
                 let a = a as f64;
                 let off = if textured { (lo - a).max(a - hi) - margin } else { 0.0 };

@@ -211,8 +211,8 @@ pub struct Settings {
     pub gate: f64,
     /// Fewest matches before falling back to direct alignment alone.
     pub min_matches: usize,
-    /// A frame the plain descriptors cannot place (no match, or a fit the region's residual
-    /// refuses) gets a second look with descriptors steered to each feature's orientation
+    /// A frame the plain descriptors cannot place (a `NoMatch` or `NotAligned` failure) gets a
+    /// last look, at the wide gate, with descriptors steered to each feature's orientation
     /// (survives camera roll: graf's 20-40 degree turns). Steering on every frame cost
     /// `accurate` a fifth of its time and matched worse without roll (Middlebury Dolls 1.134
     /// px against 0.996).
@@ -465,7 +465,8 @@ pub fn register_frame(reference: &Reference, frame: &Gray, settings: &Settings, 
             _ => Err(e),
         })
         .or_else(|e| match e.kind {
-            FailureKind::NoMatch | FailureKind::NotAligned if settings.oriented => fit_frame(reference, frame, &wide, true, &mut rng),
+            // Where the steered look fails too, the plain look's account stands.
+            FailureKind::NoMatch | FailureKind::NotAligned if settings.oriented => fit_frame(reference, frame, &wide, true, &mut rng).map_err(|_| e),
             _ => Err(e),
         })?;
     let m = reference.to_detail * r.to_ref;
