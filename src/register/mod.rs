@@ -337,7 +337,7 @@ pub struct Reference {
     /// region's direct-alignment templates.
     target: align::Target,
     /// The corners found in the focus region, and their descriptors: as they are, and steered
-    /// (on first use, for a second look: [`Settings::oriented`]).
+    /// (on first use, for the last look: [`Settings::oriented`]).
     corners: Vec<(DVec2, i32)>,
     features: Vec<Feature>,
     steered: OnceLock<Vec<Feature>>,
