@@ -57,7 +57,11 @@ impl ScenePlane {
     }
 
     fn colour(&self, x: f64, y: f64) -> [f64; 3] {
-        let p: f64 = self.waves.iter().map(|w| w[3] * (std::f64::consts::TAU * (w[0] * x + w[1] * y) + w[2]).sin()).sum();
+        self.tinted(self.waves.iter().map(|w| w[3] * (std::f64::consts::TAU * (w[0] * x + w[1] * y) + w[2]).sin()).sum())
+    }
+
+    /// The colour where the waves sum to `p`.
+    fn tinted(&self, p: f64) -> [f64; 3] {
         [0, 1, 2].map(|c| self.base[c] + self.tint[c] * p)
     }
 
@@ -318,8 +322,7 @@ impl Flat {
     fn colour(&self, p: &ScenePlane, u: usize, v: usize) -> [f64; 3] {
         let n = p.waves.len();
         let (cols, rows) = (&self.cols[u * n..(u + 1) * n], &self.rows[v * n..(v + 1) * n]);
-        let s: f64 = p.waves.iter().zip(cols.iter().zip(rows)).map(|(w, (a, b))| w[3] * (a.0 * b.1 + a.1 * b.0)).sum();
-        [0, 1, 2].map(|c| p.base[c] + p.tint[c] * s)
+        p.tinted(p.waves.iter().zip(cols.iter().zip(rows)).map(|(w, (a, b))| w[3] * (a.0 * b.1 + a.1 * b.0)).sum())
     }
 }
 

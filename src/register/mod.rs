@@ -385,13 +385,13 @@ pub fn scaling(from: (usize, usize), to: (usize, usize)) -> DMat3 {
     DMat3::from_cols_array(&[sx, 0.0, 0.0, 0.0, sy, 0.0, 0.5 * sx - 0.5, 0.5 * sy - 0.5, 1.0])
 }
 
-fn describe_all(img: &Gray, pts: Vec<(DVec2, i32)>, oriented: bool) -> Vec<Feature> {
+fn describe_all(img: &Gray, pts: &[(DVec2, i32)], oriented: bool) -> Vec<Feature> {
     let boxes = BoxSums::new(img);
     let positions: Vec<DVec2> = pts.iter().map(|p| p.0).collect();
     features::describe(img, &boxes, &positions, oriented)
         .into_iter()
         .zip(pts)
-        .filter_map(|(d, (pos, score))| d.map(|desc| Feature { pos, score, desc }))
+        .filter_map(|(d, &(pos, score))| d.map(|desc| Feature { pos, score, desc }))
         .collect()
 }
 
@@ -410,7 +410,7 @@ impl Reference {
         let r = [region[0].floor() as usize, region[1].floor() as usize, region[2].ceil() as usize + 1, region[3].ceil() as usize + 1];
         let detector = settings.detector.dense_enough(region[2] - region[0], region[3] - region[1], MIN_FEATURES);
         let corners = features::detect(&small, r, &detector);
-        let features = describe_all(&small, corners.clone(), false);
+        let features = describe_all(&small, &corners, false);
         let texture = mean_gradient(&small, r);
         Reference { target: align::Target::new(Pyramid::new(small, 5), region), corners, features, steered: OnceLock::new(), to_detail, texture, detector }
     }
@@ -419,7 +419,7 @@ impl Reference {
     pub fn features(&self, steered: bool) -> &[Feature] {
         match steered {
             false => &self.features,
-            true => self.steered.get_or_init(|| describe_all(self.target.pyramid().level(0), self.corners.clone(), true)),
+            true => self.steered.get_or_init(|| describe_all(self.target.pyramid().level(0), &self.corners, true)),
         }
     }
 }
@@ -501,7 +501,7 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, steered: 
     let crop = frame.crop(cx0, cy0, cx1, cy1);
     let offset = DMat3::from_translation(DVec2::new(cx0 as f64, cy0 as f64));
     let to_crop = offset.inverse();
-    let mut frame_features = describe_all(&crop, features::detect(&crop, [0, 0, crop.width(), crop.height()], &reference.detector), steered);
+    let mut frame_features = describe_all(&crop, &features::detect(&crop, [0, 0, crop.width(), crop.height()], &reference.detector), steered);
     // Levels: refinement starts at `refine_from`, the featureless search at level 2 at most.
     let pyramid = Pyramid::new(crop, settings.refine_from.max(2) + 1);
     for f in &mut frame_features {

@@ -198,10 +198,7 @@ fn a_turned_frame_gets_a_steered_look() {
         let at = |u, v, c| img.pixel(u, v)[c] as f64;
         [0, 1, 2].map(|c| ((at(x0, y0, c) * (1.0 - ax) + at(x0 + 1, y0, c) * ax) * (1.0 - ay) + (at(x0, y0 + 1, c) * (1.0 - ax) + at(x0 + 1, y0 + 1, c) * ax) * ay).round() as u8)
     });
-    let dir = tempfile::tempdir().unwrap();
-    let mut writer = SessionWriter::create(dir.path(), Mode::Import, Default::default(), &img, None).unwrap();
-    writer.add_frame(&frame, FrameEntry::default()).unwrap();
-    let session = writer.finish().unwrap();
+    let (session, _dir) = session_of(&img, &[frame]);
     let focus = Region { x: 250, y: 170, w: 300, h: 300 };
     let accurate = Settings::preset(Preset::Accurate, ModelChoice::Auto, 1);
     let f = &register(&session, focus, &accurate, |_, _| {}).unwrap().frames[0];
