@@ -43,7 +43,8 @@ pub fn gric(class: ModelClass, errors: impl Iterator<Item = f64>, sigma: f64) ->
 }
 
 /// Runs RANSAC for each class of `classes` (in order, one RNG stream) and keeps the lowest
-/// GRIC; ties go to the class tried first, so list the simplest first.
+/// GRIC; ties go to the class tried first, so list the simplest first. With `sigma` given,
+/// the homography is tried only when the affine map scores lowest so far.
 ///
 /// `sigma` is the noise level; `None` estimates it from the most general class tried
 /// (median inlier residual / 1.1774, the Rayleigh median), floored at `min_sigma` so that
@@ -61,8 +62,21 @@ pub fn select<R: Rng + ?Sized>(
     rng: &mut R,
 ) -> Result<Selection, EstimateError> {
     assert!(!classes.is_empty(), "no classes to select from");
-    let fits: Vec<(ModelClass, Result<Estimate, EstimateError>)> = classes.iter().map(|&c| (c, ransac(c, src, dst, cfg, rng))).collect();
     let (fs, fd): (Vec<DVec2>, Vec<DVec2>) = src.iter().zip(dst).filter(|(s, d)| s.is_finite() && d.is_finite()).map(|(s, d)| (*s, *d)).unzip();
+    type Fit = (ModelClass, Result<Estimate, EstimateError>);
+    let score = |(c, f): &Fit, sigma: f64| f.as_ref().ok().map(|e| gric(*c, residuals(&e.transform.m, &fs, &fd), sigma));
+    let mut fits: Vec<Fit> = Vec::with_capacity(classes.len());
+    for &c in classes {
+        // With the noise level known, the homography is fitted only where the affine map beat
+        // the simpler classes: perspective shows first as an affine part, and the homography's
+        // RANSAC (its refits a 9x9 eigenproblem each) was a sixth of a `fast` frame.
+        if let (ModelClass::Homography, Some(sigma)) = (c, sigma) {
+            if lowest(fits.iter().filter_map(|f| Some((f.0, score(f, sigma.max(min_sigma))?)))).is_none_or(|(k, _)| k != ModelClass::Affine) {
+                continue;
+            }
+        }
+        fits.push((c, ransac(c, src, dst, cfg, rng)));
+    }
     let sigma = sigma.unwrap_or_else(|| {
         let general = fits.iter().rev().find_map(|(_, f)| f.as_ref().ok());
         general.map_or(min_sigma, |e| {
@@ -73,11 +87,8 @@ pub fn select<R: Rng + ?Sized>(
         })
     });
     let sigma = sigma.max(min_sigma);
-    let scores: Vec<(ModelClass, Option<f64>)> =
-        fits.iter().map(|(c, f)| (*c, f.as_ref().ok().map(|e| gric(*c, residuals(&e.transform.m, &fs, &fd), sigma)))).collect();
-    // Lowest score; on a tie the earlier (simpler) class stays.
-    let best = scores.iter().enumerate().filter_map(|(i, (_, s))| s.map(|s| (i, s))).reduce(|b, x| if x.1 < b.1 { x } else { b });
-    match best {
+    let scores: Vec<(ModelClass, Option<f64>)> = fits.iter().map(|f| (f.0, score(f, sigma))).collect();
+    match lowest(scores.iter().enumerate().filter_map(|(i, (_, s))| s.map(|s| (i, s)))) {
         Some((i, _)) => {
             let chosen = fits.into_iter().nth(i).and_then(|(_, f)| f.ok()).expect("scored fits are Ok");
             Ok(Selection { chosen, scores, sigma })
@@ -85,4 +96,9 @@ pub fn select<R: Rng + ?Sized>(
         // Every class failed: report the simplest class's reason.
         None => Err(fits.into_iter().next().and_then(|(_, f)| f.err()).expect("all fits failed")),
     }
+}
+
+/// The entry with the lowest score; on a tie the earlier (simpler class) stays.
+fn lowest<T>(scored: impl Iterator<Item = (T, f64)>) -> Option<(T, f64)> {
+    scored.reduce(|b, x| if x.1 < b.1 { x } else { b })
 }

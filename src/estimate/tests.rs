@@ -71,6 +71,26 @@ fn selection_keeps_the_simplest_supported_class() {
 }
 
 #[test]
+fn the_homography_is_fitted_only_where_the_affine_map_leads() {
+    // With the noise level known: a shift or a turn leaves the homography out; a tilt (an
+    // affine part first, perspective beside it) brings it in, and it wins.
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let affine = DMat3::from_cols_array(&[1.03, 0.02, 0.0, -0.01, 0.97, 0.0, 3.0, -2.0, 1.0]);
+    let tilt = DMat3::from_cols_array(&[1.0, 0.0, 4e-4, 0.0, 1.0, 2e-4, 0.0, 0.0, 1.0]);
+    let cases = [
+        (DMat3::from_translation(DVec2::new(-7.5, 2.25)), ModelClass::Translation, 3),
+        (DMat3::from_scale_angle_translation(DVec2::splat(1.0), 0.05, DVec2::new(2.0, 2.0)), ModelClass::Similarity, 3),
+        (affine, ModelClass::Affine, 4),
+        (tilt, ModelClass::Homography, 4),
+    ];
+    for (m, want, tried) in cases {
+        let (src, dst) = data(&m, 200, 0.2, 0.3, 640.0, &mut rng);
+        let s = select(&ALL, &src, &dst, &Ransac::default().threshold(1.5), Some(0.3), 0.1, &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+        assert_eq!((s.chosen.transform.class, s.scores.len()), (want, tried), "scores {:?}", s.scores);
+    }
+}
+
+#[test]
 fn same_seed_same_answer() {
     let mut rng = ChaCha8Rng::seed_from_u64(13);
     let m = DMat3::from_cols_array(&[1.0, 0.02, 1e-4, -0.03, 1.01, 1e-4, 4.0, -2.0, 1.0]);

@@ -676,13 +676,16 @@ fn by_residual(reference: &Reference, pyramid: &Pyramid<1>, offset: DMat3, to_re
 }
 
 /// One model class for the whole capture, as `--model auto` chooses it: the class with the
-/// least GRIC summed over the frames that scored every class (a sequence's model, Torr 1998).
+/// least GRIC summed over the frames that scored it and the other simple classes (a
+/// sequence's model, Torr 1998); the homography, which a frame fits only where the affine map
+/// led ([`estimate::select`]), only where the affine map wins, against it on the frames that
+/// fitted both.
 /// Chosen frame by frame, a close call goes one way in one frame and the other way in the
 /// next, and the focal plane wobbles between views: on the chess light field at 640 px every
 /// fixed class stays within 0.15-0.17 px of a map linear in the camera position, the
 /// per-frame choice 0.63-0.74 px. Where frames were scored by the residual, those scores
 /// decide instead, among the classes each of those frames aligned. `None` when fewer than
-/// two frames scored every class.
+/// two frames scored the simple classes.
 pub fn settled_class(reports: &[FrameReport]) -> Option<ModelClass> {
     let ok = || reports.iter().filter(|r| r.status == "ok");
     let photometric: Vec<&FrameReport> = ok().filter(|r| !r.photometric.is_empty()).collect();
@@ -690,12 +693,17 @@ pub fn settled_class(reports: &[FrameReport]) -> Option<ModelClass> {
         let total = |c: &ModelClass| photometric.iter().map(|r| r.photometric.get(c).copied()).sum::<Option<f64>>();
         return ModelClass::ALL.iter().filter_map(|c| Some((*c, total(c)?))).min_by(|a, b| a.1.total_cmp(&b.1)).map(|(c, _)| c);
     }
-    let full: Vec<&FrameReport> = ok().filter(|r| ModelClass::ALL.iter().all(|c| r.scores.get(c).is_some_and(Option::is_some))).collect();
-    if full.len() < 2 {
-        return None;
+    // The least summed over the frames that scored all of `classes`; `None` below two frames.
+    let least = |classes: &[ModelClass]| {
+        let full: Vec<&FrameReport> = ok().filter(|r| classes.iter().all(|c| r.scores.get(c).is_some_and(Option::is_some))).collect();
+        let total = |c: &ModelClass| full.iter().map(|r| r.scores[c].expect("scored")).sum::<f64>();
+        (full.len() >= 2).then(|| classes.iter().copied().min_by(|a, b| total(a).total_cmp(&total(b)))).flatten()
+    };
+    use ModelClass::{Affine, Homography, Similarity, Translation};
+    match least(&[Translation, Similarity, Affine])? {
+        Affine => least(&[Affine, Homography]).or(Some(Affine)),
+        c => Some(c),
     }
-    let total = |c: &ModelClass| full.iter().map(|r| r.scores[c].expect("scored")).sum::<f64>();
-    ModelClass::ALL.iter().copied().min_by(|a, b| total(a).total_cmp(&total(b)))
 }
 
 /// With `--model auto`, every registered frame whose class is not the capture's
@@ -773,5 +781,25 @@ mod tests {
         let fixed = Settings { model: ModelChoice::Fixed(Similarity), ..settings };
         let Ok(()) = settle(&mut reports, &fixed, |_, _| -> Result<FrameReport, std::convert::Infallible> { unreachable!("no refit with a fixed model") });
         assert_eq!(settled_class(&reports[..1]), None);
+    }
+
+    #[test]
+    fn the_capture_takes_the_homography_only_where_the_affine_map_leads() {
+        use ModelClass::{Affine, Homography, Translation};
+        // Frames the affine map did not lead have no homography score ([`estimate::select`]):
+        // they still count among the simpler classes.
+        let partial = |scores: [f64; 3]| {
+            let mut r = report(Translation, [scores[0], scores[1], scores[2], 0.0]);
+            r.scores.remove(&Homography);
+            r
+        };
+        let reports = [partial([90.0, 100.0, 110.0]), partial([90.0, 100.0, 110.0]), report(Affine, [100.0, 100.0, 80.0, 70.0])];
+        assert_eq!(settled_class(&reports), Some(Translation), "two frames of three lean to a shift by a lot");
+        // Where the affine map wins the capture, the homography is compared on the frames that fitted both.
+        let reports = [partial([100.0, 100.0, 80.0]), report(Affine, [100.0, 100.0, 80.0, 70.0]), report(Affine, [100.0, 100.0, 80.0, 75.0])];
+        assert_eq!(settled_class(&reports), Some(Homography));
+        let reports = [report(Affine, [100.0, 100.0, 80.0, 95.0]), report(Affine, [100.0, 100.0, 80.0, 70.0]), partial([100.0, 100.0, 80.0])];
+        assert_eq!(settled_class(&reports), Some(Affine));
+        assert_eq!(settled_class(&[partial([100.0, 100.0, 80.0]), partial([100.0, 100.0, 80.0]), report(Affine, [100.0, 100.0, 80.0, 70.0])]), Some(Affine), "one frame with both: the affine map");
     }
 }
