@@ -44,7 +44,7 @@ pub fn gric(class: ModelClass, errors: impl Iterator<Item = f64>, sigma: f64) ->
 
 /// Runs RANSAC for each class of `classes` (in order, one RNG stream) and keeps the lowest
 /// GRIC; ties go to the class tried first, so list the simplest first. With `sigma` given,
-/// the homography is tried only when the affine map scores lowest so far.
+/// a homography listed after the affine map is tried only when that scores lowest so far.
 ///
 /// `sigma` is the noise level; `None` estimates it from the most general class tried
 /// (median inlier residual / 1.1774, the Rayleigh median), floored at `min_sigma` so that
@@ -71,7 +71,8 @@ pub fn select<R: Rng + ?Sized>(
         // the simpler classes: perspective shows first as an affine part, and the homography's
         // RANSAC (its refits a 9x9 eigenproblem each) was a sixth of a `fast` frame.
         if let (ModelClass::Homography, Some(sigma)) = (c, sigma) {
-            if lowest(fits.iter().filter_map(|f| Some((f.0, score(f, sigma.max(min_sigma))?)))).is_none_or(|(k, _)| k != ModelClass::Affine) {
+            let tried_affine = fits.iter().any(|f| f.0 == ModelClass::Affine);
+            if tried_affine && lowest(fits.iter().filter_map(|f| Some((f.0, score(f, sigma.max(min_sigma))?)))).is_none_or(|(k, _)| k != ModelClass::Affine) {
                 continue;
             }
         }

@@ -88,6 +88,10 @@ fn the_homography_is_fitted_only_where_the_affine_map_leads() {
         let s = select(&ALL, &src, &dst, &Ransac::default().threshold(1.5), Some(0.3), 0.1, &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
         assert_eq!((s.chosen.transform.class, s.scores.len()), (want, tried), "scores {:?}", s.scores);
     }
+    // Without the affine map to lead, the homography is fitted.
+    let (src, dst) = data(&DMat3::from_translation(DVec2::new(1.0, 2.0)), 100, 0.1, 0.3, 640.0, &mut rng);
+    let s = select(&[ModelClass::Translation, ModelClass::Homography], &src, &dst, &Ransac::default().threshold(1.5), Some(0.3), 0.1, &mut ChaCha8Rng::seed_from_u64(1)).unwrap();
+    assert_eq!(s.scores.len(), 2);
 }
 
 #[test]
