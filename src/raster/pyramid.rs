@@ -15,15 +15,21 @@ pub struct Pyramid<const C: usize> {
 impl<const C: usize> Pyramid<C> {
     /// Builds up to `levels` levels (at least the base), stopping early at a 1x1 level.
     pub fn new(base: Raster<C>, levels: usize) -> Self {
-        let mut out = vec![base];
-        while out.len() < levels {
-            let prev = out.last().expect("base level");
+        let mut p = Pyramid { levels: vec![base] };
+        p.extend_to(levels);
+        p
+    }
+
+    /// Adds levels up to `levels`, as [`Pyramid::new`] would have built them (for a caller
+    /// that needs the coarse ones only sometimes).
+    pub fn extend_to(&mut self, levels: usize) {
+        while self.levels.len() < levels {
+            let prev = self.levels.last().expect("base level");
             if prev.width() <= 1 && prev.height() <= 1 {
                 break;
             }
-            out.push(pyr_down(prev));
+            self.levels.push(pyr_down(prev));
         }
-        Pyramid { levels: out }
     }
 
     /// Number of levels.
@@ -67,6 +73,16 @@ pub fn pyr_down<const C: usize>(img: &Raster<C>) -> Raster<C> {
 mod tests {
     use super::*;
     use crate::raster::{resize, Filter, Gray};
+
+    #[test]
+    fn extended_levels_are_the_ones_new_builds() {
+        let img = Gray::from_fn(37, 21, |x, y| [((x * 7 + y * 13) % 251) as u8]);
+        let mut p = Pyramid::new(img.clone(), 1);
+        p.extend_to(4);
+        let q = Pyramid::new(img, 4);
+        assert_eq!(p.len(), 4);
+        assert!((0..4).all(|k| p.level(k).as_slice() == q.level(k).as_slice()));
+    }
 
     #[test]
     fn flat_stays_flat_and_sizes_round_up() {

@@ -502,8 +502,9 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, steered: 
     let offset = DMat3::from_translation(DVec2::new(cx0 as f64, cy0 as f64));
     let to_crop = offset.inverse();
     let mut frame_features = describe_all(&crop, &features::detect(&crop, [0, 0, crop.width(), crop.height()], &reference.detector), steered);
-    // Levels: refinement starts at `refine_from`, the featureless search at level 2 at most.
-    let pyramid = Pyramid::new(crop, settings.refine_from.max(2) + 1);
+    // Levels: refinement starts at `refine_from`; the featureless search's (2 at most) are
+    // added where it runs.
+    let mut pyramid = Pyramid::new(crop, settings.refine_from + 1);
     for f in &mut frame_features {
         f.pos += DVec2::new(cx0 as f64, cy0 as f64);
     }
@@ -577,6 +578,7 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, steered: 
             let side = (x1 - x0).min(y1 - y0);
             let level = (0..=2).rev().find(|&l| side / (1u32 << l) as f64 >= 12.0).unwrap_or(0);
             let radius = (gate / (1u32 << level) as f64).ceil() as i32 + 1;
+            pyramid.extend_to(level + 1);
             let (start, ncc, runner_up) = align::search_translation(reference.target.pyramid(), &pyramid, reference.target.region(), to_crop, level, radius);
             if ncc < 0.5 || ncc - runner_up < 0.05 {
                 // The region's own intensity steps say whether it has texture at all; a good but not
