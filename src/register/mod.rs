@@ -499,24 +499,25 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, steered: 
     let (w, h) = (frame.width() as f64, frame.height() as f64);
     let [cx0, cy0, cx1, cy1] = [(x0 - g).clamp(0.0, w), (y0 - g).clamp(0.0, h), (x1 + g + 1.0).clamp(0.0, w), (y1 + g + 1.0).clamp(0.0, h)].map(|v| v as usize);
     let crop = frame.crop(cx0, cy0, cx1, cy1);
-    let offset = DMat3::from_translation(DVec2::new(cx0 as f64, cy0 as f64));
+    let origin = DVec2::new(cx0 as f64, cy0 as f64);
+    let offset = DMat3::from_translation(origin);
     let to_crop = offset.inverse();
     // Corners are found on the whole crop (the cell grid stays where it is), but described only
     // where a match can be: within the gate of the region, whose features lie at most a pixel
     // and a half outside it. The matches are the same; the crop's outer ring cost a quarter of
     // the descriptors.
     let reach = gate + 2.0;
-    let (ox, oy) = (cx0 as f64, cy0 as f64);
+    let (lo, hi) = (DVec2::new(x0 - reach, y0 - reach), DVec2::new(x1 + reach, y1 + reach));
     let corners: Vec<(DVec2, i32)> = features::detect(&crop, [0, 0, crop.width(), crop.height()], &reference.detector)
         .into_iter()
-        .filter(|(p, _)| p.x + ox >= x0 - reach && p.x + ox <= x1 + reach && p.y + oy >= y0 - reach && p.y + oy <= y1 + reach)
+        .filter(|(p, _)| (*p + origin).cmpge(lo).all() && (*p + origin).cmple(hi).all())
         .collect();
     let mut frame_features = describe_all(&crop, &corners, steered);
     // Levels: refinement starts at `refine_from`; the featureless search's (2 at most) are
     // added where it runs.
     let mut pyramid = Pyramid::new(crop, settings.refine_from + 1);
     for f in &mut frame_features {
-        f.pos += DVec2::new(cx0 as f64, cy0 as f64);
+        f.pos += origin;
     }
     let reference_features = reference.features(steered);
     let matches = features::match_features(reference_features, &frame_features, &Matcher::default().gate(gate));
