@@ -3,7 +3,7 @@
 //! on the device). No `unsafe`: bounds checks are hoisted by slicing rows to their exact
 //! length before each loop.
 
-use super::{pyr_down_size, scalar, warp_q8, warp_weights, Descriptor, Span, Taps, WarpRow, BRIEF_BITS, DOT_LANES, DOT_ROUNDS, DOT_U8_ROUNDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, SAMPLE_BIAS, SAMPLE_MAX, SAMPLE_SHIFT, SD_MAX, V_SHIFT, WARP_FRAC_BITS, WIDEN_LANE};
+use super::{pyr_down_size, warp_q8, warp_weights, Descriptor, Span, Taps, WarpRow, BRIEF_BITS, DOT_LANES, DOT_ROUNDS, DOT_U8_ROUNDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, SAMPLE_BIAS, SAMPLE_MAX, SAMPLE_SHIFT, SD_MAX, V_SHIFT, WARP_FRAC_BITS, WIDEN_LANE};
 
 /// `out[j] = f([rows[0][j], .., rows[K - 1][j]])` for every `j` of `out`, in
 /// [`WIDEN_LANE`]-byte lanes, then the odd byte left over.
@@ -390,20 +390,26 @@ pub fn box5(src: &[u8], width: usize, height: usize, out: &mut [u16]) {
 /// in two vector passes that meet in `row.samples` (`bilinear_rows`, then
 /// `accumulate_rows`; fused, with u32 sums in the loop, LLVM goes four lanes wide and
 /// widens each byte on its own), and the coverage as the run's two ends. Any other span is a
-/// gather, which NEON cannot do: it goes to the oracle.
+/// gather, which NEON cannot do ([`gather_rows`]); its outputs inside the source are one run
+/// too, and the same accumulation pass takes its samples.
 ///
 /// # Panics
-/// As the oracle, and when `row.samples` is shorter than `3 n` (a shift span of `n` outputs).
+/// As the oracle, and when `row.samples` is shorter than `3 n` (a span of `n` outputs).
 #[inline(never)]
 pub fn warp_accumulate(src: &[u8], sw: usize, sh: usize, span: Span, w: u16, row: WarpRow) {
-    if !span.is_shift() {
-        return scalar::warp_accumulate(src, sw, sh, span, w, row);
-    }
     let WarpRow { acc, sq, cover, samples } = row;
     let n = cover.len() - 1;
     assert_eq!(src.len(), sw * sh * 3, "source length");
     assert!(acc.iter().all(|a| a.len() == n) && sq.len() == n, "accumulator lengths");
     assert!(samples.len() >= 3 * n, "work row shorter than three entries an output");
+    if !span.is_shift() {
+        let Some((lo, hi)) = gather_rows(src, sw, sh, span, n, samples) else { return };
+        let [r, g, b] = acc;
+        accumulate_rows(&samples[..3 * (hi - lo)], w, &mut r[lo..hi], &mut g[lo..hi], &mut b[lo..hi], &mut sq[lo..hi]);
+        cover[lo] += w as i32;
+        cover[hi] -= w as i32;
+        return;
+    }
     let (x, y) = (warp_q8(span.x as i64), warp_q8(span.y as i64));
     let (ix, iy) = (x >> WARP_FRAC_BITS, y >> WARP_FRAC_BITS);
     if iy < 0 || iy + 1 >= sh as i64 || sw < 2 {
@@ -424,6 +430,38 @@ pub fn warp_accumulate(src: &[u8], sw: usize, sh: usize, span: Span, w: u16, row
     accumulate_rows(s, w, &mut r[lo..hi], &mut g[lo..hi], &mut b[lo..hi], &mut sq[lo..hi]);
     cover[lo] += w as i32;
     cover[hi] -= w as i32;
+}
+
+/// The bilinear samples of a general span's outputs whose 2x2 neighbourhood is inside the
+/// source, three a output from `out[0]`, as the oracle forms them; the run `[lo, hi)` of those
+/// outputs, `None` when there are none. Each Q8 coordinate moves monotonically along the span
+/// (its Q16 position is linear), so the outputs inside are one run: found from both ends,
+/// then gathered without a test a pixel. Positions step by addition, `x + i dx` exactly.
+fn gather_rows(src: &[u8], sw: usize, sh: usize, span: Span, n: usize, out: &mut [u16]) -> Option<(usize, usize)> {
+    if sw < 2 || sh < 2 {
+        return None;
+    }
+    let at = |i: usize| (warp_q8(span.x as i64 + i as i64 * span.dx as i64), warp_q8(span.y as i64 + i as i64 * span.dy as i64));
+    let inside = |i: usize| {
+        let (x, y) = at(i);
+        let (ix, iy) = (x >> WARP_FRAC_BITS, y >> WARP_FRAC_BITS);
+        ix >= 0 && iy >= 0 && ix + 1 < sw as i64 && iy + 1 < sh as i64
+    };
+    let lo = (0..n).find(|&i| inside(i))?;
+    let hi = (lo..n).rev().find(|&i| inside(i)).unwrap_or(lo) + 1;
+    let stride = sw * 3;
+    let (mut x, mut y) = (span.x as i64 + lo as i64 * span.dx as i64, span.y as i64 + lo as i64 * span.dy as i64);
+    for o in out[..3 * (hi - lo)].as_chunks_mut::<3>().0 {
+        let (qx, qy) = (warp_q8(x), warp_q8(y));
+        let k = warp_weights(qx, qy);
+        let p = ((qy >> WARP_FRAC_BITS) as usize * sw + (qx >> WARP_FRAC_BITS) as usize) * 3;
+        let (t, b) = (&src[p..p + 6], &src[p + stride..p + stride + 6]);
+        for c in 0..3 {
+            o[c] = t[c] as u16 * k[0] + t[3 + c] as u16 * k[1] + b[c] as u16 * k[2] + b[3 + c] as u16 * k[3];
+        }
+        (x, y) = (x + span.dx as i64, y + span.dy as i64);
+    }
+    Some((lo, hi))
 }
 
 /// The four-neighbour sums of a shift over the interleaved bytes: `out[j] = t0[j] k[0] +

@@ -177,7 +177,7 @@ proptest! {
 
     #[test]
     fn warp_matches_oracle((w, h, px) in image(30), x in -(40i32 << 16)..(40 << 16), y in -(4i32 << 16)..(34 << 16),
-                           shift in any::<bool>(), dx in 30000i32..100000, dy in -20000i32..20000, weight in 1u16.., n in 1usize..70) {
+                           shift in any::<bool>(), dx in -100000i32..100000, dy in -20000i32..20000, weight in 1u16.., n in 1usize..70) {
         let (dx, dy) = if shift { (1 << 16, 0) } else { (dx, dy) };
         warp_both(&px, w, h, super::Span { x, y, dx, dy }, weight, n);
     }
