@@ -453,6 +453,8 @@ impl Registered<'_> {
                 progress("blend", g * session.len() + i + 1, groups.len() * session.len());
             }
             let blends: Vec<Blend> = accs.iter().map(|a| a.finish(&reference)).collect();
+            // The sums are not needed past here: freed before the compose's peak.
+            drop(accs);
             uncovered = blends.iter().map(|b| b.uncovered).fold(uncovered, usize::max);
             warped += t.elapsed() - swept_here;
             let t = Instant::now();
