@@ -538,25 +538,32 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 return Err(format!("--sets {}: no data set here by that name (the sets: {})", only.join(","), bench::data::NAMES.join(", ")).into());
             }
             let (max_frames, repeat) = (if quick { 8 } else { 64 }, repeat.unwrap_or(if quick { 5 } else { 7 }));
-            let external = if no_opencv {
-                Vec::new()
-            } else {
-                eprintln!("OpenCV on the same frames (benches/opencv.py)...");
-                match bench::opencv::run(Path::new("benches/opencv.py"), &bench::default_cache("opencv-venv"), &sets, max_frames, repeat) {
+            let configs = bench::sweep::configs(quick);
+            let bar = ProgressBar::new((sets.len() * configs.len() * repeat.max(1)) as u64);
+            bar.set_style(ProgressStyle::with_template("[{bar:40}] {pos}/{len} {msg}").expect("template is valid").progress_chars("=> "));
+            // OpenCV set by set, just before our own runs on the set: the same spell of the
+            // machine times both (its speed wanders within a sweep).
+            let (mut opencv, mut said) = (!no_opencv, false);
+            let external = |set: &bench::data::DataSet| {
+                if !opencv {
+                    return Vec::new();
+                }
+                bar.set_message(format!("{}: OpenCV (benches/opencv.py)", set.name));
+                match bench::opencv::run(Path::new("benches/opencv.py"), &bench::default_cache("opencv-venv"), std::slice::from_ref(set), max_frames, repeat) {
                     Ok((ext, version)) => {
-                        eprintln!("OpenCV {version}: {} results", ext.len());
+                        if !std::mem::replace(&mut said, true) {
+                            bar.println(format!("OpenCV {version} on the same frames (benches/opencv.py)"));
+                        }
                         ext
                     }
                     Err(why) => {
-                        eprintln!("skipped OpenCV: {why}");
+                        bar.println(format!("skipped OpenCV: {why}"));
+                        opencv = false;
                         Vec::new()
                     }
                 }
             };
-            let configs = bench::sweep::configs(quick);
-            let bar = ProgressBar::new((sets.len() * configs.len()) as u64);
-            bar.set_style(ProgressStyle::with_template("[{bar:40}] {pos}/{len} {msg}").expect("template is valid").progress_chars("=> "));
-            let sw = bench::sweep::sweep(&sets, &configs, &external, max_frames, repeat, |set, config| {
+            let sw = bench::sweep::sweep(&sets, &configs, external, max_frames, repeat, |set, config| {
                 bar.set_message(format!("{set}: {config}"));
                 bar.inc(1);
             })?;

@@ -118,20 +118,32 @@ pub(crate) fn name(p: Preset) -> &'static str {
     }
 }
 
-/// `frames` registered on `reference` `repeat` times: the median over the repeats of the
-/// wall time per frame (ms), and each frame's matrix (frame pixels to detail pixels) or `None`.
-pub(crate) fn timed(reference: &Reference, frames: &[Gray], settings: &Settings, repeat: usize) -> (f64, Vec<Option<DMat3>>) {
-    let mut times = Vec::new();
-    let mut found = Vec::new();
+/// `frames` registered by each of `runs` (a reference and its settings) `repeat` times, the
+/// runs in turn within each repeat, so that a slow spell of the machine falls on all of them
+/// alike and their ratios hold (its speed wanders by up to 2x within a sweep); `each(k)`
+/// before each registration pass of run `k`. Per run: the median over the repeats of the wall
+/// time per frame (ms), and each frame's matrix (frame pixels to detail pixels) or `None`.
+pub(crate) fn timed(runs: &[(&Reference, &Settings)], frames: &[Gray], repeat: usize, mut each: impl FnMut(usize)) -> Vec<(f64, Vec<Option<DMat3>>)> {
+    let mut times = vec![Vec::new(); runs.len()];
+    let mut found = vec![Vec::new(); runs.len()];
     for _ in 0..repeat.max(1) {
-        let t0 = Instant::now();
-        let mut reports: Vec<FrameReport> = frames.iter().enumerate().map(|(i, f)| register_frame(reference, f, settings, i).unwrap_or_else(FrameReport::failed)).collect();
-        let Ok(()) = settle(&mut reports, settings, |i, fixed| Ok::<_, std::convert::Infallible>(register_frame(reference, &frames[i], fixed, i).unwrap_or_else(FrameReport::failed)));
-        found = reports.into_iter().map(|r| r.matrix).collect();
-        times.push(t0.elapsed().as_secs_f64() * 1e3 / frames.len().max(1) as f64);
+        for (k, &(reference, settings)) in runs.iter().enumerate() {
+            each(k);
+            let t0 = Instant::now();
+            let mut reports: Vec<FrameReport> = frames.iter().enumerate().map(|(i, f)| register_frame(reference, f, settings, i).unwrap_or_else(FrameReport::failed)).collect();
+            let Ok(()) = settle(&mut reports, settings, |i, fixed| Ok::<_, std::convert::Infallible>(register_frame(reference, &frames[i], fixed, i).unwrap_or_else(FrameReport::failed)));
+            found[k] = reports.into_iter().map(|r| r.matrix).collect();
+            times[k].push(t0.elapsed().as_secs_f64() * 1e3 / frames.len().max(1) as f64);
+        }
     }
-    times.sort_by(f64::total_cmp);
-    (times[times.len() / 2], found.into_iter().map(|m| m.map(|m| DMat3::from_cols_array(&m).transpose())).collect())
+    times
+        .into_iter()
+        .zip(found)
+        .map(|(mut t, f)| {
+            t.sort_by(f64::total_cmp);
+            (t[t.len() / 2], f.into_iter().map(|m| m.map(|m| DMat3::from_cols_array(&m).transpose())).collect())
+        })
+        .collect()
 }
 
 /// The first `n` frames of `session`, grey.
@@ -158,7 +170,7 @@ pub fn run(scene: &Scene, session: &Session, presets: &[Preset], repeat: usize, 
         if !register {
             continue;
         }
-        let (ms_per_frame, found) = timed(&reference, &frames, &settings, repeat);
+        let (ms_per_frame, found) = timed(&[(&reference, &settings)], &frames, repeat, |_| {}).remove(0);
         let errors: Vec<f64> = found
             .iter()
             .enumerate()
@@ -197,17 +209,19 @@ pub fn run_session(session: &Session, focus: Region, presets: &[Preset], repeat:
     let detail = session.load_detail()?.to_gray();
     let small = resize(&detail, session.frame_size().0, session.frame_size().1, Filter::Area);
     let to_detail = scaling(session.frame_size(), session.detail_size());
-    let mut out = Vec::new();
-    for &p in presets {
-        let settings = Settings::preset(p, ModelChoice::Auto, 1);
-        let reference = Reference::new(&detail, session.frame_size(), focus, &settings);
-        let (ms_per_frame, found) = timed(&reference, &frames, &settings, repeat);
-        let residuals: Vec<f64> = found.iter().zip(&frames).filter_map(|(m, f)| residual(&small, &to_detail, focus, f, m.as_ref()?)).collect();
-        let registered = found.iter().flatten().count();
-        let (median_residual, worst_residual) = median_worst(residuals);
-        out.push(SessionResult { preset: name(p), registered, frames: frames.len(), ms_per_frame, median_residual, worst_residual });
-    }
-    Ok(out)
+    let settings: Vec<Settings> = presets.iter().map(|&p| Settings::preset(p, ModelChoice::Auto, 1)).collect();
+    let references: Vec<Reference> = settings.iter().map(|s| Reference::new(&detail, session.frame_size(), focus, s)).collect();
+    let runs: Vec<(&Reference, &Settings)> = references.iter().zip(&settings).collect();
+    let results = timed(&runs, &frames, repeat, |_| {});
+    Ok(presets
+        .iter()
+        .zip(results)
+        .map(|(&p, (ms_per_frame, found))| {
+            let residuals: Vec<f64> = found.iter().zip(&frames).filter_map(|(m, f)| residual(&small, &to_detail, focus, f, m.as_ref()?)).collect();
+            let (median_residual, worst_residual) = median_worst(residuals);
+            SessionResult { preset: name(p), registered: found.iter().flatten().count(), frames: frames.len(), ms_per_frame, median_residual, worst_residual }
+        })
+        .collect())
 }
 
 /// The photometric residual of one registered frame, the same for every preset: over the

@@ -141,11 +141,15 @@ pub struct External {
     pub maps: Vec<Option<DMat3>>,
 }
 
-/// Runs `configs` on `sets`: each set's first `max_frames` frames, `repeat` times each;
-/// `progress(set, config)` before each. `external` results are scored beside them.
-pub fn sweep(sets: &[DataSet], configs: &[Config], external: &[External], max_frames: usize, repeat: usize, mut progress: impl FnMut(&str, &str)) -> Result<Sweep, SessionError> {
+/// Runs `configs` on `sets`: each set's first `max_frames` frames, `repeat` times each, the
+/// configurations in turn ([`super::timed`]); `progress(set, config)` before each pass.
+/// `external(set)` (another program's results on that set, scored beside them) is asked for
+/// just before the set's own runs, so that both are timed in the same spell of the machine.
+pub fn sweep(sets: &[DataSet], configs: &[Config], mut external: impl FnMut(&DataSet) -> Vec<External>, max_frames: usize, repeat: usize, mut progress: impl FnMut(&str, &str)) -> Result<Sweep, SessionError> {
     let mut rows = Vec::new();
+    let mut names: Vec<String> = configs.iter().map(|c| c.name.clone()).collect();
     for set in sets {
+        let outside = external(set);
         let s = &set.session;
         let n = s.len().min(max_frames);
         let frames = super::gray_frames(s, n)?;
@@ -158,20 +162,17 @@ pub fn sweep(sets: &[DataSet], configs: &[Config], external: &[External], max_fr
             let error_px = (!matches!(set.truth, Truth::Photometric)).then(|| super::median_worst(errs).0);
             Row { config: config.to_owned(), set: set.name.clone(), registered: found.iter().flatten().count(), frames: n, ms_per_frame, error_px, residual: super::median_worst(residuals).0 }
         };
-        for c in configs {
-            progress(&set.name, &c.name);
-            let reference = Reference::new(&detail, s.frame_size(), set.focus, &c.settings);
-            let (ms_per_frame, found) = super::timed(&reference, &frames, &c.settings, repeat);
+        let references: Vec<Reference> = configs.iter().map(|c| Reference::new(&detail, s.frame_size(), set.focus, &c.settings)).collect();
+        let runs: Vec<(&Reference, &Settings)> = references.iter().zip(configs.iter().map(|c| &c.settings)).collect();
+        let results = super::timed(&runs, &frames, repeat, |k| progress(&set.name, &configs[k].name));
+        for (c, (ms_per_frame, found)) in configs.iter().zip(results) {
             rows.push(row(&c.name, ms_per_frame, &found));
         }
-        for e in external.iter().filter(|e| e.set == set.name) {
+        for e in outside.iter().filter(|e| e.set == set.name) {
             rows.push(row(&e.config, e.ms_per_frame, &e.maps[..e.maps.len().min(n)]));
-        }
-    }
-    let mut names: Vec<String> = configs.iter().map(|c| c.name.clone()).collect();
-    for e in external {
-        if !names.contains(&e.config) {
-            names.push(e.config.clone());
+            if !names.contains(&e.config) {
+                names.push(e.config.clone());
+            }
         }
     }
     let counted: Vec<Row> = rows.iter().filter(|r| sets.iter().any(|s| s.name == r.set && !s.stress)).cloned().collect();
