@@ -54,6 +54,9 @@ pub fn configs(quick: bool) -> Vec<Config> {
     vary(Preset::Fast, "tol1e-3", &|s| Settings { direct: s.direct.tolerance(1e-3), ..s });
     vary(Preset::Accurate, "gate8", &|s| Settings { gate: 0.08, ..s });
     vary(Preset::Accurate, "cell10", &|s| Settings { detector: s.detector.cell(10), ..s });
+    // Between `fast/residual` and `accurate/gate8` on the quick front (8 frames a set) there
+    // was nothing (2026-12-22, once the configurations were timed in turn): both knobs at once.
+    vary(Preset::Fast, "2-per-cell+residual", &|s| Settings { detector: s.detector.per_cell(2), by_residual: true, ..s });
     if !quick {
         vary(Preset::Fast, "similarity", &fixed(ModelClass::Similarity));
         vary(Preset::Balanced, "threshold1", &|s| Settings { ransac: s.ransac.threshold(1.0), ..s });
