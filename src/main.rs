@@ -264,7 +264,7 @@ const BENCH_HELP: &str = "Registration speed against accuracy.
           only). Per set and configuration: host ms per frame (single thread, median of 5 or
           7 runs), the median registration error (DESIGN.md) and the photometric residual;
           across the sets, the Pareto front of time against error. --quick: 8 frames a set and
-          20 configurations (under 2 minutes); else up to 64 frames and 28 (under 20).
+          21 configurations (under 2 minutes); else up to 64 frames and 29 (under 20).
           --sets synthetic,cotton: only the sets whose names start so.
   aperture bench SESSION --focus X,Y,W,H
           Your own session: per preset, time and the photometric residual in the focus region.
