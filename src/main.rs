@@ -543,21 +543,23 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             bar.set_style(ProgressStyle::with_template("[{bar:40}] {pos}/{len} {msg}").expect("template is valid").progress_chars("=> "));
             // OpenCV set by set, just before our own runs on the set: the same spell of the
             // machine times both (its speed wanders within a sweep).
-            let (mut opencv, mut said) = (!no_opencv, false);
+            let (script, venv) = (Path::new("benches/opencv.py"), bench::default_cache("opencv-venv"));
+            let mut opencv = !no_opencv && bench::opencv::environment(script, &venv).map_err(|why| eprintln!("skipped OpenCV: {why}")).is_ok();
+            let mut said = false;
             let external = |set: &bench::data::DataSet| {
                 if !opencv {
                     return Vec::new();
                 }
                 bar.set_message(format!("{}: OpenCV (benches/opencv.py)", set.name));
-                match bench::opencv::run(Path::new("benches/opencv.py"), &bench::default_cache("opencv-venv"), std::slice::from_ref(set), max_frames, repeat) {
+                match bench::opencv::run(script, &venv, std::slice::from_ref(set), max_frames, repeat) {
                     Ok((ext, version)) => {
                         if !std::mem::replace(&mut said, true) {
-                            bar.println(format!("OpenCV {version} on the same frames (benches/opencv.py)"));
+                            bar.suspend(|| eprintln!("OpenCV {version} on the same frames (benches/opencv.py)"));
                         }
                         ext
                     }
                     Err(why) => {
-                        bar.println(format!("skipped OpenCV: {why}"));
+                        bar.suspend(|| eprintln!("skipped OpenCV: {why}"));
                         opencv = false;
                         Vec::new()
                     }

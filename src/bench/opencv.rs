@@ -15,10 +15,9 @@ use super::sweep::External;
 /// The gate the script crops frames with: `balanced`'s (the fraction of the frame width).
 const GATE: f64 = 0.15;
 
-/// Runs `script` on `sets` (each its first `max_frames` frames, `repeat` times) with the
-/// virtual environment in `venv` (made when missing): the results and OpenCV's version, or
-/// why it could not run (no python3, no network for pip, a script error).
-pub fn run(script: &Path, venv: &Path, sets: &[DataSet], max_frames: usize, repeat: usize) -> Result<(Vec<External>, String), String> {
+/// Makes ready to [`run`] `script`: it is there, and the virtual environment in `venv` has
+/// OpenCV (made when missing); else why not (no python3, no network for pip).
+pub fn environment(script: &Path, venv: &Path) -> Result<(), String> {
     if !script.is_file() {
         return Err(format!("{} not found (run the bench from the repository)", script.display()));
     }
@@ -36,6 +35,14 @@ pub fn run(script: &Path, venv: &Path, sets: &[DataSet], max_frames: usize, repe
         step(Command::new("python3").arg("-m").arg("venv").arg(venv), "python3 -m venv")?;
         step(Command::new(venv.join("bin/pip")).args(["install", "--quiet", "opencv-python-headless", "numpy"]), "pip install opencv-python-headless")?;
     }
+    Ok(())
+}
+
+/// Runs `script` on `sets` (each its first `max_frames` frames, `repeat` times) in the
+/// virtual environment `venv` that [`environment`] made ready: the results and OpenCV's
+/// version, or why it failed (a script error).
+pub fn run(script: &Path, venv: &Path, sets: &[DataSet], max_frames: usize, repeat: usize) -> Result<(Vec<External>, String), String> {
+    let python = venv.join("bin/python");
     let file = |s: &DataSet, f: &str| s.session.dir().join(f).to_string_lossy().into_owned();
     let job = json!({ "sets": sets.iter().map(|s| json!({
         "name": s.name,
@@ -88,7 +95,7 @@ mod tests {
 
     #[test]
     fn a_missing_script_is_a_reason_not_a_failure() {
-        let e = run(Path::new("no/such/opencv.py"), Path::new("no/venv"), &[], 8, 1).unwrap_err();
+        let e = environment(Path::new("no/such/opencv.py"), Path::new("no/venv")).unwrap_err();
         assert!(e.contains("not found"), "{e}");
     }
 }

@@ -152,7 +152,7 @@ pub fn sweep(sets: &[DataSet], configs: &[Config], mut external: impl FnMut(&Dat
     let mut rows = Vec::new();
     let mut names: Vec<String> = configs.iter().map(|c| c.name.clone()).collect();
     for set in sets {
-        let outside = external(set);
+        let theirs = external(set);
         let s = &set.session;
         let n = s.len().min(max_frames);
         let frames = super::gray_frames(s, n)?;
@@ -171,7 +171,7 @@ pub fn sweep(sets: &[DataSet], configs: &[Config], mut external: impl FnMut(&Dat
         for (c, (ms_per_frame, found)) in configs.iter().zip(results) {
             rows.push(row(&c.name, ms_per_frame, &found));
         }
-        for e in outside.iter().filter(|e| e.set == set.name) {
+        for e in theirs.iter().filter(|e| e.set == set.name) {
             rows.push(row(&e.config, e.ms_per_frame, &e.maps[..e.maps.len().min(n)]));
             if !names.contains(&e.config) {
                 names.push(e.config.clone());

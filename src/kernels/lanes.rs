@@ -441,16 +441,16 @@ fn gather_rows(src: &[u8], sw: usize, sh: usize, span: Span, n: usize, out: &mut
     if sw < 2 || sh < 2 {
         return None;
     }
-    let at = |i: usize| (warp_q8(span.x as i64 + i as i64 * span.dx as i64), warp_q8(span.y as i64 + i as i64 * span.dy as i64));
+    let q16 = |i: usize| (span.x as i64 + i as i64 * span.dx as i64, span.y as i64 + i as i64 * span.dy as i64);
     let inside = |i: usize| {
-        let (x, y) = at(i);
-        let (ix, iy) = (x >> WARP_FRAC_BITS, y >> WARP_FRAC_BITS);
+        let (x, y) = q16(i);
+        let (ix, iy) = (warp_q8(x) >> WARP_FRAC_BITS, warp_q8(y) >> WARP_FRAC_BITS);
         ix >= 0 && iy >= 0 && ix + 1 < sw as i64 && iy + 1 < sh as i64
     };
     let lo = (0..n).find(|&i| inside(i))?;
     let hi = (lo..n).rev().find(|&i| inside(i)).unwrap_or(lo) + 1;
     let stride = sw * 3;
-    let (mut x, mut y) = (span.x as i64 + lo as i64 * span.dx as i64, span.y as i64 + lo as i64 * span.dy as i64);
+    let (mut x, mut y) = q16(lo);
     for o in out[..3 * (hi - lo)].as_chunks_mut::<3>().0 {
         let (qx, qy) = (warp_q8(x), warp_q8(y));
         let k = warp_weights(qx, qy);
