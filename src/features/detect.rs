@@ -64,9 +64,24 @@ impl Detector {
 /// descriptor patch fits), positions sub-pixel, strongest first within each cell, cells in
 /// raster order.
 pub fn detect(img: &Gray, region: [usize; 4], cfg: &Detector) -> Vec<(DVec2, i32)> {
+    detect_near(img, region, None, cfg)
+}
+
+/// [`detect`]'s corners of the cells that meet the pixels `zone` (`[x0, y0, x1, y1]`,
+/// inclusive) or lie within a pixel of it, all of them: the same corners as [`detect`] on the
+/// whole region for every cell there, in the same order, without the response of the cells
+/// that would be thrown away.
+pub fn detect_near(img: &Gray, region: [usize; 4], zone: Option<[f64; 4]>, cfg: &Detector) -> Vec<(DVec2, i32)> {
     let (w, h) = (img.width(), img.height());
     let b = PATCH_RADIUS;
-    let [x0, y0, x1, y1] = [region[0].max(b), region[1].max(b), region[2].min(w.saturating_sub(b)), region[3].min(h.saturating_sub(b))];
+    let [mut x0, mut y0, mut x1, mut y1] = [region[0].max(b), region[1].max(b), region[2].min(w.saturating_sub(b)), region[3].min(h.saturating_sub(b))];
+    if let Some([zx0, zy0, zx1, zy1]) = zone {
+        // Whole cells of the region's grid, so that each keeps the corners it has there.
+        let c = cfg.cell as f64;
+        let first = |o: usize, z: f64| o + (((z - 1.0 - o as f64) / c).floor().max(0.0) as usize) * cfg.cell;
+        let last = |o: usize, z: f64| o.saturating_add((((z + 2.0 - o as f64) / c).ceil().max(0.0) as usize).saturating_mul(cfg.cell));
+        (x0, y0, x1, y1) = (first(x0, zx0), first(y0, zy0), last(x0, zx1).min(x1), last(y0, zy1).min(y1));
+    }
     if x0 >= x1 || y0 >= y1 {
         return Vec::new();
     }
@@ -147,6 +162,23 @@ mod tests {
         assert!(detect(&Gray::from_fn(64, 64, |_, _| [255]), [0, 0, 64, 64], &Detector::default()).is_empty());
         assert!(detect(&Gray::new(64, 64), [0, 0, 64, 64], &Detector::default()).is_empty());
         assert!(detect(&img, [150, 0, 10, 5], &Detector::default()).is_empty(), "empty region");
+    }
+
+    #[test]
+    fn corners_near_a_zone_are_the_whole_regions_there() {
+        // A busy image: every cell meeting the zone (or a pixel from it) keeps what it has on
+        // the whole region, in the same order; no cell far from it is looked at.
+        let img = Gray::from_fn(160, 120, |x, y| [((x * 37 + y * 91 + (x * y) % 23) % 251) as u8]);
+        let cfg = Detector::default().cell(10);
+        let all = detect(&img, [0, 0, 160, 120], &cfg);
+        for zone in [[40.5, 30.0, 90.2, 70.7], [10.0, 15.0, 45.0, 40.0], [130.0, 90.0, 170.0, 130.0], [63.0, 47.0, 70.0, 52.0]] {
+            let near = detect_near(&img, [0, 0, 160, 120], Some(zone), &cfg);
+            let inside = |p: DVec2| p.x >= zone[0] - 1.0 && p.y >= zone[1] - 1.0 && p.x <= zone[2] + 1.0 && p.y <= zone[3] + 1.0;
+            let want: Vec<_> = all.iter().filter(|(p, _)| inside(*p)).collect();
+            let got: Vec<_> = near.iter().filter(|(p, _)| inside(*p)).collect();
+            assert_eq!(got, want, "zone {zone:?}");
+            assert!(near.len() < all.len() && !want.is_empty(), "zone {zone:?}: {} of {}", near.len(), all.len());
+        }
     }
 
     #[test]

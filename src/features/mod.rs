@@ -13,7 +13,7 @@ mod detect;
 mod matching;
 
 pub use brief::{describe, BoxSums, Descriptor, PATCH_RADIUS};
-pub use detect::{detect, Detector};
+pub use detect::{detect, detect_near, Detector};
 pub use matching::{match_features, Match, Matcher};
 
 use glam::DVec2;

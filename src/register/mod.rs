@@ -502,13 +502,15 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, steered: 
     let origin = DVec2::new(cx0 as f64, cy0 as f64);
     let offset = DMat3::from_translation(origin);
     let to_crop = offset.inverse();
-    // Corners are found on the whole crop (the cell grid stays where it is), but described only
-    // where a match can be: within the gate of the region, whose features lie at most a pixel
-    // and a half outside it. The matches are the same; the crop's outer ring cost a quarter of
-    // the descriptors.
+    // Corners are kept only where a match can be: within the gate of the region, whose
+    // features lie at most a pixel and a half outside it. They are found on the cells of the
+    // crop's grid that meet that zone (the grid stays where it is, so each cell keeps its
+    // corners): the matches are the same, and the crop's outer ring cost a quarter of the
+    // descriptors and half the corner response on a small region.
     let reach = gate + 2.0;
     let (lo, hi) = (DVec2::new(x0 - reach, y0 - reach), DVec2::new(x1 + reach, y1 + reach));
-    let corners: Vec<(DVec2, i32)> = features::detect(&crop, [0, 0, crop.width(), crop.height()], &reference.detector)
+    let zone = [lo.x - origin.x, lo.y - origin.y, hi.x - origin.x, hi.y - origin.y];
+    let corners: Vec<(DVec2, i32)> = features::detect_near(&crop, [0, 0, crop.width(), crop.height()], Some(zone), &reference.detector)
         .into_iter()
         .filter(|(p, _)| (*p + origin).cmpge(lo).all() && (*p + origin).cmple(hi).all())
         .collect();
