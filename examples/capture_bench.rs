@@ -7,8 +7,10 @@
 //!                            recorded into a raw session (the baseline makes the frames only)
 //!   live SESSION X,Y,W,H     STREAM's live registration of every frame of SESSION on the
 //!                            region (the baseline decodes the frames and prepares the reference)
-//!   preview SESSION X,Y,W,H  the last frame to the preview on an 800x480 32 bpp screen, the
-//!                            frames already kept at preview size (the baseline keeps them)
+//!   preview SESSION X,Y,W,H [spread]
+//!                            the last frame to the preview on an 800x480 32 bpp screen, the
+//!                            frames already kept at preview size (the baseline keeps them);
+//!                            `spread`: the preview reconstructs between the frames
 
 use std::path::Path;
 use std::process::ExitCode;
@@ -19,6 +21,7 @@ use painted_aperture::platform::screen::{FbInfo, Field, Fields, MemoryFb, Memory
 use painted_aperture::raster::{format, PixelFormat, Rgb};
 use painted_aperture::register::Region;
 use painted_aperture::render::preview::PreviewSet;
+use painted_aperture::render::Reconstruct;
 use painted_aperture::session::{FrameEntry, Mode, Session, SessionWriter, Storage};
 
 fn record(format_name: &str, n: usize, baseline: bool) -> Result<(), String> {
@@ -71,9 +74,9 @@ fn live(session: &Path, region: Region, baseline: bool) -> Result<(), String> {
     Ok(())
 }
 
-fn preview(session: &Path, region: Region, baseline: bool) -> Result<(), String> {
+fn preview(session: &Path, region: Region, reconstruct: Reconstruct, baseline: bool) -> Result<(), String> {
     let s = Session::load(session).map_err(|e| e.to_string())?;
-    let mut set = PreviewSet::new(&s.load_detail().map_err(|e| e.to_string())?, s.frame_size(), (800, 480));
+    let mut set = PreviewSet::new(&s.load_detail().map_err(|e| e.to_string())?, s.frame_size(), (800, 480), reconstruct);
     for i in 0..s.len() {
         set.add(&s.load_frame(i).map_err(|e| e.to_string())?, s.frames()[i].file.clone());
     }
@@ -94,7 +97,8 @@ fn run(args: &[String]) -> Result<(), String> {
     match (step.as_str(), rest) {
         ("record", [format, n]) => record(format, n.parse().map_err(|_| format!("bad count {n:?}"))?, baseline),
         ("live", [session, r]) => live(Path::new(session), region(r)?, baseline),
-        ("preview", [session, r]) => preview(Path::new(session), region(r)?, baseline),
+        ("preview", [session, r]) => preview(Path::new(session), region(r)?, Reconstruct::None, baseline),
+        ("preview", [session, r, spread]) if spread == "spread" => preview(Path::new(session), region(r)?, Reconstruct::Spread, baseline),
         _ => Err(usage.into()),
     }
 }

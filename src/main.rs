@@ -148,6 +148,10 @@ enum Command {
         /// Preview a session whose capture or import stopped before the end.
         #[arg(long)]
         allow_incomplete: bool,
+        /// How the preview fills the aperture between the frames (as render's; `spread` at
+        /// the preview's cheaper fineness).
+        #[arg(long, value_enum, default_value_t = ReconstructArg::None)]
+        reconstruct: ReconstructArg,
     },
     /// Say what is wrong with a session, one line a problem; --repair salvages it.
     #[command(long_about = CHECK_HELP)]
@@ -326,6 +330,10 @@ struct CaptureArgs {
     /// With `replay:`: frames at their recorded times, or as fast as they can be read.
     #[arg(long, value_enum, default_value_t = PaceArg::Recorded)]
     pace: PaceArg,
+    /// How the preview after the capture fills the aperture between the frames (as
+    /// render's; `spread` at the preview's cheaper fineness).
+    #[arg(long, value_enum, default_value_t = ReconstructArg::None)]
+    reconstruct: ReconstructArg,
 }
 
 /// Most frames a STREAM capture takes: about half a minute of a 30 fps camera, and 1 GB of
@@ -348,6 +356,15 @@ enum PaceArg {
 enum ReconstructArg {
     None,
     Spread,
+}
+
+impl From<ReconstructArg> for render::Reconstruct {
+    fn from(a: ReconstructArg) -> Self {
+        match a {
+            ReconstructArg::None => render::Reconstruct::None,
+            ReconstructArg::Spread => render::Reconstruct::Spread,
+        }
+    }
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -396,7 +413,8 @@ fn render_cmd(a: RenderArgs) -> Result<(), Box<dyn std::error::Error>> {
         matte: compose::Matte { kind: match a.matte { MatteArg::Seed => compose::MatteKind::Seed, MatteArg::Stack => compose::MatteKind::Stack }, ..Default::default() },
         register: a.fit.settings(),
         focus_stack: a.focus_stack,
-        reconstruct: match a.reconstruct { ReconstructArg::None => render::Reconstruct::None, ReconstructArg::Spread => render::Reconstruct::Spread },
+        reconstruct: a.reconstruct.into(),
+        fineness: aperture::Fineness::RENDER,
     };
     // The numbers first (the mask is read only once they are right), then the mask.
     settings.check(s.detail_size(), s.frame_size())?;
@@ -597,11 +615,11 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         }
         Command::Render(a) => render_cmd(a)?,
         Command::Capture(a) => capture_cmd(a)?,
-        Command::Preview { session, focus, screen, allow_incomplete } => {
+        Command::Preview { session, focus, screen, allow_incomplete, reconstruct } => {
             let s = open_session(&session, allow_incomplete)?;
             focus.check("focus region", s.detail_size(), s.frame_size())?;
             let mut screen = screen::open(&screen)?;
-            let mut set = PreviewSet::new(&s.load_detail()?, s.frame_size(), screen.size());
+            let mut set = PreviewSet::new(&s.load_detail()?, s.frame_size(), screen.size(), reconstruct.into());
             for i in 0..s.len() {
                 set.add(&s.load_frame(i)?, s.frames()[i].file.clone());
             }
@@ -682,7 +700,7 @@ fn capture_cmd(a: CaptureArgs) -> Result<(), Box<dyn std::error::Error>> {
     };
     let touch_replayed = matches!(a.touch, TouchSpec::Replay(_));
     let devices = Devices { camera, touch: touch.map(|t| t as Box<dyn touch::Touch>), screen, touch_start, touch_replayed };
-    let c = capture::run::capture(devices, mode, &a.out)?;
+    let c = capture::run::capture(devices, mode, &a.out, a.reconstruct.into())?;
     let (fw, fh) = c.session.frame_size();
     let (dw, dh) = c.session.detail_size();
     println!("{}: detail {dw}x{dh}, {} frames of {fw}x{fh}, focus {}", a.out.display(), c.session.len(), c.focus);

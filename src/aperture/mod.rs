@@ -62,6 +62,8 @@ pub struct Accumulator {
     total: u32,
     /// The warp kernel's work row.
     samples: Vec<u16>,
+    /// A row's runs of [`Accumulator::add_runs`].
+    runs: Vec<(usize, usize)>,
 }
 
 /// The blend of an accumulation.
@@ -90,7 +92,7 @@ impl Accumulator {
     /// An empty accumulation of `width x height` reference pixels.
     pub fn new(width: usize, height: usize) -> Self {
         let plane = || vec![0; width * height];
-        Accumulator { width, height, acc: [plane(), plane(), plane()], sq: plane(), cover: vec![0; (width + 1) * height], total: 0, samples: vec![0; 3 * width] }
+        Accumulator { width, height, acc: [plane(), plane(), plane()], sq: plane(), cover: vec![0; (width + 1) * height], total: 0, samples: vec![0; 3 * width], runs: Vec::with_capacity(width / 2 + 1) }
     }
 
     /// Adds `frame` warped by `to_frame` (reference pixels to frame pixels) with `weight`.
@@ -99,6 +101,13 @@ impl Accumulator {
     /// When the weights added would pass [`WARP_WEIGHT_TOTAL`] (the caller quantizes the
     /// aperture's shares to that total: [`Weights::quantized`]).
     pub fn add(&mut self, frame: &Rgb, to_frame: &DMat3, weight: u16) {
+        let w = self.width;
+        self.add_runs(frame, to_frame, weight, |_, runs| runs.push((0, w)));
+    }
+
+    /// [`Accumulator::add`] on some pixels only: those of the runs `[a, b)` that `runs(y, out)`
+    /// pushes for row `y` (in order, apart). The whole row as one run is [`Accumulator::add`].
+    pub fn add_runs(&mut self, frame: &Rgb, to_frame: &DMat3, weight: u16, mut runs: impl FnMut(usize, &mut Vec<(usize, usize)>)) {
         self.total += weight as u32;
         assert!(self.total <= WARP_WEIGHT_TOTAL as u32, "frame weights sum past the accumulator's budget");
         if weight == 0 {
@@ -108,6 +117,7 @@ impl Accumulator {
         let h = to_frame.transpose().to_cols_array(); // row-major
         let affine = h[6] == 0.0 && h[7] == 0.0 && h[8] == 1.0;
         let w = self.width;
+        let mut row_runs = std::mem::take(&mut self.runs);
         for y in 0..self.height {
             let at = |x: f64| {
                 let p = *to_frame * DVec3::new(x, y as f64, 1.0);
@@ -117,14 +127,19 @@ impl Accumulator {
             // row is pieces of PROJECTIVE_SPAN outputs.
             let (start, end, step) = if affine {
                 match inside_run(at(0.0), (h[0], h[3]), w, fw, fh) {
-                    Some((a, b)) => (a, b, b - a),
+                    Some((a, b)) => (a, b, usize::MAX),
                     None => continue,
                 }
             } else {
                 (0, w, PROJECTIVE_SPAN)
             };
-            for a in (start..end).step_by(step) {
-                let b = (a + step).min(end);
+            row_runs.clear();
+            runs(y, &mut row_runs);
+            let pieces = row_runs.iter().flat_map(|&(a, b)| {
+                let (a, b) = (a.max(start), b.min(end));
+                (a..b).step_by(step).map(move |p| (p, p.saturating_add(step).min(b)))
+            });
+            for (a, b) in pieces {
                 let (x0, y0) = at(a as f64);
                 let (dx, dy) = if affine {
                     (h[0], h[3])
@@ -146,6 +161,7 @@ impl Accumulator {
                 kernels::warp_accumulate(frame.as_slice(), fw, fh, span, weight, WarpRow { acc: [&mut r[lo..hi], &mut g[lo..hi], &mut bl[lo..hi]], sq: &mut self.sq[lo..hi], cover, samples: &mut self.samples });
             }
         }
+        self.runs = row_runs;
     }
 
     /// The blend; pixels no frame covered take `fallback`'s (the reference itself).
@@ -154,34 +170,43 @@ impl Accumulator {
     /// When `fallback` is not the accumulator's size.
     pub fn finish(&self, fallback: &Rgb) -> Blend {
         assert_eq!((fallback.width(), fallback.height()), (self.width, self.height), "fallback size");
-        let (w, n) = (self.width, self.width * self.height);
         let mut image = fallback.clone();
-        let mut spread = vec![0f32; n];
+        let mut spread = vec![0f32; self.width * self.height];
         let mut uncovered = 0;
         let one = (1u64 << WARP_FRAC_BITS) as f64;
+        self.each_sum(|i, c, acc, sq| {
+            if c <= 0 {
+                uncovered += 1;
+                return;
+            }
+            let px = &mut image.as_mut_slice()[3 * i..3 * i + 3];
+            // One reciprocal instead of divisions. The mean is rounded half up:
+            // floor((a + 128 c) / (256 c)). In f64 that floor is exact: the quotient's
+            // denominator is below 2^24, so a non-integer quotient is at least 2^-24 from
+            // the next integer, far more than the two roundings (2^-44 at 255).
+            let inv = 1.0 / c as f64;
+            for (v, a) in px.iter_mut().zip(acc) {
+                *v = ((a as f64 + (c << (WARP_FRAC_BITS - 1)) as f64) * inv / one) as u8;
+            }
+            let mean = acc[1] as f64 * inv / one;
+            spread[i] = (sq as f64 * inv - mean * mean).max(0.0) as f32;
+        });
+        Blend { image, spread, uncovered }
+    }
+
+    /// Each pixel's sums, row-major: `f(index, weight, [sum of weight times Q8 sample; 3],
+    /// sum of weight times the squared 8-bit green sample)`, weights in units of
+    /// [`WARP_WEIGHT_TOTAL`].
+    pub fn each_sum(&self, mut f: impl FnMut(usize, i64, [u32; 3], u32)) {
+        let w = self.width;
         for y in 0..self.height {
             let mut c = 0i64;
             for x in 0..w {
                 c += self.cover[y * (w + 1) + x] as i64;
                 let i = y * w + x;
-                if c <= 0 {
-                    uncovered += 1;
-                    continue;
-                }
-                let px = &mut image.as_mut_slice()[3 * i..3 * i + 3];
-                // One reciprocal instead of divisions. The mean is rounded half up:
-                // floor((a + 128 c) / (256 c)). In f64 that floor is exact: the quotient's
-                // denominator is below 2^24, so a non-integer quotient is at least 2^-24 from
-                // the next integer, far more than the two roundings (2^-44 at 255).
-                let inv = 1.0 / c as f64;
-                for (v, a) in px.iter_mut().zip(&self.acc) {
-                    *v = ((a[i] as f64 + (c << (WARP_FRAC_BITS - 1)) as f64) * inv / one) as u8;
-                }
-                let mean = self.acc[1][i] as f64 * inv / one;
-                spread[i] = (self.sq[i] as f64 * inv - mean * mean).max(0.0) as f32;
+                f(i, c, [self.acc[0][i], self.acc[1][i], self.acc[2][i]], self.sq[i]);
             }
         }
-        Blend { image, spread, uncovered }
     }
 }
 

@@ -28,6 +28,7 @@ use glam::{DMat3, DVec2, DVec3};
 use super::weights::grid_cells;
 use super::{Accumulator, Blend, Shape, Weights};
 use crate::compose::box_mean;
+use crate::kernels::{WARP_FRAC_BITS, WARP_WEIGHT_TOTAL};
 use crate::raster::{resize, Filter, Rgb};
 use crate::register::scaling;
 
@@ -49,6 +50,9 @@ pub struct Fineness {
 impl Fineness {
     /// The render's: samples at most a pixel apart, up to 32 a side of the aperture.
     pub const RENDER: Fineness = Fineness { spacing: 1.0, max_level: 5 };
+    /// The device preview's: samples up to 2 pixels apart, at most 8 a side (about 50 a
+    /// blurred pixel instead of 800), from the coarser pyramid levels that spacing reads.
+    pub const PREVIEW: Fineness = Fineness { spacing: 2.0, max_level: 3 };
 }
 
 /// Per reference pixel, the parallax scale of the surface it shows (0 at infinity, 1 on the
@@ -232,6 +236,8 @@ struct Sample {
 pub struct Cells {
     /// Per level, per frame, the samples.
     levels: Vec<Vec<Vec<Sample>>>,
+    /// Per level, per frame: it has no point of the grid (its one sample is its own position).
+    own: Vec<Vec<bool>>,
     extent: f64,
     fineness: Fineness,
 }
@@ -241,10 +247,11 @@ impl Cells {
     pub fn new(shape: &Shape, positions: &[Option<[f64; 2]>], weights: &Weights, fineness: Fineness) -> Cells {
         let kept: Vec<(usize, [f64; 2])> = positions.iter().enumerate().filter_map(|(i, p)| p.filter(|_| weights.share[i] > 0.0).map(|p| (i, p))).collect();
         let extent = weights.extent;
-        let levels = (0..=fineness.max_level)
+        let (levels, own) = (0..=fineness.max_level)
             .map(|l| {
                 let mut cells: Vec<Vec<Sample>> = vec![Vec::new(); positions.len()];
                 grid_cells(shape, &kept, extent, 1 << l, |k, at, p, open| cells[k].push(Sample { offset: [at[0] - p[0], at[1] - p[1]], share: open }));
+                let own: Vec<bool> = cells.iter().map(Vec::is_empty).collect();
                 for (k, cell) in cells.iter_mut().enumerate() {
                     if cell.is_empty() {
                         cell.push(Sample { offset: [0.0, 0.0], share: 1.0 });
@@ -252,10 +259,10 @@ impl Cells {
                     let total: f64 = cell.iter().map(|s| s.share).sum();
                     cell.iter_mut().for_each(|s| s.share *= weights.share[k] / total);
                 }
-                cells
+                (cells, own)
             })
-            .collect();
-        Cells { levels, extent, fineness }
+            .unzip();
+        Cells { levels, own, extent, fineness }
     }
 
     /// The grid level and frame pyramid level for a pixel whose parallax relative to the
@@ -283,6 +290,12 @@ const MAX_PYRAMID: usize = 4;
 /// Weighted sums of frames spread over their cells, at the reference size: the reconstructing
 /// twin of [`Accumulator`] (f32, one gather a sample), for one image focused at one parallax
 /// scale.
+///
+/// A frame with no point of a pixel's grid samples its own position there, as a plain blend
+/// does; where that is at full resolution (most pixels of most frames: a grid of `4^l`
+/// points has a point for few of many frames), the sample goes to a plain [`Accumulator`]
+/// (fixed point, vector rows) instead of the f32 gather, and the two sums meet in
+/// [`Spread::finish`].
 #[derive(Debug, Clone)]
 pub struct Spread<'a> {
     width: usize,
@@ -302,6 +315,8 @@ pub struct Spread<'a> {
     sq: Vec<f32>,
     /// Sum of weight.
     cover: Vec<f32>,
+    /// The samples of frames at their own position, full resolution.
+    plain: Accumulator,
 }
 
 impl<'a> Spread<'a> {
@@ -314,17 +329,29 @@ impl<'a> Spread<'a> {
         let levels: Vec<(u8, u8)> = rel.iter().map(|&k| cells.level(k as f64, detail_to_ref)).map(|(l, m)| (l as u8, m as u8)).collect();
         let depth = levels.iter().map(|&(_, m)| m as usize).max().unwrap_or(0);
         let n = width * height;
-        Spread { width, height, cells, detail_to_ref, rel, levels, depth, acc: vec![0.0; 3 * n], sq: vec![0.0; n], cover: vec![0.0; n] }
+        Spread { width, height, cells, detail_to_ref, rel, levels, depth, acc: vec![0.0; 3 * n], sq: vec![0.0; n], cover: vec![0.0; n], plain: Accumulator::new(width, height) }
     }
 
     /// Adds frame `i` of the cells, `frame`, moved by `to_frame` (reference pixels to frame
     /// pixels, registered on the plane in focus): each sample of its cell is the view from
-    /// that point of the aperture, the frame moved by the pixel's parallax.
-    pub fn add(&mut self, frame: &Rgb, to_frame: &DMat3, i: usize) {
+    /// that point of the aperture, the frame moved by the pixel's parallax. `weight` is its
+    /// quantized share ([`Accumulator::add`]), for the samples at its own position.
+    pub fn add(&mut self, frame: &Rgb, to_frame: &DMat3, i: usize, weight: u16) {
         let cells = self.cells;
         if cells.levels[0][i].iter().all(|s| s.share == 0.0) {
             return;
         }
+        let own = |&(l, m): &(u8, u8)| m == 0 && cells.own[l as usize][i];
+        let (w, levels) = (self.width, &self.levels);
+        self.plain.add_runs(frame, to_frame, weight, |y, runs| {
+            let row = &levels[y * w..(y + 1) * w];
+            let mut x = 0;
+            while let Some(a) = (x..w).find(|&a| own(&row[a])) {
+                let b = (a..w).find(|&b| !own(&row[b])).unwrap_or(w);
+                runs.push((a, b));
+                x = b;
+            }
+        });
         let s = self.detail_to_ref;
         // The frame pyramid, as deep as the widest blur needs.
         let mut pyramid = vec![Cow::Borrowed(frame)];
@@ -349,10 +376,12 @@ impl<'a> Spread<'a> {
                     .collect()
             })
             .collect();
-        let w = self.width;
         for y in 0..self.height {
             for x in 0..w {
                 let idx = y * w + x;
+                if own(&self.levels[idx]) {
+                    continue;
+                }
                 let k = self.rel[idx] as f64;
                 let (l, m) = (self.levels[idx].0 as usize, self.levels[idx].1 as usize);
                 let z = h[6] * x as f64 + h[7] * y as f64 + h[8];
@@ -367,7 +396,11 @@ impl<'a> Spread<'a> {
                         for (a, v) in acc.iter_mut().zip(v) {
                             *a += share * v;
                         }
-                        sq += share * v[1] * v[1];
+                        // Squared as the accumulator squares its samples (rounded to 8 bits),
+                        // so the two sums make one spread; rounded by a cast (`round` is a
+                        // libm call on ARM), the sample being non-negative.
+                        let g = (v[1] + 0.5) as u32 as f32;
+                        sq += share * g * g;
                         cover += share;
                     }
                 }
@@ -389,17 +422,22 @@ impl<'a> Spread<'a> {
         let mut image = fallback.clone();
         let mut spread = vec![0f32; self.width * self.height];
         let mut uncovered = 0;
-        for (i, &c) in self.cover.iter().enumerate() {
+        // The plain sums in the f32 sums' units: shares of 1, samples in grey levels.
+        let unit = 1.0 / WARP_WEIGHT_TOTAL as f32;
+        let sample = unit / (1u32 << WARP_FRAC_BITS) as f32;
+        self.plain.each_sum(|i, plain_cover, plain_acc, plain_sq| {
+            let c = self.cover[i] + plain_cover as f32 * unit;
             if c <= 1e-9 {
                 uncovered += 1;
-                continue;
+                return;
             }
-            for (o, &a) in image.as_mut_slice()[3 * i..3 * i + 3].iter_mut().zip(&self.acc[3 * i..3 * i + 3]) {
+            let acc: [f32; 3] = std::array::from_fn(|ch| self.acc[3 * i + ch] + plain_acc[ch] as f32 * sample);
+            for (o, a) in image.as_mut_slice()[3 * i..3 * i + 3].iter_mut().zip(acc) {
                 *o = (a / c).round().clamp(0.0, 255.0) as u8;
             }
-            let mean = self.acc[3 * i + 1] / c;
-            spread[i] = (self.sq[i] / c - mean * mean).max(0.0);
-        }
+            let mean = acc[1] / c;
+            spread[i] = ((self.sq[i] + plain_sq as f32 * unit) / c - mean * mean).max(0.0);
+        });
         Blend { image, spread, uncovered }
     }
 }
@@ -500,7 +538,7 @@ mod tests {
             let p = p.unwrap();
             let frame = texture(52, 44, [p[0] * 0.3, p[1] * 0.3]);
             let map = DMat3::from_translation(glam::DVec2::new(1.5 + p[0] * 0.3, 2.0 + p[1] * 0.3));
-            spread.add(&frame, &map, i);
+            spread.add(&frame, &map, i, q[i]);
             plain.add(&frame, &map, q[i]);
         }
         let fallback = Rgb::new(48, 40);
@@ -508,8 +546,9 @@ mod tests {
         assert_eq!(a.uncovered, b.uncovered);
         let worst = a.image.as_slice().iter().zip(b.image.as_slice()).map(|(&u, &v)| (u as i32 - v as i32).abs()).max().unwrap();
         assert!(worst <= 1, "{worst}");
-        // The frames agree (each is the texture moved by its map): no spread.
-        let most = a.spread.iter().fold(0f32, |m, &v| m.max(v));
+        // And its spread across frames (frames at their own position are the accumulator's).
+        let most = a.spread.iter().zip(&b.spread).map(|(u, v)| (u - v).abs()).fold(0f32, f32::max);
+        eprintln!("spread off the accumulator's by {most}");
         assert!(most < 1.0, "{most}");
     }
 
@@ -544,7 +583,7 @@ mod tests {
             // Registered on the focal plane, a point at infinity sits at c + u (k = -1).
             let p = p.unwrap();
             let frame = Rgb::from_fn(w, w, |x, y| if (x as f64 - c - p[0]).hypot(y as f64 - c - p[1]) <= 3.0 { [255; 3] } else { [0; 3] });
-            spread.add(&frame, &DMat3::IDENTITY, i);
+            spread.add(&frame, &DMat3::IDENTITY, i, q[i]);
             plain.add(&frame, &DMat3::IDENTITY, q[i]);
         }
         let black = Rgb::new(w, w);

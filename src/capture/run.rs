@@ -23,7 +23,7 @@ use crate::platform::screen::Screen;
 use crate::platform::touch::{Touch, TouchError, TouchEvent, TouchKind, TouchLog};
 use crate::raster::{Gray, RasterError};
 use crate::register::{self, FailureKind, Region, RegisterError};
-use crate::render::RenderError;
+use crate::render::{Reconstruct, RenderError};
 use crate::render::preview::PreviewSet;
 use crate::session::{self, FrameEntry, Mode, Session, SessionError, SessionWriter, Storage};
 use crate::ui::{views, Fit, FittedImage, Rect, Viewfinder};
@@ -105,8 +105,9 @@ pub enum RunError {
     },
 }
 
-/// Runs a whole capture into a new session at `out`.
-pub fn capture(mut d: Devices, mode: CaptureMode, out: &Path) -> Result<Captured, RunError> {
+/// Runs a whole capture into a new session at `out`; its preview fills the aperture as
+/// `preview` says.
+pub fn capture(mut d: Devices, mode: CaptureMode, out: &Path, preview: Reconstruct) -> Result<Captured, RunError> {
     if matches!(mode, CaptureMode::Spots { .. }) && d.touch.is_none() {
         return Err(RunError::SpotsNeedTouch);
     }
@@ -127,7 +128,7 @@ pub fn capture(mut d: Devices, mode: CaptureMode, out: &Path) -> Result<Captured
     let mut log = TouchLog::create(&out.join("touch.log"))?;
     let mut take = Take { out, writer: &mut writer, log: &mut log, skew };
     let frame_size = take.stopped(d.camera.start_viewfinder())?;
-    let mut preview = PreviewSet::new(&detail, frame_size, (sw, sh));
+    let mut preview = PreviewSet::new(&detail, frame_size, (sw, sh), preview);
     let detail_gray = detail.to_gray();
     let live = match mode {
         CaptureMode::Spots { rings } => {

@@ -52,6 +52,8 @@ pub struct RenderSettings {
     pub focus_stack: Option<usize>,
     /// How the aperture between the frames is filled.
     pub reconstruct: Reconstruct,
+    /// How finely [`Reconstruct::Spread`] samples each frame's cell.
+    pub fineness: Fineness,
 }
 
 /// How the aperture between the frames is filled ([`crate::aperture::reconstruct`]).
@@ -80,7 +82,7 @@ impl RenderSettings {
     /// One plane in focus at `focus`, registered with `register`: every frame in the
     /// aperture, the default (`stack`) matte, one image.
     pub fn new(focus: Region, register: Settings) -> Self {
-        RenderSettings { focus, planes: Vec::new(), aperture: Aperture::default(), matte: Matte::default(), register, focus_stack: None, reconstruct: Reconstruct::None }
+        RenderSettings { focus, planes: Vec::new(), aperture: Aperture::default(), matte: Matte::default(), register, focus_stack: None, reconstruct: Reconstruct::None, fineness: Fineness::RENDER }
     }
 }
 
@@ -413,7 +415,7 @@ impl Registered<'_> {
                 // The parallax scale each image is focused at: a stack's own, the focal plane's 1,
                 // another plane's the median over its region.
                 let focus: Vec<f64> = scales.clone().unwrap_or_else(|| boxes.iter().enumerate().map(|(p, &b)| if p == 0 { 1.0 } else { parallax.median(b) }).collect());
-                Some((parallax, Cells::new(&settings.aperture.shape, &positions, &weights, Fineness::RENDER), focus))
+                Some((parallax, Cells::new(&settings.aperture.shape, &positions, &weights, settings.fineness), focus))
             }
             _ => None,
         };
@@ -519,7 +521,7 @@ impl Blender<'_> {
     fn add(&mut self, frame: &Rgb, map: &DMat3, i: usize, weight: u16) {
         match self {
             Blender::Plain(acc) => acc.add(frame, map, weight),
-            Blender::Spread(acc) => acc.add(frame, map, i),
+            Blender::Spread(acc) => acc.add(frame, map, i, weight),
         }
     }
 

@@ -5,9 +5,11 @@
 //! alone, so the capture keeps each frame as it takes it, scaled down, in a [`PreviewSet`].
 //! Sizes: the detail is scaled to fit the screen (never enlarged), and the frames to half
 //! of that (never enlarged): the blend is enlarged two times into the composite anyway, and
-//! registration at half size costs a quarter. Registration uses the `fast` preset.
+//! registration at half size costs a quarter. Registration uses the `fast` preset, and a
+//! reconstruction [`Fineness::PREVIEW`].
 
-use super::{render, Frames, InMemory, RenderError, RenderSettings, Rendered};
+use super::{render, Frames, InMemory, Reconstruct, RenderError, RenderSettings, Rendered};
+use crate::aperture::Fineness;
 use crate::raster::{resize, Filter, Rgb};
 use crate::register::{ModelChoice, Preset, Region, Settings};
 
@@ -17,6 +19,7 @@ pub struct PreviewSet {
     set: InMemory,
     full_detail: (usize, usize),
     frame_size: (usize, usize),
+    reconstruct: Reconstruct,
 }
 
 /// `size` scaled by `s` (at most 1), each side at least 1 pixel.
@@ -26,14 +29,15 @@ fn scaled(size: (usize, usize), s: f64) -> (usize, usize) {
 }
 
 impl PreviewSet {
-    /// A set for frames of `frame_size` against `detail`, shown on a `screen` of that size.
-    pub fn new(detail: &Rgb, frame_size: (usize, usize), screen: (usize, usize)) -> PreviewSet {
+    /// A set for frames of `frame_size` against `detail`, shown on a `screen` of that size,
+    /// its aperture filled as `reconstruct` says.
+    pub fn new(detail: &Rgb, frame_size: (usize, usize), screen: (usize, usize), reconstruct: Reconstruct) -> PreviewSet {
         let full = (detail.width(), detail.height());
         let fit = (screen.0 as f64 / full.0 as f64).min(screen.1 as f64 / full.1 as f64);
         let shown = scaled(full, fit);
         let small = if shown == full { detail.clone() } else { resize(detail, shown.0, shown.1, Filter::Area) };
         let half = (shown.0 as f64 / 2.0 / frame_size.0 as f64).min(shown.1 as f64 / 2.0 / frame_size.1 as f64);
-        PreviewSet { set: InMemory::new(small, Vec::new(), Vec::new()), full_detail: full, frame_size: scaled(frame_size, half) }
+        PreviewSet { set: InMemory::new(small, Vec::new(), Vec::new()), full_detail: full, frame_size: scaled(frame_size, half), reconstruct }
     }
 
     /// The size frames are kept at.
@@ -74,10 +78,10 @@ impl PreviewSet {
         Region { x: x0 as u32, y: y0 as u32, w: (x1 - x0).max(1.0) as u32, h: (y1 - y0).max(1.0) as u32 }
     }
 
-    /// Renders the preview focused on `focus` (full detail pixels): the `fast` preset, every
-    /// other setting a render's default.
+    /// Renders the preview focused on `focus` (full detail pixels): the `fast` preset, the
+    /// set's reconstruction at [`Fineness::PREVIEW`], every other setting a render's default.
     pub fn render(&self, focus: Region) -> Result<Rendered, RenderError> {
-        let settings = RenderSettings::new(self.to_preview(focus), Settings::preset(Preset::Fast, ModelChoice::Auto, 1));
+        let settings = RenderSettings { reconstruct: self.reconstruct, fineness: Fineness::PREVIEW, ..RenderSettings::new(self.to_preview(focus), Settings::preset(Preset::Fast, ModelChoice::Auto, 1)) };
         render(&self.set, &settings, &mut |_, _, _| {})
     }
 }
@@ -89,14 +93,14 @@ mod tests {
 
     #[test]
     fn sizes_fit_the_screen_and_are_never_enlarged() {
-        let p = PreviewSet::new(&Rgb::new(2592, 1944), (640, 480), (800, 480));
+        let p = PreviewSet::new(&Rgb::new(2592, 1944), (640, 480), (800, 480), Reconstruct::None);
         assert_eq!((p.detail().width(), p.detail().height(), p.frame_size()), (640, 480, (320, 240)));
-        let p = PreviewSet::new(&Rgb::new(480, 272), (480, 272), (800, 480));
+        let p = PreviewSet::new(&Rgb::new(480, 272), (480, 272), (800, 480), Reconstruct::None);
         assert_eq!((p.detail().width(), p.detail().height(), p.frame_size()), (480, 272, (240, 136)));
-        let p = PreviewSet::new(&Rgb::new(200, 100), (50, 25), (800, 480));
+        let p = PreviewSet::new(&Rgb::new(200, 100), (50, 25), (800, 480), Reconstruct::None);
         assert_eq!(p.frame_size(), (50, 25), "frames smaller than half the preview stay as they are");
         assert_eq!(p.to_preview(Region { x: 10, y: 10, w: 20, h: 20 }), Region { x: 10, y: 10, w: 20, h: 20 });
-        let p = PreviewSet::new(&Rgb::new(2592, 1944), (640, 480), (800, 480));
+        let p = PreviewSet::new(&Rgb::new(2592, 1944), (640, 480), (800, 480), Reconstruct::None);
         assert_eq!(p.to_preview(Region { x: 1001, y: 999, w: 405, h: 405 }), Region { x: 247, y: 246, w: 101, h: 101 });
     }
 
@@ -106,7 +110,7 @@ mod tests {
         // preview's detail there, the background blurred.
         let scene = Scene::new(9, (640, 480), 2, &[(0.03, 8), (0.06, 8)]);
         let detail = scene.detail();
-        let mut set = PreviewSet::new(&detail, scene.frame_size(), (800, 480));
+        let mut set = PreviewSet::new(&detail, scene.frame_size(), (800, 480), Reconstruct::None);
         for i in 0..scene.offsets.len() {
             set.add(&scene.frame(i), format!("frames/{:04}.ppm", i + 1));
         }

@@ -14,6 +14,7 @@ use painted_aperture::platform::screen::PngScreen;
 use painted_aperture::platform::touch::{ReplayTouch, Touch};
 use painted_aperture::raster::{io as rio, Rgb};
 use painted_aperture::register::Region;
+use painted_aperture::render::Reconstruct;
 use painted_aperture::session::{FrameEntry, Mode, Session, SessionWriter};
 use painted_aperture::synthetic::Scene;
 
@@ -73,7 +74,7 @@ fn run(recording: &Path, log: Option<&Path>, mode: CaptureMode, out: &Path, scre
         touch_start: Instant::now(),
         touch_replayed: true,
     };
-    capture(devices, mode, out).unwrap()
+    capture(devices, mode, out, Reconstruct::None).unwrap()
 }
 
 /// `actual` against the golden `tests/data/truth/capture/NAME` (`REGENERATE=1` rewrites it):
@@ -260,7 +261,7 @@ fn camera_faults_stop_the_capture_and_keep_what_was_taken() {
             touch_start: Instant::now(),
             touch_replayed: true,
         };
-        let (msg, s) = stopped(capture(devices, CaptureMode::Stream { frames: 64 }, &out).unwrap_err(), &out);
+        let (msg, s) = stopped(capture(devices, CaptureMode::Stream { frames: 64 }, &out, Reconstruct::None).unwrap_err(), &out);
         assert!(msg.contains("capture stopped") && msg.contains(&format!("the {k} frames taken are kept")), "{msg}");
         assert_eq!(s.len(), k, "every frame before the fault");
         for i in 0..k {
@@ -291,7 +292,7 @@ fn a_touchscreen_that_disappears_stops_the_capture_and_keeps_the_frames() {
         touch_start: Instant::now(),
         touch_replayed: true,
     };
-    let (msg, s) = stopped(capture(devices, CaptureMode::Spots { rings: 1 }, &out).unwrap_err(), &out);
+    let (msg, s) = stopped(capture(devices, CaptureMode::Spots { rings: 1 }, &out, Reconstruct::None).unwrap_err(), &out);
     assert!(msg.contains("/dev/input/event7") && msg.contains("disappeared"), "{msg}");
     assert_eq!(s.len(), 1, "the centre spot's frame, taken before the panel went");
     assert_eq!(s.frames()[0].spot, Some(0));
@@ -338,7 +339,7 @@ fn a_full_disk_stops_the_capture_and_keeps_the_frames_taken() {
         touch_start: Instant::now(),
         touch_replayed: true,
     };
-    let e = capture(devices, CaptureMode::Stream { frames: 16 }, &out).unwrap_err();
+    let e = capture(devices, CaptureMode::Stream { frames: 16 }, &out, Reconstruct::None).unwrap_err();
     let (msg, s) = stopped(e, &out);
     assert!(msg.contains("disk is full") && msg.contains(&format!("the {} frames taken are kept", s.len())), "{msg} ({} frames load)", s.len());
     assert!((1..16).contains(&s.len()), "{} frames kept", s.len());

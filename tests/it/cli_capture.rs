@@ -5,6 +5,7 @@ use std::path::Path;
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
+use painted_aperture::raster::io as rio;
 use painted_aperture::session::Session;
 
 use super::capture::{ring_recording, spots_fixture};
@@ -37,7 +38,7 @@ fn a_replayed_capture_renders_and_previews() {
     let tmp = tempfile::tempdir().unwrap();
     let f = spots_fixture(tmp.path());
     let (out, screens) = (tmp.path().join("s"), tmp.path().join("screens"));
-    let o = aperture(&["capture", "--camera", &format!("replay:{}", s(&f.recording)), "--pace", "fast", "--mode", "spots", "--rings", "1", "--touch", &format!("replay:{}", s(&f.log)), "--screen", &format!("png:{}:400x240", s(&screens)), "--out", s(&out)]);
+    let o = aperture(&["capture", "--camera", &format!("replay:{}", s(&f.recording)), "--pace", "fast", "--mode", "spots", "--rings", "1", "--touch", &format!("replay:{}", s(&f.log)), "--screen", &format!("png:{}:400x240", s(&screens)), "--out", s(&out), "--reconstruct", "spread"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let said = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(said.starts_with(&format!("{}: detail 640x480, 7 frames of 320x240, focus ", s(&out))), "{said}");
@@ -51,6 +52,16 @@ fn a_replayed_capture_renders_and_previews() {
     let o = aperture(&["preview", s(&out), "--focus", &focus, "--screen", &format!("png:{}:200x120", s(&shown))]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(shown.join("0001.png").exists() && !shown.join("0002.png").exists());
+    // The preview reconstructing between the frames, on a screen that shows the frames at
+    // their size: another picture than the plain one.
+    let (plain, spread) = (tmp.path().join("plain"), tmp.path().join("spread"));
+    for (dir, how) in [(&plain, "none"), (&spread, "spread")] {
+        let o = aperture(&["preview", s(&out), "--focus", &focus, "--screen", &format!("png:{}", s(dir)), "--reconstruct", how]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let (a, b) = (rio::load_rgb(&plain.join("0001.png")).unwrap(), rio::load_rgb(&spread.join("0001.png")).unwrap());
+    assert_eq!((a.width(), a.height()), (b.width(), b.height()));
+    assert_ne!(a.as_slice(), b.as_slice(), "spread shows the same picture as plain");
     // The same capture into the same folder is refused: a take is never replaced.
     let o = aperture(&["capture", "--camera", &format!("replay:{}", s(&f.recording)), "--pace", "fast", "--mode", "stream", "--touch", "none", "--screen", &format!("png:{}", s(&screens)), "--out", s(&out)]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
@@ -74,6 +85,7 @@ fn bad_capture_options_are_refused_before_anything_is_made() {
         (vec!["--mode", "stream", "--camera", "replay:/nonexistent"], 1, "/nonexistent"),
         (vec!["--mode", "stream", "--camera", "webcam"], 2, "webcam"),
         (vec!["--mode", "stream", "--pace", "slow"], 2, "pace"),
+        (vec!["--mode", "stream", "--reconstruct", "blur"], 2, "reconstruct"),
     ] {
         let mut all = vec!["capture", "--touch", "none", "--screen", &screen, "--out", s(&out)];
         if !args.contains(&"--camera") {

@@ -9,6 +9,7 @@ use painted_aperture::aperture::{Aperture, Shape, Sweep, SWEEP};
 use painted_aperture::demo;
 use painted_aperture::raster::{resize, Filter, Rgb};
 use painted_aperture::register::scaling;
+use painted_aperture::render::preview::PreviewSet;
 use painted_aperture::render::{render, Reconstruct, RenderSettings};
 use painted_aperture::synthetic::Scene;
 
@@ -79,6 +80,36 @@ fn few_frames_reconstructed_score_as_many_averaged() {
     assert!(ghosts(8, Reconstruct::Spread) <= 0.6 * ghosts(8, Reconstruct::None), "{table:?}");
     assert!(ghosts(16, Reconstruct::Spread) <= 1.02 * ghosts(64, Reconstruct::None), "{table:?}");
     assert!(ghosts(8, Reconstruct::Spread) <= 1.1 * ghosts(32, Reconstruct::None), "{table:?}");
+}
+
+#[test]
+fn the_preview_reconstructs_at_its_cheaper_fineness() {
+    // The device preview of 8 frames, plain and spread ([`Fineness::PREVIEW`]): the
+    // background's copies smoothed as in the render (its own energy above the blur's cut-off,
+    // no reference at the preview's aperture), the box as sharp as the detail.
+    let mut scene = Scene::new(5, (400, 300), 2, &[]);
+    scene.offsets = sunflower(8, R);
+    let detail = scene.detail();
+    let preview = |reconstruct| {
+        let mut set = PreviewSet::new(&detail, scene.frame_size(), (800, 480), reconstruct);
+        for i in 0..scene.offsets.len() {
+            set.add(&scene.frame(i), format!("frames/{:04}.ppm", i + 1));
+        }
+        let t = Instant::now();
+        let r = set.render(region(FOCUS)).unwrap();
+        (r, t.elapsed().as_secs_f64())
+    };
+    let ((plain, t_plain), (spread, t_spread)) = (preview(Reconstruct::None), preview(Reconstruct::Spread));
+    assert_eq!((spread.images[0].width(), spread.images[0].height()), scene.detail_size, "the detail is not shrunk on an 800x480 screen");
+    let background = interior(&scene.detail_labels(), scene.detail_size.0, 2, 24);
+    let (before, after) = (ghosting(&plain.enlarged_blend(), None, &background, 10.0), ghosting(&spread.enlarged_blend(), None, &background, 10.0));
+    let inside = interior(&scene.detail_labels(), scene.detail_size.0, 1, 2);
+    let sharp = psnr(&spread.images[0], &detail, |i| inside[i]);
+    eprintln!("preview, 8 frames: ghosting plain {before:.3}, spread {after:.3} ({:.2}x less); box {sharp:.1} dB against the detail; {t_plain:.2} s / {t_spread:.2} s", before / after);
+    // Measured: 1.072 plain, 0.602 spread (1.78x less; the render's fineness, 0.535, 2.0x),
+    // the box at 70.6 dB.
+    assert!(before >= 1.5 * after, "ghosting {before} -> {after}");
+    assert!(sharp >= 42.0, "box {sharp} dB");
 }
 
 #[test]
