@@ -1,5 +1,7 @@
 //! Harris corners inside a region, strongest per grid cell, with a quadratic sub-pixel peak.
 
+use std::cmp::Reverse;
+
 use glam::DVec2;
 
 use super::PATCH_RADIUS;
@@ -99,22 +101,39 @@ pub fn detect_near(img: &Gray, region: [usize; 4], zone: Option<[f64; 4]>, cfg: 
     let r = |x: usize, y: usize| resp[(y - cy0) * cw + (x - cx0)];
     let row = |y: usize| &resp[(y - cy0) * cw..][..cw];
 
-    let (gw, gh) = ((x1 - x0).div_ceil(cfg.cell), (y1 - y0).div_ceil(cfg.cell));
-    let mut cells: Vec<Vec<(i32, usize, usize)>> = vec![Vec::new(); gw * gh];
-    let mut peaks = vec![false; x1 - x0];
+    // Every peak with its cell, sorted by cell (raster order), strongest first within one
+    // (ties in raster order): one list and one sort, not a list a cell.
+    let gw = (x1 - x0).div_ceil(cfg.cell);
+    let mut found: Vec<(usize, Reverse<i32>, usize, usize)> = Vec::new();
+    let mut peaks = vec![0u8; x1 - x0];
     for y in y0..y1 {
         peak_row(row(y - 1), row(y), row(y + 1), x0 - cx0, cfg.min_response, &mut peaks);
-        // Peaks are rare (about 1 pixel in 70): this branch is predictable, a test per pixel
-        // with short-circuits is not.
-        for (x, _) in (x0..x1).zip(&peaks).filter(|(_, &p)| p) {
-            let v = row(y)[x - cx0];
-            cells[(y - y0) / cfg.cell * gw + (x - x0) / cfg.cell].push((v, x, y));
+        let mut keep = |from: usize, flags: &[u8]| {
+            for (i, _) in flags.iter().enumerate().filter(|(_, &p)| p != 0) {
+                let x = x0 + from + i;
+                found.push(((y - y0) / cfg.cell * gw + (x - x0) / cfg.cell, Reverse(row(y)[x - cx0]), y, x));
+            }
+        };
+        // Peaks are rare (about 1 pixel in 70): eight flags a word, so most of a row is a few
+        // word tests.
+        let words = peaks.chunks_exact(8);
+        let tail = words.remainder();
+        for (k, word) in words.enumerate() {
+            if u64::from_ne_bytes(word.try_into().expect("eight flags")) != 0 {
+                keep(8 * k, word);
+            }
         }
+        keep(peaks.len() - tail.len(), tail);
     }
+    found.sort_unstable();
     let mut out = Vec::new();
-    for mut c in cells {
-        c.sort_by(|a, b| b.0.cmp(&a.0).then((a.2, a.1).cmp(&(b.2, b.1))));
-        for &(v, x, y) in c.iter().take(cfg.per_cell) {
+    let mut cell = (usize::MAX, 0);
+    for &(c, Reverse(v), y, x) in &found {
+        if cell.0 != c {
+            cell = (c, 0);
+        }
+        if cell.1 < cfg.per_cell {
+            cell.1 += 1;
             let dx = peak_offset(r(x - 1, y), v, r(x + 1, y));
             let dy = peak_offset(r(x, y - 1), v, r(x, y + 1));
             out.push((DVec2::new(x as f64 + dx, y as f64 + dy), v));
@@ -123,18 +142,19 @@ pub fn detect_near(img: &Gray, region: [usize; 4], zone: Option<[f64; 4]>, cfg: 
     out
 }
 
-/// Marks the peaks of row `mid` from column `from` on, one per entry of `out`: at least
-/// `min` and a strict maximum over the 8 neighbours, a tie going to the first in raster order.
+/// Marks the peaks of row `mid` from column `from` on, one per entry of `out` (1, else 0): at
+/// least `min` and a strict maximum over the 8 neighbours, a tie going to the first in raster
+/// order.
 /// Every comparison is evaluated (`&`, not `&&`), so the loop has no data-dependent branch and
 /// vectorizes (NEON `vcgt.s32`/`vcge.s32`, `vand`).
-fn peak_row(up: &[i32], mid: &[i32], down: &[i32], from: usize, min: i32, out: &mut [bool]) {
+fn peak_row(up: &[i32], mid: &[i32], down: &[i32], from: usize, min: i32, out: &mut [u8]) {
     let n = out.len();
     let (u, m, d) = (&up[from - 1..from + n + 1], &mid[from - 1..from + n + 1], &down[from - 1..from + n + 1]);
     // An index loop: written over `out.iter_mut().enumerate()`, LLVM did not vectorize it
     // for ARM.
     for i in 0..n {
         let v = m[i + 1];
-        out[i] = (v >= min) & (v > u[i]) & (v > u[i + 1]) & (v > u[i + 2]) & (v > m[i]) & (v >= m[i + 2]) & (v >= d[i]) & (v >= d[i + 1]) & (v >= d[i + 2]);
+        out[i] = ((v >= min) & (v > u[i]) & (v > u[i + 1]) & (v > u[i + 2]) & (v > m[i]) & (v >= m[i + 2]) & (v >= d[i]) & (v >= d[i + 1]) & (v >= d[i + 2])) as u8;
     }
 }
 
