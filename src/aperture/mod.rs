@@ -62,8 +62,6 @@ pub struct Accumulator {
     total: u32,
     /// The warp kernel's work row.
     samples: Vec<u16>,
-    /// A row's runs of [`Accumulator::add_runs`].
-    runs: Vec<(usize, usize)>,
 }
 
 /// The blend of an accumulation.
@@ -92,7 +90,7 @@ impl Accumulator {
     /// An empty accumulation of `width x height` reference pixels.
     pub fn new(width: usize, height: usize) -> Self {
         let plane = || vec![0; width * height];
-        Accumulator { width, height, acc: [plane(), plane(), plane()], sq: plane(), cover: vec![0; (width + 1) * height], total: 0, samples: vec![0; 3 * width], runs: Vec::with_capacity(width / 2 + 1) }
+        Accumulator { width, height, acc: [plane(), plane(), plane()], sq: plane(), cover: vec![0; (width + 1) * height], total: 0, samples: vec![0; 3 * width] }
     }
 
     /// Adds `frame` warped by `to_frame` (reference pixels to frame pixels) with `weight`.
@@ -117,7 +115,7 @@ impl Accumulator {
         let h = to_frame.transpose().to_cols_array(); // row-major
         let affine = h[6] == 0.0 && h[7] == 0.0 && h[8] == 1.0;
         let w = self.width;
-        let mut row_runs = std::mem::take(&mut self.runs);
+        let mut row_runs = Vec::new();
         for y in 0..self.height {
             let at = |x: f64| {
                 let p = *to_frame * DVec3::new(x, y as f64, 1.0);
@@ -161,7 +159,6 @@ impl Accumulator {
                 kernels::warp_accumulate(frame.as_slice(), fw, fh, span, weight, WarpRow { acc: [&mut r[lo..hi], &mut g[lo..hi], &mut bl[lo..hi]], sq: &mut self.sq[lo..hi], cover, samples: &mut self.samples });
             }
         }
-        self.runs = row_runs;
     }
 
     /// The blend; pixels no frame covered take `fallback`'s (the reference itself).

@@ -106,8 +106,8 @@ pub enum RunError {
 }
 
 /// Runs a whole capture into a new session at `out`; its preview fills the aperture as
-/// `preview` says.
-pub fn capture(mut d: Devices, mode: CaptureMode, out: &Path, preview: Reconstruct) -> Result<Captured, RunError> {
+/// `reconstruct` says.
+pub fn capture(mut d: Devices, mode: CaptureMode, out: &Path, reconstruct: Reconstruct) -> Result<Captured, RunError> {
     if matches!(mode, CaptureMode::Spots { .. }) && d.touch.is_none() {
         return Err(RunError::SpotsNeedTouch);
     }
@@ -128,7 +128,7 @@ pub fn capture(mut d: Devices, mode: CaptureMode, out: &Path, preview: Reconstru
     let mut log = TouchLog::create(&out.join("touch.log"))?;
     let mut take = Take { out, writer: &mut writer, log: &mut log, skew };
     let frame_size = take.stopped(d.camera.start_viewfinder())?;
-    let mut preview = PreviewSet::new(&detail, frame_size, (sw, sh), preview);
+    let mut preview = PreviewSet::new(&detail, frame_size, (sw, sh), reconstruct);
     let detail_gray = detail.to_gray();
     let live = match mode {
         CaptureMode::Spots { rings } => {

@@ -127,13 +127,8 @@ pub fn detect_near(img: &Gray, region: [usize; 4], zone: Option<[f64; 4]>, cfg: 
     }
     found.sort_unstable();
     let mut out = Vec::new();
-    let mut cell = (usize::MAX, 0);
-    for &(c, Reverse(v), y, x) in &found {
-        if cell.0 != c {
-            cell = (c, 0);
-        }
-        if cell.1 < cfg.per_cell {
-            cell.1 += 1;
+    for cell in found.chunk_by(|a, b| a.0 == b.0) {
+        for &(_, Reverse(v), y, x) in cell.iter().take(cfg.per_cell) {
             let dx = peak_offset(r(x - 1, y), v, r(x + 1, y));
             let dy = peak_offset(r(x, y - 1), v, r(x, y + 1));
             out.push((DVec2::new(x as f64 + dx, y as f64 + dy), v));
