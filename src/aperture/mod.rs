@@ -53,7 +53,7 @@ pub struct Accumulator {
     height: usize,
     /// Sum of Q8 sample times weight, one plane per channel.
     acc: [Vec<u32>; 3],
-    /// Sum of squared 8-bit green sample times weight.
+    /// Sum of squared green sample ([`kernels::warp_square`]) times weight.
     sq: Vec<u32>,
     /// Per row, the coverage difference: `width + 1` entries whose prefix sum is the weight
     /// that covered each pixel.
@@ -192,7 +192,7 @@ impl Accumulator {
     }
 
     /// Each pixel's sums, row-major: `f(index, weight, [sum of weight times Q8 sample; 3],
-    /// sum of weight times the squared 8-bit green sample)`, weights in units of
+    /// sum of weight times the squared green sample)`, weights in units of
     /// [`WARP_WEIGHT_TOTAL`].
     pub fn each_sum(&self, mut f: impl FnMut(usize, i64, [u32; 3], u32)) {
         let w = self.width;
@@ -254,6 +254,21 @@ mod tests {
         }
         assert_eq!(b.uncovered, 20 + 9);
         assert!(b.spread.iter().all(|&s| s < 0.5));
+    }
+
+    #[test]
+    fn frames_that_agree_between_grey_levels_have_no_spread() {
+        // Columns of 100 and 101 read half a pixel over: every sample is 100.5. Squaring the
+        // sample rounded to 8 bits (101) would report 101^2 - 100.5^2 = 100.75 grey levels
+        // squared where the frames agree.
+        let f = Rgb::from_fn(20, 10, |x, _| [100 + (x % 2) as u8; 3]);
+        let mut a = Accumulator::new(16, 8);
+        for _ in 0..3 {
+            a.add(&f, &DMat3::from_translation(glam::DVec2::new(0.5, 0.0)), 1000);
+        }
+        let b = a.finish(&Rgb::new(16, 8));
+        assert_eq!(b.uncovered, 0);
+        assert!(b.spread.iter().all(|&s| s <= 0.5), "{:?}", &b.spread[..4]);
     }
 
     #[test]

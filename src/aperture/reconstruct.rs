@@ -396,11 +396,7 @@ impl<'a> Spread<'a> {
                         for (a, v) in acc.iter_mut().zip(v) {
                             *a += share * v;
                         }
-                        // Squared as the accumulator squares its samples (rounded to 8 bits),
-                        // so the two sums make one spread; rounded by a cast (`round` is a
-                        // libm call on ARM), the sample being non-negative.
-                        let g = (v[1] + 0.5) as u32 as f32;
-                        sq += share * g * g;
+                        sq += share * v[1] * v[1];
                         cover += share;
                     }
                 }

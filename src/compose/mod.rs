@@ -37,7 +37,10 @@ pub enum MatteKind {
 pub struct Matte {
     /// Which matte.
     pub kind: MatteKind,
-    /// `stack`: deviation / local variance at or below which a pixel is fully in focus.
+    /// `stack`: deviation / local variance at or below which a pixel is fully in focus. A
+    /// texture whose frames disagree by shifts of RMS `s` frame pixels reads about `s^2 / 2`
+    /// (the 5x5 window's variance of position is 2 px^2): 0.35 is in focus to about 0.85 px,
+    /// the default out-of-focus ratio 0.7 out from about 1.2 px.
     pub in_focus_ratio: f32,
     /// `stack`: ratio at or above which it is fully out of focus.
     pub out_of_focus_ratio: f32,
@@ -59,7 +62,7 @@ pub struct Matte {
 
 impl Default for Matte {
     fn default() -> Self {
-        Matte { kind: MatteKind::Stack, in_focus_ratio: 0.5, out_of_focus_ratio: 0.9, noise_variance: 1.0, radius: 2, eps: 4e-3, threshold: 12, blur_radius: 2 }
+        Matte { kind: MatteKind::Stack, in_focus_ratio: 0.35, out_of_focus_ratio: 0.7, noise_variance: 1.0, radius: 2, eps: 4e-3, threshold: 12, blur_radius: 2 }
     }
 }
 

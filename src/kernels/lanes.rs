@@ -3,7 +3,7 @@
 //! on the device). No `unsafe`: bounds checks are hoisted by slicing rows to their exact
 //! length before each loop.
 
-use super::{pyr_down_size, warp_q8, warp_weights, Descriptor, Span, Taps, WarpRow, BRIEF_BITS, DOT_LANES, DOT_ROUNDS, DOT_U8_ROUNDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, SAMPLE_BIAS, SAMPLE_MAX, SAMPLE_SHIFT, SD_MAX, V_SHIFT, WARP_FRAC_BITS, WIDEN_LANE};
+use super::{pyr_down_size, warp_q8, warp_square, warp_weights, Descriptor, Span, Taps, WarpRow, BRIEF_BITS, DOT_LANES, DOT_ROUNDS, DOT_U8_ROUNDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, SAMPLE_BIAS, SAMPLE_MAX, SAMPLE_SHIFT, SD_MAX, V_SHIFT, WARP_FRAC_BITS, WIDEN_LANE};
 
 /// `out[j] = f([rows[0][j], .., rows[K - 1][j]])` for every `j` of `out`, in
 /// [`WIDEN_LANE`]-byte lanes, then the odd byte left over.
@@ -473,7 +473,8 @@ fn bilinear_rows(rows: [&[u8]; 4], k: [u16; 4], out: &mut [u16]) {
 }
 
 /// The deinterleaving multiply-accumulate of a shift's samples into the planes (`vld3.16`,
-/// `vmla.i32`), with the square of the green sample rounded to 8 bits. Each plane a separate
+/// `vmla.i32`), with the square of the green sample ([`warp_square`]: `vmull.u16`, a rounding
+/// narrowing shift). Each plane a separate
 /// `&mut` argument: LLVM then knows they do not overlap (in an array it does not, and checks
 /// at run time).
 #[inline(never)]
@@ -484,11 +485,10 @@ fn accumulate_rows(samples: &[u16], w: u16, r: &mut [u32], g: &mut [u32], b: &mu
     let w = w as u32;
     for i in 0..n {
         let [sr, sg, sb] = px[i];
-        let g8 = (sg + 128) >> WARP_FRAC_BITS;
         r[i] += sr as u32 * w;
         g[i] += sg as u32 * w;
         b[i] += sb as u32 * w;
-        sq[i] += (g8 * g8) as u32 * w;
+        sq[i] += warp_square(sg) * w;
     }
 }
 

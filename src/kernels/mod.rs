@@ -147,7 +147,8 @@ pub const WARP_COORD_BITS: u32 = 16;
 pub const WARP_FRAC_BITS: u32 = 8;
 /// Largest total of the frame weights of one accumulation. A pixel's sum over frames of
 /// sample (Q8, <= 65280) times weight is then below 65280 * 65535 < 2^32, and its sum of
-/// squared 8-bit samples times weight below 65025 * 65535: both u32, no saturation.
+/// squared samples ([`warp_square`], <= 65025) times weight below 65025 * 65535: both u32, no
+/// saturation.
 pub const WARP_WEIGHT_TOTAL: u16 = u16::MAX;
 const _: () = assert!((255u64 << WARP_FRAC_BITS) * WARP_WEIGHT_TOTAL as u64 <= u32::MAX as u64);
 
@@ -180,7 +181,7 @@ impl Span {
 pub struct WarpRow<'a> {
     /// Sample times weight, per channel.
     pub acc: [&'a mut [u32]; 3],
-    /// Squared 8-bit green sample times weight.
+    /// Squared green sample ([`warp_square`]) times weight.
     pub sq: &'a mut [u32],
     /// Coverage differences.
     pub cover: &'a mut [i32],
@@ -188,6 +189,14 @@ pub struct WarpRow<'a> {
     /// its two passes (the caller keeps it, so no row pays for a fresh buffer). The oracle
     /// does not use it.
     pub samples: &'a mut [u16],
+}
+
+/// The square of a Q8 sample in grey levels squared, rounded half up: `s^2 / 2^16`, at most
+/// 65025 (`s <= 65280`, and `s^2 + 2^15` fits a u32). The square of the exact sample, not of
+/// the sample rounded to 8 bits: that one overstates the spread across frames by up to
+/// `2 g |round(g) - g|` (255 grey levels squared) where frames agree between two levels.
+pub fn warp_square(s: u16) -> u32 {
+    (s as u32 * s as u32 + (1 << 15)) >> 16
 }
 
 /// A Q16 warp coordinate ([`WARP_COORD_BITS`]) rounded half up to Q8 ([`WARP_FRAC_BITS`]).

@@ -2,7 +2,7 @@
 //! Slow on purpose; tests and the benchmark's baseline call it, and [`super::lanes`] for the
 //! cases with no vector form (a general warp is a gather).
 
-use super::{bilinear_point, pyr_down_size, warp_q8, warp_weights, Descriptor, Span, Taps, WarpRow, BRIEF_BITS, BRIEF_WORDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, PYR_TAPS, V_SHIFT, WARP_FRAC_BITS};
+use super::{bilinear_point, pyr_down_size, warp_q8, warp_square, warp_weights, Descriptor, Span, Taps, WarpRow, BRIEF_BITS, BRIEF_WORDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, PYR_TAPS, V_SHIFT, WARP_FRAC_BITS};
 
 /// One pyramid level down: the [`PYR_TAPS`] filter in x and y centred at `2x + 0.5`,
 /// borders replicated, rounded half up. `src` is `width * height * channels` bytes, `dst` the
@@ -122,7 +122,7 @@ pub fn box5(src: &[u8], width: usize, height: usize, out: &mut [u16]) {
 /// Warps `n = cover.len() - 1` outputs of one row span from the RGB source (`sw x sh`) and
 /// accumulates them into `row` with weight `w`: for output `i` at Q16 position `p`, rounded to
 /// Q8, with the 2x2 neighbourhood inside the source, sample `s_c` = the Q8 bilinear sum, then
-/// `acc[c][i] += s_c * w`, `sq[i] += ((s_green + 128) >> 8)^2 * w`, and the coverage
+/// `acc[c][i] += s_c * w`, `sq[i] += warp_square(s_green) * w`, and the coverage
 /// difference row gets `cover[i] += w`, `cover[i + 1] -= w` (its prefix sum is the weight
 /// that covered each pixel). Outputs whose neighbourhood leaves the source are skipped.
 ///
@@ -146,8 +146,7 @@ pub fn warp_accumulate(src: &[u8], sw: usize, sh: usize, span: Span, w: u16, row
             let s = at(0, 0, c) * k[0] as u32 + at(1, 0, c) * k[1] as u32 + at(0, 1, c) * k[2] as u32 + at(1, 1, c) * k[3] as u32;
             a[i] += s * w as u32;
             if c == 1 {
-                let g = (s + 128) >> WARP_FRAC_BITS;
-                sq[i] += g * g * w as u32;
+                sq[i] += warp_square(s as u16) * w as u32;
             }
         }
         cover[i] += w as i32;

@@ -65,7 +65,7 @@ fn few_frames_reconstructed_score_as_many_averaged() {
             table.push((n, reconstruct, blend_db, in_db, ghosts));
         }
     }
-    // Measured, the same on the host and under qemu-arm: blend alone 44.7 / 48.1 dB (8
+    // Measured, the same on the host and under qemu-arm: blend alone 44.7 / 48.2 dB (8
     // frames, plain / spread), 48.8 / 51.4 (16), 52.3 / 53.0 (32), 53.6 / 53.7 (64). Issue 12
     // asks spread 8 >= plain 32 and spread 16 >= plain 64: not yet (the gap is at depth
     // edges; interiors are within a dB).
@@ -74,8 +74,8 @@ fn few_frames_reconstructed_score_as_many_averaged() {
     assert!(gain(8) >= 2.5 && gain(16) >= 1.5 && gain(64) >= -0.3, "{table:?}");
     assert!(table.iter().all(|t| t.3 >= 42.0), "{table:?}");
     // Ghosting (the energy of the difference above the background's blur cut-off), measured
-    // on both targets: 0.562 / 0.257 (8 frames), 0.423 / 0.230 (16), 0.249 / 0.221 (32),
-    // 0.232 / 0.220 (64); 8 reconstructed frames ghost about as little as 32 averaged, 16 as 64.
+    // on both targets: 0.562 / 0.253 (8 frames), 0.423 / 0.229 (16), 0.249 / 0.221 (32),
+    // 0.232 / 0.219 (64); 8 reconstructed frames ghost about as little as 32 averaged, 16 as 64.
     let ghosts = |n: usize, r: Reconstruct| find(n, r).4;
     assert!(ghosts(8, Reconstruct::Spread) <= 0.6 * ghosts(8, Reconstruct::None), "{table:?}");
     assert!(ghosts(16, Reconstruct::Spread) <= 1.02 * ghosts(64, Reconstruct::None), "{table:?}");
@@ -106,8 +106,8 @@ fn the_preview_reconstructs_at_its_cheaper_fineness() {
     let inside = interior(&scene.detail_labels(), scene.detail_size.0, 1, 2);
     let sharp = psnr(&spread.images[0], &detail, |i| inside[i]);
     eprintln!("preview, 8 frames: ghosting plain {before:.3}, spread {after:.3} ({:.2}x less); box {sharp:.1} dB against the detail; {t_plain:.2} s / {t_spread:.2} s", before / after);
-    // Measured: 1.072 plain, 0.602 spread (1.78x less; the render's fineness, 0.535, 2.0x),
-    // the box at 70.6 dB.
+    // Measured: 1.072 plain, 0.600 spread (1.79x less),
+    // the box at 68.0 dB.
     assert!(before >= 1.5 * after, "ghosting {before} -> {after}");
     assert!(sharp >= 42.0, "box {sharp} dB");
 }
