@@ -17,7 +17,7 @@ pub mod weights;
 
 use glam::{DMat3, DVec3};
 
-pub use reconstruct::{Cells, Fineness, Parallax, Spread, Sweep, SWEEP};
+pub use reconstruct::{Cells, Fineness, Parallax, Spread, Sweep, SWEEP, SWEEP_FRAMES};
 pub use weights::{Aperture, ApertureError, Shape, Weights};
 
 use crate::kernels::{self, Span, WarpRow, WARP_COORD_BITS, WARP_FRAC_BITS, WARP_WEIGHT_TOTAL};

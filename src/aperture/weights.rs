@@ -267,6 +267,29 @@ impl Weights {
         }
         (c, r2.sqrt())
     }
+
+    /// At most `n` of the kept frames spread over the aperture, in frame order: the frame
+    /// nearest the aperture's centre, then in turn the one farthest from those chosen (all
+    /// kept frames when there are no more than `n`).
+    pub fn spread_out(&self, positions: &[Option<[f64; 2]>], n: usize) -> Vec<usize> {
+        let kept: Vec<(usize, [f64; 2])> = positions.iter().enumerate().filter_map(|(i, p)| p.filter(|_| self.share[i] > 0.0).map(|p| (i, p))).collect();
+        if kept.len() <= n {
+            return kept.iter().map(|&(i, _)| i).collect();
+        }
+        let (c, _) = self.moments(positions);
+        let first = (0..kept.len()).min_by(|&a, &b| dist2(kept[a].1, c[0], c[1]).total_cmp(&dist2(kept[b].1, c[0], c[1]))).expect("more kept than n");
+        let mut gap: Vec<f64> = kept.iter().map(|&(_, p)| dist2(p, kept[first].1[0], kept[first].1[1])).collect();
+        let mut chosen = vec![first];
+        while chosen.len() < n {
+            let next = (0..kept.len()).max_by(|&a, &b| gap[a].total_cmp(&gap[b]).then(b.cmp(&a))).expect("kept frames");
+            chosen.push(next);
+            let q = kept[next].1;
+            gap.iter_mut().zip(&kept).for_each(|(g, &(_, p))| *g = g.min(dist2(p, q[0], q[1])));
+        }
+        let mut frames: Vec<usize> = chosen.iter().map(|&k| kept[k].0).collect();
+        frames.sort_unstable();
+        frames
+    }
 }
 
 #[cfg(test)]
@@ -275,6 +298,26 @@ mod tests {
 
     fn ring(n: usize, r: f64, phase: f64) -> Vec<[f64; 2]> {
         (0..n).map(|k| std::f64::consts::TAU * (k as f64 + phase) / n as f64).map(|a| [r * a.cos(), r * a.sin()]).collect()
+    }
+
+    #[test]
+    fn a_spread_out_subset_covers_the_aperture() {
+        // Three rings of 8, 16 and 24: 8 of them reach every ring and every side.
+        let pts: Vec<Option<[f64; 2]>> = [(8, 5.0), (16, 10.0), (24, 15.0)].iter().flat_map(|&(n, r)| ring(n, r, 0.25)).map(Some).collect();
+        let w = Aperture::default().weights(&pts).unwrap();
+        let some = w.spread_out(&pts, 8);
+        assert_eq!(some.len(), 8);
+        assert!(some.windows(2).all(|p| p[0] < p[1]), "{some:?}");
+        let at = |i: usize| pts[i].unwrap();
+        // No point of the aperture is farther than 9 from a chosen frame (ring spacing 5).
+        let worst = pts.iter().flatten().map(|p| some.iter().map(|&i| dist2(at(i), p[0], p[1]).sqrt()).fold(f64::INFINITY, f64::min)).fold(0.0, f64::max);
+        assert!(worst <= 9.0, "{worst} {some:?}");
+        assert!(some.iter().any(|&i| at(i)[0] > 10.0) && some.iter().any(|&i| at(i)[0] < -10.0));
+        // All of them when asked for as many; frames of no weight never.
+        assert_eq!(w.spread_out(&pts, 48), (0..48).collect::<Vec<_>>());
+        let mut none = pts.clone();
+        none[3] = None;
+        assert!(!Aperture::default().weights(&none).unwrap().spread_out(&none, 8).contains(&3));
     }
 
     #[test]

@@ -27,7 +27,7 @@ use glam::{DMat3, DVec3};
 pub use files::{render_to_files, Outputs};
 pub use report::{ApertureFrame, ApertureReport, FailedReport, PlaneReport, RenderReport, Timings};
 
-use crate::aperture::{Accumulator, Aperture, ApertureError, Blend, Cells, Fineness, Spread, Sweep, SWEEP};
+use crate::aperture::{Accumulator, Aperture, ApertureError, Blend, Cells, Fineness, Spread, Sweep, SWEEP, SWEEP_FRAMES};
 use crate::fsio::FsError;
 use crate::compose::{self, Matte, MatteKind};
 use crate::kernels::WARP_WEIGHT_TOTAL;
@@ -382,12 +382,16 @@ impl Registered<'_> {
         let swept = |i: usize| first[i].filter(|_| quantized[i] > 0);
         let add = |sweep: &mut Sweep, i: usize, m: DMat3, frame: &Rgb| sweep.add(frame, &SWEEP.map(|a| scaled(m, a)), quantized[i]);
         let parallax = if settings.reconstruct == Reconstruct::Spread || settings.focus_stack.is_some() {
+            // At most SWEEP_FRAMES frames, spread over the aperture. (The focus regions' sweep
+            // below reads every frame: the blend's pass decodes them anyway, and its windows
+            // are small.)
             let mut whole = sweep((0, 0, fw, fh));
-            for i in 0..session.len() {
+            let few = weights.spread_out(&positions, SWEEP_FRAMES);
+            for (n, &i) in few.iter().enumerate() {
                 if let Some(m) = swept(i) {
                     add(&mut whole, i, m, &*session.frame(i)?);
                 }
-                progress("depth", i + 1, session.len());
+                progress("depth", n + 1, few.len());
             }
             Some(whole.finish())
         } else {
