@@ -11,8 +11,9 @@
 //! over the cell), and the cells together are the drawn aperture: the bokeh of a point light
 //! is the shape, filled.
 //!
-//! The parallax scale of each pixel comes from a sweep ([`Sweep`]): the frames, at half
-//! resolution, aligned on each of [`SWEEP`]'s planes; per pixel, the plane on which they agree
+//! The parallax scale of each pixel comes from a sweep ([`Sweep`]): the frames (for the
+//! whole picture at most [`SWEEP_FRAMES`], spread over the aperture), at half resolution,
+//! aligned on each of [`SWEEP`]'s planes; per pixel, the plane on which they agree
 //! best with the reference over a 5x5 window. Where nothing varies (no texture), the plane
 //! nearest the focal plane is kept: spreading a flat area changes nothing and costs nothing.
 //!

@@ -473,10 +473,9 @@ fn bilinear_rows(rows: [&[u8]; 4], k: [u16; 4], out: &mut [u16]) {
 }
 
 /// The deinterleaving multiply-accumulate of a shift's samples into the planes (`vld3.16`,
-/// `vmla.i32`), with the square of the green sample ([`warp_square`]: `vmull.u16`, a rounding
-/// narrowing shift). Each plane a separate
-/// `&mut` argument: LLVM then knows they do not overlap (in an array it does not, and checks
-/// at run time).
+/// `vmla.i32`), with the square of the green sample ([`warp_square`]: `vmlal.u16` onto 2^15,
+/// then a shift). Each plane a separate `&mut` argument: LLVM then knows they do not overlap
+/// (in an array it does not, and checks at run time).
 #[inline(never)]
 fn accumulate_rows(samples: &[u16], w: u16, r: &mut [u32], g: &mut [u32], b: &mut [u32], sq: &mut [u32]) {
     let px = samples.as_chunks::<3>().0;
