@@ -252,7 +252,7 @@ pub struct Cells {
 impl Cells {
     /// The cells of the frames at `positions` with `weights` (frames of weight 0 have none).
     pub fn new(shape: &Shape, positions: &[Option<[f64; 2]>], weights: &Weights, fineness: Fineness) -> Cells {
-        let kept: Vec<(usize, [f64; 2])> = positions.iter().enumerate().filter_map(|(i, p)| p.filter(|_| weights.share[i] > 0.0).map(|p| (i, p))).collect();
+        let kept = weights.kept(positions);
         let extent = weights.extent;
         let (levels, own) = (0..=fineness.max_level)
             .map(|l| {

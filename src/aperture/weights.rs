@@ -268,11 +268,16 @@ impl Weights {
         (c, r2.sqrt())
     }
 
+    /// The frames with a share and a position: `(index, position)`.
+    pub(super) fn kept(&self, positions: &[Option<[f64; 2]>]) -> Vec<(usize, [f64; 2])> {
+        positions.iter().enumerate().filter_map(|(i, p)| p.filter(|_| self.share[i] > 0.0).map(|p| (i, p))).collect()
+    }
+
     /// At most `n` of the kept frames spread over the aperture, in frame order: the frame
     /// nearest the aperture's centre, then in turn the one farthest from those chosen (all
     /// kept frames when there are no more than `n`).
     pub fn spread_out(&self, positions: &[Option<[f64; 2]>], n: usize) -> Vec<usize> {
-        let kept: Vec<(usize, [f64; 2])> = positions.iter().enumerate().filter_map(|(i, p)| p.filter(|_| self.share[i] > 0.0).map(|p| (i, p))).collect();
+        let kept = self.kept(positions);
         if kept.len() <= n {
             return kept.iter().map(|&(i, _)| i).collect();
         }
