@@ -3,7 +3,7 @@
 use glam::{DMat3, DVec2, DVec3};
 
 use super::level_matrix;
-use crate::kernels::dot_u8;
+use crate::kernels::{correlate, dot_u8};
 use crate::raster::{Gray, Pyramid};
 
 /// Exhaustive search for the shift of `region` (reference level-0 pixels, `[x0, y0, x1, y1]`)
@@ -56,21 +56,47 @@ impl<'a> Grid<'a> {
     ///
     /// A shift is scored on the part of the template it keeps inside the frame. The sums are
     /// exact integers: the template's and the frame's sums and sums of squares from summed-area
-    /// tables, the cross term a dot product of byte rows ([`dot_u8`]); the score is formed in
+    /// tables, the cross term from products of pixel rows ([`correlate`], [`dot_u8`] where a
+    /// shift leaves columns out); the score is formed in
     /// f64 as the definition does (`tests::scores_by_definition`, a sum over every pixel), so
     /// the two agree bit for bit.
     pub(super) fn scores(&self, radius: i32) -> Vec<f64> {
         let ((x0, x1), (y0, y1), (t, img)) = (self.x, self.y, (self.t, self.img));
         let (w, h) = (img.width() as i64, img.height() as i64);
-        let (ts, is) = (Sums::new(t), Sums::new(img));
         let total = if x1 >= x0 && y1 >= y0 { (x1 - x0 + 1) * (y1 - y0 + 1) } else { 0 };
-        let mut scores = Vec::with_capacity((2 * radius as usize + 1).pow(2));
-        for dy in -radius as i64..=radius as i64 {
-            for dx in -radius as i64..=radius as i64 {
-                let (ox, oy) = (self.start.0 + dx, self.start.1 + dy);
+        let r = radius as i64;
+        // Summed-area tables (and widened rows, for `correlate`) of the template's rectangle
+        // and of the frame's pixels some shift reaches, not of the whole images.
+        let span = |a: usize, b: usize, shift: i64, len: i64| ((a as i64 + shift - r).max(0), (b as i64 + shift + r).min(len - 1));
+        let ((ua, ub), (va, vb)) = (span(x0, x1, self.start.0, w), span(y0, y1, self.start.1, h));
+        let ts = Sums::new(t, [x0 as i64, y0 as i64, x1 as i64, y1 as i64]);
+        let is = Sums::new(img, [ua, va, ub, vb]);
+        let side = 2 * radius as usize + 1;
+        // The shifts `dx` that keep every column inside the frame: a row of them shares each
+        // template row, so their cross terms come from one correlation a row
+        // ([`correlate`]) instead of a dot product a row and shift.
+        let whole = ((-(x0 as i64) - self.start.0).max(-r), (w - 1 - x1 as i64 - self.start.0).min(r));
+        let (mut cross, mut row) = (vec![0u64; side], vec![0u32; side]);
+        let mut scores = Vec::with_capacity(side * side);
+        for dy in -r..=r {
+            let oy = self.start.1 + dy;
+            let (ya, yb) = ((y0 as i64).max(-oy), (y1 as i64).min(h - 1 - oy));
+            // Rows that keep under half the template are -inf whatever the columns.
+            let batch = total > 0 && whole.0 <= whole.1 && ya <= yb && ((yb - ya + 1) as usize * (x1 - x0 + 1)) as f64 >= total as f64 * 0.5;
+            if batch {
+                let k = (whole.1 - whole.0 + 1) as usize;
+                cross[..k].fill(0);
+                let u = (x0 as i64 + self.start.0 + whole.0) as usize;
+                for y in ya as usize..=yb as usize {
+                    let len = x1 - x0 + 1;
+                    correlate(ts.row(x0, y, len), is.row(u, (y as i64 + oy) as usize, len + k - 1), &mut row[..k]);
+                    cross[..k].iter_mut().zip(&row[..k]).for_each(|(c, &v)| *c += v as u64);
+                }
+            }
+            for dx in -r..=r {
+                let ox = self.start.0 + dx;
                 // The template pixels this shift keeps inside the frame: a rectangle.
                 let (xa, xb) = ((x0 as i64).max(-ox), (x1 as i64).min(w - 1 - ox));
-                let (ya, yb) = ((y0 as i64).max(-oy), (y1 as i64).min(h - 1 - oy));
                 let count = if xb >= xa && yb >= ya { ((xb - xa + 1) * (yb - ya + 1)) as usize } else { 0 };
                 if count == 0 {
                     // The definition's 0 / 0 is 0 for an empty region, too little otherwise.
@@ -85,7 +111,11 @@ impl<'a> Grid<'a> {
                 let (u, v) = ((xa as i64 + ox) as usize, (ya as i64 + oy) as usize);
                 let (st, stt) = ts.rect(xa, ya, xb - xa + 1, yb - ya + 1);
                 let (si, sii) = is.rect(u, v, xb - xa + 1, yb - ya + 1);
-                let sti: u64 = (ya..=yb).map(|y| dot_u8(&t.row(y)[xa..=xb], &img.row((y as i64 + oy) as usize)[u..])).sum();
+                let sti = if batch && (whole.0..=whole.1).contains(&dx) {
+                    cross[(dx - whole.0) as usize]
+                } else {
+                    (ya..=yb).map(|y| dot_u8(&t.row(y)[xa..=xb], &img.row((y as i64 + oy) as usize)[u..])).sum()
+                };
                 scores.push(ncc(count as f64, [st, si, stt, sii, sti].map(|v| v as f64)));
             }
         }
@@ -146,20 +176,31 @@ fn peaks(scores: &[f64], side: usize) -> (Option<usize>, f64) {
     (Some(bi), runner_up)
 }
 
-/// Summed-area tables of an image's values and squares (exact in u64).
+/// A rectangle of an image: its pixels widened to u16, and summed-area tables of their values
+/// and squares (exact in u64).
 struct Sums {
+    origin: (usize, usize),
+    width: usize,
+    values: Vec<u16>,
     stride: usize,
     sum: Vec<u64>,
     squares: Vec<u64>,
 }
 
 impl Sums {
-    fn new(g: &Gray) -> Sums {
-        let stride = g.width() + 1;
-        let (mut sum, mut squares) = (vec![0u64; stride * (g.height() + 1)], vec![0u64; stride * (g.height() + 1)]);
-        for y in 0..g.height() {
+    /// Over `[x0, y0, x1, y1]` (inclusive, within `g`; empty when `x1 < x0` or `y1 < y0`).
+    fn new(g: &Gray, [x0, y0, x1, y1]: [i64; 4]) -> Sums {
+        let (w, h) = ((x1 - x0 + 1).max(0) as usize, (y1 - y0 + 1).max(0) as usize);
+        let h = if w == 0 { 0 } else { h };
+        let (x0, y0) = (x0.max(0) as usize, y0.max(0) as usize);
+        let stride = w + 1;
+        let mut values = Vec::with_capacity(w * h);
+        let (mut sum, mut squares) = (vec![0u64; stride * (h + 1)], vec![0u64; stride * (h + 1)]);
+        for y in 0..h {
             let (mut s, mut q) = (0u64, 0u64);
-            for (x, &v) in g.row(y).iter().enumerate() {
+            let row = &g.row(y0 + y)[x0..x0 + w];
+            values.extend(row.iter().map(|&v| v as u16));
+            for (x, &v) in row.iter().enumerate() {
                 s += v as u64;
                 q += v as u64 * v as u64;
                 let i = (y + 1) * stride + x + 1;
@@ -167,11 +208,19 @@ impl Sums {
                 squares[i] = squares[i - stride] + q;
             }
         }
-        Sums { stride, sum, squares }
+        Sums { origin: (x0, y0), width: w, values, stride, sum, squares }
     }
 
-    /// The sum and the sum of squares over the `w x h` rectangle at `(x, y)`.
+    /// `len` pixels of row `y` from column `x` (image coordinates, inside the rectangle).
+    fn row(&self, x: usize, y: usize, len: usize) -> &[u16] {
+        let (x, y) = (x - self.origin.0, y - self.origin.1);
+        &self.values[y * self.width + x..][..len]
+    }
+
+    /// The sum and the sum of squares over the `w x h` rectangle at `(x, y)` (image
+    /// coordinates, inside the table's rectangle).
     fn rect(&self, x: usize, y: usize, w: usize, h: usize) -> (u64, u64) {
+        let (x, y) = (x - self.origin.0, y - self.origin.1);
         let at = |t: &[u64]| {
             let (a, b) = (y * self.stride + x, (y + h) * self.stride + x);
             t[b + w] + t[a] - t[a + w] - t[b]

@@ -621,6 +621,48 @@ pub fn dot_u8(a: &[u8], b: &[u8]) -> u64 {
         .sum()
 }
 
+/// `out[d]` the sum of `a[i] * b[i + d]` over `a`, for every `d` of `out`: bytes held in u16
+/// (at most 255); equal to [`super::scalar::correlate`]. Shifts eight at a time, their sums in
+/// registers across the whole of `a` (LLVM takes four terms of `a` a step, `vmlal.u16` into
+/// eight u32 vectors, one a shift), where a dot product a shift spends its time on a short
+/// row's set-up and reduction (the translation search's rows are 10-60 pixels). The bytes
+/// come widened because loads that widen bytes go through the stack on 32-bit ARM
+/// ([`super::WIDEN_LANE`]); the caller widens each row once and correlates it many times.
+///
+/// # Panics
+/// When `a` is longer than [`DOT_U8_ROUNDS`] (the u32 budget) or `b` shorter than
+/// `a.len() + out.len() - 1`.
+#[inline(never)]
+pub fn correlate(a: &[u16], b: &[u16], out: &mut [u32]) {
+    const GROUP: usize = 8;
+    let n = out.len();
+    assert!(a.len() <= DOT_U8_ROUNDS, "correlate: a over the u32 budget");
+    assert!(n == 0 || b.len() + 1 >= a.len() + n, "correlate: b too short");
+    debug_assert!(a.iter().chain(b).all(|&v| v <= 255), "correlate: a value over a byte");
+    // Past the last whole group, one more group ending at the last shift (it overlaps the one
+    // before: a few sums made twice, alike); under eight shifts, dot products.
+    let group = |d0: usize, o: &mut [u32]| {
+        let run = &b[d0..d0 + a.len() + GROUP - 1];
+        let mut acc = [0u32; GROUP];
+        for (i, &t) in a.iter().enumerate() {
+            let w: &[u16; GROUP] = run[i..i + GROUP].try_into().expect("a group of values");
+            for j in 0..GROUP {
+                acc[j] += t as u32 * w[j] as u32;
+            }
+        }
+        o.copy_from_slice(&acc);
+    };
+    if n >= GROUP {
+        for d0 in (0..n - GROUP).step_by(GROUP).chain([n - GROUP]) {
+            group(d0, &mut out[d0..d0 + GROUP]);
+        }
+        return;
+    }
+    for (d, o) in out.iter_mut().enumerate() {
+        *o = a.iter().zip(&b[d..]).map(|(&x, &y)| x as u32 * y as u32).sum();
+    }
+}
+
 /// The sum of `f(a[i], b[i])`: blocks of `DOT_LANES * DOT_ROUNDS` terms accumulated
 /// elementwise into `acc` (each lane takes at most `DOT_ROUNDS` of them), then widened.
 #[inline(always)]

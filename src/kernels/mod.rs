@@ -12,7 +12,7 @@
 pub mod lanes;
 pub mod scalar;
 
-pub use lanes::{bilinear_shift, box5, brief_bits, composite, dot_u8, dots, hamming_many, harris, pyr_down, resample, resample_rows, warp_accumulate};
+pub use lanes::{bilinear_shift, box5, brief_bits, composite, correlate, dot_u8, dots, hamming_many, harris, pyr_down, resample, resample_rows, warp_accumulate};
 
 /// Bytes a lane takes in a `lanes` loop that widens bytes to u16 as it loads them. On 32-bit
 /// ARM, LLVM vectorizes such a loop eight bytes at a time and lowers each eight-byte load
@@ -264,7 +264,7 @@ pub const DOT_LANES: usize = 64;
 pub const DOT_ROUNDS: usize = 16;
 const _: () = assert!((DOT_ROUNDS as i64) * (SAMPLE_MAX as i64) * (SD_MAX as i64) <= i32::MAX as i64);
 
-/// Products [`dot_u8`] sums in u32 before it widens: 65536 products of at most 255^2 stay
+/// Products [`dot_u8`] (and [`correlate`], a shift) sums in u32 before it widens: 65536 products of at most 255^2 stay
 /// under 2^32.
 pub const DOT_U8_ROUNDS: usize = 1 << 16;
 const _: () = assert!((DOT_U8_ROUNDS as u64) * 255 * 255 <= u32::MAX as u64);

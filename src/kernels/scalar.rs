@@ -192,6 +192,21 @@ pub fn dot_u8(a: &[u8], b: &[u8]) -> u64 {
     a.iter().zip(b).map(|(&x, &y)| x as u64 * y as u64).sum()
 }
 
+/// `out[d]` the sum of `a[i] * b[i + d]` over `a`, for every `d` of `out` (bytes held in
+/// u16).
+///
+/// # Panics
+/// When `a` is longer than [`super::DOT_U8_ROUNDS`] (a sum over u32), `b` shorter than
+/// `a.len() + out.len() - 1`, or a value over 255.
+pub fn correlate(a: &[u16], b: &[u16], out: &mut [u32]) {
+    assert!(a.len() <= super::DOT_U8_ROUNDS, "correlate: a over the u32 budget");
+    assert!(out.is_empty() || b.len() + 1 >= a.len() + out.len(), "correlate: b too short");
+    assert!(a.iter().chain(b).all(|&v| v <= 255), "correlate: a value over a byte");
+    for (d, o) in out.iter_mut().enumerate() {
+        *o = u32::try_from(a.iter().zip(&b[d..]).map(|(&x, &y)| x as u64 * y as u64).sum::<u64>()).expect("within the budget");
+    }
+}
+
 /// Sums of products: `out[0]` is the sum of `a`, `out[1 + j]` the sum of `a[i] * planes[j][i]`,
 /// all in i64 (exact).
 ///

@@ -281,6 +281,24 @@ proptest! {
 }
 
 #[test]
+fn correlate_agrees_on_every_length_and_shift_count_and_at_its_budget() {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(8);
+    for n in (0..70).chain([DOT_U8_ROUNDS - 1, DOT_U8_ROUNDS]) {
+        for shifts in [0, 1, 2, 7, 8, 9, 16, 23, 64] {
+            let a: Vec<u16> = (0..n).map(|_| rng.random::<u8>() as u16).collect();
+            let b: Vec<u16> = (0..(n + shifts).saturating_sub(1) + n % 2).map(|_| rng.random::<u8>() as u16).collect();
+            let (mut fast, mut oracle) = (vec![1u32; shifts], vec![2u32; shifts]);
+            lanes::correlate(&a, &b, &mut fast);
+            scalar::correlate(&a, &b, &mut oracle);
+            assert_eq!(fast, oracle, "random, {n} long, {shifts} shifts");
+            let full = vec![255u16; n + shifts];
+            lanes::correlate(&full[..n], &full, &mut fast);
+            assert!(fast.iter().all(|&v| v as u64 == 65025 * n as u64), "every product at its largest, {n}");
+        }
+    }
+}
+
+#[test]
 fn dot_u8_agrees_on_every_length_and_at_its_budget() {
     let mut rng = rand::rngs::StdRng::seed_from_u64(7);
     for n in (0..200).chain([DOT_U8_ROUNDS - 1, DOT_U8_ROUNDS, 3 * DOT_U8_ROUNDS + 17]) {
