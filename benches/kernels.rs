@@ -63,6 +63,32 @@ fn features(cr: &mut Criterion) {
     g.finish();
 }
 
+fn search(cr: &mut Criterion) {
+    // The featureless translation search's cross terms on Middlebury Art's level 2: a 24x24
+    // template against 23x23 shifts, a row of shifts at once against a dot product a shift.
+    let (t, f) = (image(24, 24, 1), image(46, 46, 1));
+    let (tw, fw): (Vec<u16>, Vec<u16>) = (t.iter().map(|&v| v as u16).collect(), f.iter().map(|&v| v as u16).collect());
+    let mut out = vec![0u32; 23];
+    let mut g = cr.benchmark_group("search 24x24 template, 23x23 shifts");
+    g.throughput(Throughput::Elements(23 * 23));
+    g.bench_function("lanes::correlate", |b| {
+        b.iter(|| (0..23).map(|dy| (0..24).map(|y| {
+            lanes::correlate(&tw[y * 24..][..24], &fw[(y + dy) * 46..][..46], &mut out);
+            out[0] as u64
+        }).sum::<u64>()).sum::<u64>())
+    });
+    g.bench_function("scalar::correlate", |b| {
+        b.iter(|| (0..23).map(|dy| (0..24).map(|y| {
+            scalar::correlate(&tw[y * 24..][..24], &fw[(y + dy) * 46..][..46], &mut out);
+            out[0] as u64
+        }).sum::<u64>()).sum::<u64>())
+    });
+    g.bench_function("lanes::dot_u8 a shift", |b| {
+        b.iter(|| (0..23 * 23).map(|s| (0..24).map(|y| lanes::dot_u8(&t[y * 24..][..24], &f[(y + s / 23) * 46 + s % 23..])).sum::<u64>()).sum::<u64>())
+    });
+    g.finish();
+}
+
 fn convert(cr: &mut Criterion) {
     // A 640x480 camera frame to RGB (the session) and to grey (registration).
     use painted_aperture::raster::format::{self, scalar as oracle};
@@ -84,5 +110,5 @@ fn convert(cr: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, pyramid, resize, features, convert);
+criterion_group!(benches, pyramid, resize, features, search, convert);
 criterion_main!(benches);
