@@ -1,6 +1,7 @@
 //! The speed-accuracy sweep: registration configurations (the presets, and each with one
 //! knob turned: detector density, RANSAC cap and threshold, model, class by the residual,
-//! gate, refinement levels and convergence, direct refinement off) run on every data set
+//! gate, refinement levels and convergence, direct refinement off, matching near a predicted
+//! shift) run on every data set
 //! ([`super::data`]), timed alike (host, single thread, median of the repeats) and scored by
 //! the one registration error. Across the sets each configuration gets the geometric means
 //! of its times and of its median errors (each set counts alike, whatever its scale); the
@@ -66,6 +67,9 @@ pub fn configs(quick: bool) -> Vec<Config> {
         vary(Preset::Balanced, "similarity", &fixed(ModelClass::Similarity));
         vary(Preset::Balanced, "homography", &fixed(ModelClass::Homography));
         vary(Preset::Accurate, "translation", &fixed(ModelClass::Translation));
+        // Matching near the coarse search's shift (2026-12-24: on for `fast` alone).
+        vary(Preset::Fast, "no-predict", &|s| Settings { predict: false, ..s });
+        vary(Preset::Balanced, "predict", &|s| Settings { predict: true, ..s });
     }
     out
 }

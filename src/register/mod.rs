@@ -1,7 +1,8 @@
 //! Registration of a session's frames on the focus region: the pipeline of `aperture register`.
 //!
 //! The reference is the detail image scaled to the frames' size. Its Harris/BRIEF features
-//! inside the focus region are matched into each frame (gated by the expected displacement),
+//! inside the focus region are matched into each frame (gated by the expected displacement;
+//! with `fast`, near the shift a correlation search on a coarse level finds first),
 //! RANSAC fits the model (or, with `auto`, each model, GRIC choosing the simplest the matches
 //! support), and direct alignment of the region's intensities refines the fit to sub-pixel
 //! accuracy. Where features are too few (a low-texture subject), a correlation search and
@@ -220,6 +221,10 @@ pub struct Settings {
     /// With `auto`: align every class directly after the fit and keep the one the
     /// photometric residual supports ([`photometric_score`]) instead of the features' GRIC.
     pub by_residual: bool,
+    /// Find the region's shift first by the translation search on a coarse level, then match
+    /// features only near it ([`predicted_shift`]), on corners detected near it: a fraction of
+    /// the gate's corners to find, describe and match.
+    pub predict: bool,
     /// The RNG seed.
     pub seed: u64,
 }
@@ -247,6 +252,7 @@ impl Settings {
             min_matches: 8,
             oriented: p == Preset::Accurate,
             by_residual: p == Preset::Accurate,
+            predict: p == Preset::Fast,
             seed,
         }
     }
@@ -502,31 +508,15 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, steered: 
     let origin = DVec2::new(cx0 as f64, cy0 as f64);
     let offset = DMat3::from_translation(origin);
     let to_crop = offset.inverse();
-    // Corners are kept only where a match can be: within the gate of the region, whose
-    // features lie at most a pixel and a half outside it. They are found on the cells of the
-    // crop's grid that meet that zone (the grid stays where it is, so each cell keeps its
-    // corners): the matches are the same, and the crop's outer ring cost a quarter of the
-    // descriptors and half the corner response on a small region.
-    let reach = gate + 2.0;
-    let (lo, hi) = (DVec2::new(x0 - reach, y0 - reach), DVec2::new(x1 + reach, y1 + reach));
-    let zone = [lo.x - origin.x, lo.y - origin.y, hi.x - origin.x, hi.y - origin.y];
-    let corners: Vec<(DVec2, i32)> = features::detect_near(&crop, [0, 0, crop.width(), crop.height()], Some(zone), &reference.detector)
-        .into_iter()
-        .filter(|(p, _)| (*p + origin).cmpge(lo).all() && (*p + origin).cmple(hi).all())
-        .collect();
-    let mut frame_features = describe_all(&crop, &corners, steered);
-    // Levels: refinement starts at `refine_from`; the featureless search's (2 at most) are
-    // added where it runs.
+    // Levels: refinement starts at `refine_from`; the searches' are added where they run.
     let mut pyramid = Pyramid::new(crop, settings.refine_from + 1);
-    for f in &mut frame_features {
-        f.pos += origin;
-    }
-    let reference_features = reference.features(steered);
-    let matches = features::match_features(reference_features, &frame_features, &Matcher::default().gate(gate));
-    let src: Vec<DVec2> = matches.iter().map(|m| frame_features[m.frame].pos).collect();
-    let dst: Vec<DVec2> = matches.iter().map(|m| reference_features[m.reference].pos).collect();
-
-    let feature_fit = if matches.len() >= settings.min_matches {
+    // Features are matched near the shift the coarse search predicts ([`Settings::predict`]),
+    // else over the whole gate.
+    let predicted = settings.predict.then(|| predicted_shift(reference, &mut pyramid, to_crop, gate)).flatten();
+    let (expected, within) = predicted.as_ref().map_or((DVec2::ZERO, gate), |p| (p.shift, p.within));
+    let (src, dst) = matched(reference, pyramid.level(0), origin, expected, within, steered);
+    let matches = src.len();
+    let feature_fit = if matches >= settings.min_matches {
         match settings.model {
             // The noise level that makes the inlier threshold the 95% bound of the transfer
             // error (t^2 = 5.99 sigma^2 for two degrees of freedom; Hartley & Zisserman 4.7).
@@ -538,7 +528,7 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, steered: 
         }
         .map_err(|e| e.to_string())
     } else {
-        Err(format!("{} feature matches, {} needed", matches.len(), settings.min_matches))
+        Err(format!("{matches} feature matches, {} needed", settings.min_matches))
     };
 
     // The feature fit's inliers (frame, reference): the features' say on a class the
@@ -574,11 +564,11 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, steered: 
                 align::align(&reference.target, &pyramid, class, init, 0, &settings.direct.iterations(1)).ok().map(|s| s.start_residual)
             });
             if let Some(r) = left.filter(|&r| r > MAX_RESIDUAL) {
-                return Err(Failure { kind: FailureKind::NotAligned, detail: format!("the {} fit on {inliers} of {} matches leaves a residual of {r:.2} over the region (at most {MAX_RESIDUAL})", class.name(), matches.len()) });
+                return Err(Failure { kind: FailureKind::NotAligned, detail: format!("the {} fit on {inliers} of {} matches leaves a residual of {r:.2} over the region (at most {MAX_RESIDUAL})", class.name(), matches) });
             }
             match refined {
-                Some((_, m)) => Registered { to_ref: m, class, method: Method::FeaturesDirect, matches: matches.len(), inliers, rms, scores, by_residual: Vec::new() },
-                None => Registered { to_ref: est.transform.m, class, method: Method::Features, matches: matches.len(), inliers, rms, scores, by_residual: Vec::new() },
+                Some((_, m)) => Registered { to_ref: m, class, method: Method::FeaturesDirect, matches, inliers, rms, scores, by_residual: Vec::new() },
+                None => Registered { to_ref: est.transform.m, class, method: Method::Features, matches, inliers, rms, scores, by_residual: Vec::new() },
             }
         }
         Err(why) => {
@@ -587,32 +577,40 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, steered: 
                 ModelChoice::Auto => ModelClass::Translation,
                 ModelChoice::Fixed(c) => c,
             };
-            // Search on the coarsest level (at most 2) where the region still spans 12 pixels.
-            let side = (x1 - x0).min(y1 - y0);
-            let level = (0..=2).rev().find(|&l| side / (1u32 << l) as f64 >= 12.0).unwrap_or(0);
-            let radius = (gate / (1u32 << level) as f64).ceil() as i32 + 1;
-            pyramid.extend_to(level + 1);
-            let (start, ncc, runner_up) = align::search_translation(reference.target.pyramid(), &pyramid, reference.target.region(), to_crop, level, radius);
-            if ncc < 0.5 || ncc - runner_up < 0.05 {
-                // The region's own intensity steps say whether it has texture at all; a good but not
-                // unique peak is a repeating pattern; otherwise the frame does not show it
-                // (however many chance feature matches there were).
-                let kind = if reference.texture < PLAIN_REGION {
-                    FailureKind::LittleTexture
-                } else if ncc >= 0.5 {
-                    FailureKind::Repeats
-                } else {
-                    FailureKind::NoMatch
-                };
-                let detail = format!("mean step {:.1} grey levels in the region, {why}; direct search found no unique match (best correlation {ncc:.2}, runner-up {runner_up:.2})", reference.texture);
-                return Err(Failure { kind, detail });
-            }
+            // The prediction's search, where there was one (the features near it gave no fit:
+            // a low-texture region), else a search on the coarsest level (at most 2) where
+            // the region still spans 12 pixels.
+            let (start, level) = match predicted {
+                Some(p) => (p.start, p.level),
+                None => {
+                    let side = (x1 - x0).min(y1 - y0);
+                    let level = (0..=2).rev().find(|&l| side / (1u32 << l) as f64 >= 12.0).unwrap_or(0);
+                    let radius = (gate / (1u32 << level) as f64).ceil() as i32 + 1;
+                    pyramid.extend_to(level + 1);
+                    let (start, ncc, runner_up) = align::search_translation(reference.target.pyramid(), &pyramid, reference.target.region(), to_crop, level, radius);
+                    if ncc < 0.5 || ncc - runner_up < 0.05 {
+                        // The region's own intensity steps say whether it has texture at all; a
+                        // good but not unique peak is a repeating pattern; otherwise the frame
+                        // does not show it (however many chance feature matches there were).
+                        let kind = if reference.texture < PLAIN_REGION {
+                            FailureKind::LittleTexture
+                        } else if ncc >= 0.5 {
+                            FailureKind::Repeats
+                        } else {
+                            FailureKind::NoMatch
+                        };
+                        let detail = format!("mean step {:.1} grey levels in the region, {why}; direct search found no unique match (best correlation {ncc:.2}, runner-up {runner_up:.2})", reference.texture);
+                        return Err(Failure { kind, detail });
+                    }
+                    (start, level)
+                }
+            };
             let not_aligned = |detail| Failure { kind: FailureKind::NotAligned, detail };
             let a = align::align(&reference.target, &pyramid, class, start, level, &settings.direct).map_err(|e| not_aligned(format!("{why}; {e}")))?;
             if a.residual > MAX_RESIDUAL {
                 return Err(not_aligned(format!("{why}; direct alignment left a residual of {:.2}", a.residual)));
             }
-            Registered { to_ref: (offset * a.warp).inverse(), class, method: Method::Direct, matches: matches.len(), inliers: 0, rms: None, scores: Vec::new(), by_residual: Vec::new() }
+            Registered { to_ref: (offset * a.warp).inverse(), class, method: Method::Direct, matches, inliers: 0, rms: None, scores: Vec::new(), by_residual: Vec::new() }
         }
     };
     if settings.by_residual && settings.model == ModelChoice::Auto {
@@ -641,6 +639,76 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, steered: 
     }
     Ok(registered)
 }
+
+/// The reference features' matches in a frame, within `gate` pixels of the displacement
+/// `expected` (frame pixels less reference pixels): (frame, reference) positions. Corners
+/// are kept only where a match can be: within the gate of the region moved by `expected`
+/// (its features lie at most a pixel and a half outside it). They are found on the cells of
+/// the crop's grid that meet that zone (the grid stays where it is, so each cell keeps its
+/// corners): the matches are the same, and the crop's outer ring cost a quarter of the
+/// descriptors and half the corner response on a small region. `crop` is the frame's crop at
+/// `origin`.
+fn matched(reference: &Reference, crop: &Gray, origin: DVec2, expected: DVec2, gate: f64, steered: bool) -> (Vec<DVec2>, Vec<DVec2>) {
+    let [x0, y0, x1, y1] = reference.target.region();
+    let reach = gate + 2.0;
+    let (lo, hi) = (DVec2::new(x0 - reach, y0 - reach) + expected, DVec2::new(x1 + reach, y1 + reach) + expected);
+    let zone = [lo.x - origin.x, lo.y - origin.y, hi.x - origin.x, hi.y - origin.y];
+    let corners: Vec<(DVec2, i32)> = features::detect_near(crop, [0, 0, crop.width(), crop.height()], Some(zone), &reference.detector)
+        .into_iter()
+        .filter(|(p, _)| (*p + origin).cmpge(lo).all() && (*p + origin).cmple(hi).all())
+        .collect();
+    let mut frame_features = describe_all(crop, &corners, steered);
+    // Frame pixels, less the expected displacement while they are matched.
+    for f in &mut frame_features {
+        f.pos += origin - expected;
+    }
+    let reference_features = reference.features(steered);
+    features::match_features(reference_features, &frame_features, &Matcher::default().gate(gate))
+        .iter()
+        .map(|m| (frame_features[m.frame].pos + expected, reference_features[m.reference].pos))
+        .unzip()
+}
+
+/// The region's displacement in the frame (frame pixels less reference pixels, at its
+/// centre) by the translation search over the whole `gate` (pixels) on the coarsest level,
+/// 1 to 4, where the region spans 8 pixels, and how far from it a match may be: the search's
+/// step there (it finds whole pixels of its level), plus [`PREDICTED_SLACK`] for the map's
+/// departure from a shift across the region and the corners' own error. `None` where the
+/// search's answer is not clearly one place, or the region too small for a coarse level
+/// (matching then takes the whole gate). `pyramid` is the frame's crop, `to_crop` reference
+/// pixels to it. (Refining the shift on the finer levels before matching made nothing
+/// faster: the search's cost is the level's, and the corners' zone shrank little more.)
+fn predicted_shift(reference: &Reference, pyramid: &mut Pyramid<1>, to_crop: DMat3, gate: f64) -> Option<Predicted> {
+    let region = reference.target.region();
+    let [x0, y0, x1, y1] = region;
+    let side = (x1 - x0).min(y1 - y0);
+    let level = (1..reference.target.pyramid().len()).rev().find(|&l| side / (1u32 << l) as f64 >= 8.0)?;
+    let step = (1u32 << level) as f64;
+    let radius = (gate / step).ceil() as i32 + 1;
+    pyramid.extend_to(level + 1);
+    let (start, ncc, runner_up) = align::search_translation(reference.target.pyramid(), pyramid, region, to_crop, level, radius);
+    let centre = DVec2::new((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+    let seen = start * centre.extend(1.0);
+    let shift = seen.truncate() / seen.z - to_crop.z_axis.truncate() - centre;
+    (ncc >= 0.5 && ncc - runner_up >= 0.05).then_some(Predicted { shift, within: step + PREDICTED_SLACK, start, level })
+}
+
+/// [`predicted_shift`]'s answer.
+struct Predicted {
+    /// The region's displacement, frame pixels less reference pixels.
+    shift: DVec2,
+    /// How far from it a match may be, pixels.
+    within: f64,
+    /// The search's warp (reference pixels to the crop's) and its level: where direct
+    /// alignment starts when the features give no fit.
+    start: DMat3,
+    level: usize,
+}
+
+/// Pixels a match may be off the predicted displacement beyond the search's step: a region's
+/// map is a shift only near its centre (Middlebury's slanted regions, a turned frame), and a
+/// corner is good to about a pixel.
+const PREDICTED_SLACK: f64 = 4.0;
 
 /// The photometric evidence for a class: `m ln(r^2) + k ln(m)`, `r` the direct alignment's
 /// normalised residual over the region, `m` the independent samples in it and `k` the

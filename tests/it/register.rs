@@ -104,6 +104,25 @@ fn fast_takes_a_second_look_at_frames_that_moved_past_its_gate() {
     assert!(worst <= 3.0, "fast against balanced: {e:?}");
 }
 
+#[test]
+fn fast_matches_features_near_the_shift_a_coarse_search_predicts() {
+    // Middlebury Art's region moves 48 px between the views, past `fast`'s 8% gate (37 px):
+    // matched over the gate, its few matches are chance ones and the frame falls to direct
+    // alignment alone; matched near the shift the coarse search finds (over the same gate,
+    // on a level 16 times coarser), the features fit it.
+    let p = |n: &str| data(&format!("middlebury/Art/{n}.png"));
+    let (session, _dir) = pair(&p("view1"), &p("view5"));
+    let focus = Region { x: 112, y: 64, w: 96, h: 96 };
+    let fast = Settings::preset(Preset::Fast, ModelChoice::Auto, 1);
+    let run = |s: &Settings| register(&session, focus, s, |_, _| {}).unwrap().frames.remove(0);
+    let (near, whole) = (run(&fast), run(&Settings { predict: false, ..fast }));
+    let shift = |f: &painted_aperture::register::FrameReport| f.matrix.map(|m| glam::DVec2::new(m[2], m[5])).unwrap_or_else(|| panic!("{:?}", f.error));
+    eprintln!("Art: near the prediction {:?} {} matches {:?}; over the gate {:?} {} matches {:?}", near.method, near.matches, shift(&near), whole.method, whole.matches, shift(&whole));
+    assert_eq!(near.method, Some(painted_aperture::register::Method::FeaturesDirect));
+    assert_eq!(whole.method, Some(painted_aperture::register::Method::Direct));
+    assert!((shift(&near) - shift(&whole)).length() <= 0.5 && shift(&near).x > 40.0, "{:?} against {:?}", shift(&near), shift(&whole));
+}
+
 /// A one-frame session: `detail` and `frame` as they are.
 fn pair(detail: &std::path::Path, frame: &std::path::Path) -> (Session, tempfile::TempDir) {
     use painted_aperture::raster::io::load_rgb;
