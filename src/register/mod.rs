@@ -657,10 +657,20 @@ fn matched(reference: &Reference, crop: &Gray, origin: DVec2, expected: DVec2, g
         .into_iter()
         .filter(|(p, _)| (*p + origin).cmpge(lo).all() && (*p + origin).cmple(hi).all())
         .collect();
-    let mut frame_features = describe_all(crop, &corners, steered);
+    // Described on the part of the crop their patches cover (the box sums over all of it
+    // were a tenth of a `fast` frame); the box filter's own border stays outside it, so the
+    // descriptors are the same.
+    let m = (PATCH_RADIUS + 4) as f64;
+    let [sx0, sy0] = [(zone[0] - m).max(0.0), (zone[1] - m).max(0.0)].map(|v| v.floor() as usize);
+    let [sx1, sy1] = [(zone[2] + m + 1.0).min(crop.width() as f64), (zone[3] + m + 1.0).min(crop.height() as f64)].map(|v| v.max(0.0).ceil() as usize);
+    let (sx0, sy0) = (sx0.min(sx1), sy0.min(sy1));
+    let part = crop.crop(sx0, sy0, sx1, sy1);
+    let at = DVec2::new(sx0 as f64, sy0 as f64);
+    let near: Vec<(DVec2, i32)> = corners.iter().map(|&(p, v)| (p - at, v)).collect();
+    let mut frame_features = describe_all(&part, &near, steered);
     // Frame pixels, less the expected displacement while they are matched.
     for f in &mut frame_features {
-        f.pos += origin - expected;
+        f.pos += at + origin - expected;
     }
     let reference_features = reference.features(steered);
     features::match_features(reference_features, &frame_features, &Matcher::default().gate(gate))
