@@ -3,13 +3,14 @@
 use glam::{DMat3, DVec2, DVec3};
 
 use super::level_matrix;
-use crate::kernels::{correlate, dot_u8};
+use crate::kernels::{correlate, dot_u8, DOT_U8_ROUNDS};
 use crate::raster::{Gray, Pyramid};
 
 /// Exhaustive search for the shift of `region` (reference level-0 pixels, `[x0, y0, x1, y1]`)
 /// that best matches the frame, on pyramid level `level`, over +-`radius` pixels of that level
 /// around `init`'s shift, by normalised cross-correlation. The start for [`super::align`] when no
-/// feature fit is there to give one: Lucas-Kanade only converges from within about a pixel of
+/// feature fit is there to give one (and, on a coarse level, the shift `fast` matches its
+/// features near): Lucas-Kanade only converges from within about a pixel of
 /// the answer at its coarsest level, and a low-texture region's coarse levels carry little.
 /// Returns `init` with its translation replaced (level-0 pixels), the best correlation, and
 /// the runner-up: a runner-up close to the best means the region's texture repeats or is too
@@ -82,7 +83,8 @@ impl<'a> Grid<'a> {
             let oy = self.start.1 + dy;
             let (ya, yb) = ((y0 as i64).max(-oy), (y1 as i64).min(h - 1 - oy));
             // Rows that keep under half the template are -inf whatever the columns.
-            let batch = total > 0 && whole.0 <= whole.1 && ya <= yb && ((yb - ya + 1) as usize * (x1 - x0 + 1)) as f64 >= total as f64 * 0.5;
+            // (A row past `correlate`'s u32 budget, 65536 pixels, takes the dot products.)
+            let batch = total > 0 && whole.0 <= whole.1 && ya <= yb && x1 - x0 < DOT_U8_ROUNDS && ((yb - ya + 1) as usize * (x1 - x0 + 1)) as f64 >= total as f64 * 0.5;
             if batch {
                 let k = (whole.1 - whole.0 + 1) as usize;
                 cross[..k].fill(0);

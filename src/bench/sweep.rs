@@ -27,8 +27,8 @@ pub struct Config {
     pub settings: Settings,
 }
 
-/// The configurations of a sweep: with `quick`, the presets and 17 variations (20 in all);
-/// else 28 in all.
+/// The configurations of a sweep: with `quick`, the presets and 18 variations (21 in all);
+/// else 31 in all.
 pub fn configs(quick: bool) -> Vec<Config> {
     let base = |p| Settings::preset(p, ModelChoice::Auto, 1);
     let mut out: Vec<Config> = [Preset::Fast, Preset::Balanced, Preset::Accurate].into_iter().map(|p| Config { name: super::name(p).into(), settings: base(p) }).collect();

@@ -288,7 +288,8 @@ pub struct FrameReport {
     pub matrix: Option<[f64; 9]>,
     /// How it was registered.
     pub method: Option<Method>,
-    /// Feature matches found.
+    /// Feature matches found (with [`Settings::predict`], near the predicted shift where there
+    /// was one).
     pub matches: usize,
     /// RANSAC inliers among them.
     pub inliers: usize,
@@ -494,7 +495,8 @@ pub fn register_frame(reference: &Reference, frame: &Gray, settings: &Settings, 
 }
 
 /// One look at a frame: its features (descriptors `steered` or not) matched within the
-/// settings' gate and fitted, else the featureless search.
+/// settings' gate (or near the predicted shift, [`Settings::predict`]) and fitted, else
+/// direct alignment from the translation search.
 fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, steered: bool, rng: &mut ChaCha8Rng) -> Result<Registered, Failure> {
     let gate = settings.gate * frame.width() as f64;
     let [x0, y0, x1, y1] = reference.target.region();
@@ -577,18 +579,20 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, steered: 
                 ModelChoice::Auto => ModelClass::Translation,
                 ModelChoice::Fixed(c) => c,
             };
-            // The prediction's search, where there was one (the features near it gave no fit:
-            // a low-texture region), else a search on the coarsest level (at most 2) where
-            // the region still spans 12 pixels.
-            let (start, level) = match predicted {
-                Some(p) => (p.start, p.level),
+            let aligned = |pyramid: &Pyramid<1>, start: DMat3, level: usize| align::align(&reference.target, pyramid, class, start, level, &settings.direct);
+            // From the prediction's search where there was one (the features near it gave no
+            // fit: a low-texture region); where that does not align, as without one.
+            let from_prediction = predicted.and_then(|p| aligned(&pyramid, p.start, p.level).ok()).filter(|a| a.residual <= MAX_RESIDUAL);
+            let a = match from_prediction {
+                Some(a) => a,
                 None => {
-                    let side = (x1 - x0).min(y1 - y0);
-                    let level = (0..=2).rev().find(|&l| side / (1u32 << l) as f64 >= 12.0).unwrap_or(0);
+                    // Search on the coarsest level (at most 2) where the region still spans 12
+                    // pixels.
+                    let level = coarsest_level((x1 - x0).min(y1 - y0), 12.0, 2).unwrap_or(0);
                     let radius = (gate / (1u32 << level) as f64).ceil() as i32 + 1;
                     pyramid.extend_to(level + 1);
                     let (start, ncc, runner_up) = align::search_translation(reference.target.pyramid(), &pyramid, reference.target.region(), to_crop, level, radius);
-                    if ncc < 0.5 || ncc - runner_up < 0.05 {
+                    if !clear_peak(ncc, runner_up) {
                         // The region's own intensity steps say whether it has texture at all; a
                         // good but not unique peak is a repeating pattern; otherwise the frame
                         // does not show it (however many chance feature matches there were).
@@ -602,14 +606,14 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, steered: 
                         let detail = format!("mean step {:.1} grey levels in the region, {why}; direct search found no unique match (best correlation {ncc:.2}, runner-up {runner_up:.2})", reference.texture);
                         return Err(Failure { kind, detail });
                     }
-                    (start, level)
+                    let not_aligned = |detail| Failure { kind: FailureKind::NotAligned, detail };
+                    let a = aligned(&pyramid, start, level).map_err(|e| not_aligned(format!("{why}; {e}")))?;
+                    if a.residual > MAX_RESIDUAL {
+                        return Err(not_aligned(format!("{why}; direct alignment left a residual of {:.2}", a.residual)));
+                    }
+                    a
                 }
             };
-            let not_aligned = |detail| Failure { kind: FailureKind::NotAligned, detail };
-            let a = align::align(&reference.target, &pyramid, class, start, level, &settings.direct).map_err(|e| not_aligned(format!("{why}; {e}")))?;
-            if a.residual > MAX_RESIDUAL {
-                return Err(not_aligned(format!("{why}; direct alignment left a residual of {:.2}", a.residual)));
-            }
             Registered { to_ref: (offset * a.warp).inverse(), class, method: Method::Direct, matches, inliers: 0, rms: None, scores: Vec::new(), by_residual: Vec::new() }
         }
     };
@@ -680,8 +684,9 @@ fn matched(reference: &Reference, crop: &Gray, origin: DVec2, expected: DVec2, g
 }
 
 /// The region's displacement in the frame (frame pixels less reference pixels, at its
-/// centre) by the translation search over the whole `gate` (pixels) on the coarsest level,
-/// 1 to 4, where the region spans 8 pixels, and how far from it a match may be: the search's
+/// centre) by the translation search over the whole `gate` (pixels; like the featureless
+/// search, it looks one step of its level past it) on the coarsest level, 1 to 4, where the
+/// region spans 8 pixels, and how far from it a match may be: the search's
 /// step there (it finds whole pixels of its level), plus [`PREDICTED_SLACK`] for the map's
 /// departure from a shift across the region and the corners' own error. `None` where the
 /// search's answer is not clearly one place, or the region too small for a coarse level
@@ -691,8 +696,7 @@ fn matched(reference: &Reference, crop: &Gray, origin: DVec2, expected: DVec2, g
 fn predicted_shift(reference: &Reference, pyramid: &mut Pyramid<1>, to_crop: DMat3, gate: f64) -> Option<Predicted> {
     let region = reference.target.region();
     let [x0, y0, x1, y1] = region;
-    let side = (x1 - x0).min(y1 - y0);
-    let level = (1..reference.target.pyramid().len()).rev().find(|&l| side / (1u32 << l) as f64 >= 8.0)?;
+    let level = coarsest_level((x1 - x0).min(y1 - y0), 8.0, reference.target.pyramid().len() - 1).filter(|&l| l >= 1)?;
     let step = (1u32 << level) as f64;
     let radius = (gate / step).ceil() as i32 + 1;
     pyramid.extend_to(level + 1);
@@ -700,7 +704,19 @@ fn predicted_shift(reference: &Reference, pyramid: &mut Pyramid<1>, to_crop: DMa
     let centre = DVec2::new((x0 + x1) / 2.0, (y0 + y1) / 2.0);
     let seen = start * centre.extend(1.0);
     let shift = seen.truncate() / seen.z - to_crop.z_axis.truncate() - centre;
-    (ncc >= 0.5 && ncc - runner_up >= 0.05).then_some(Predicted { shift, within: step + PREDICTED_SLACK, start, level })
+    clear_peak(ncc, runner_up).then_some(Predicted { shift, within: step + PREDICTED_SLACK, start, level })
+}
+
+/// The coarsest pyramid level, at most `most`, on which a region of `side` pixels (level 0)
+/// still spans `least` pixels.
+fn coarsest_level(side: f64, least: f64, most: usize) -> Option<usize> {
+    (0..=most).rev().find(|&l| side / (1u32 << l) as f64 >= least)
+}
+
+/// A translation search's answer is one place: a good correlation, clearly over the
+/// runner-up ([`align::search_translation`]).
+fn clear_peak(ncc: f64, runner_up: f64) -> bool {
+    ncc >= 0.5 && ncc - runner_up >= 0.05
 }
 
 /// [`predicted_shift`]'s answer.

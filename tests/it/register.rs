@@ -88,7 +88,8 @@ fn accurate_fits_a_slant_the_features_miss_and_keeps_a_shift_where_there_is_none
 #[test]
 fn fast_takes_a_second_look_at_frames_that_moved_past_its_gate() {
     // The handheld video of ../shared/data: the book moves past `fast`'s 8% gate in 9 of the
-    // 62 frames (17, 18, 40-42, 54-57), which its 15% second try registers. Against
+    // 62 frames (17, 18, 40-42, 54-57), which its 15% second try registers (or, a few pixels
+    // past it, the predicted shift's search, which looks a step of its level beyond). Against
     // `balanced` (whose gate is 15%), fast's maps move the region's corners 0.9 px at the
     // median, 2.3 px at worst: a handheld phone video's spread, not a wrong match (which
     // would be tens of pixels).
@@ -108,8 +109,9 @@ fn fast_takes_a_second_look_at_frames_that_moved_past_its_gate() {
 fn fast_matches_features_near_the_shift_a_coarse_search_predicts() {
     // Middlebury Art's region moves 48 px between the views, past `fast`'s 8% gate (37 px):
     // matched over the gate, its few matches are chance ones and the frame falls to direct
-    // alignment alone; matched near the shift the coarse search finds (over the same gate,
-    // on a level 16 times coarser), the features fit it.
+    // alignment alone (its search, a step past the gate, finds the shift); matched near the
+    // shift the coarse search finds (over the same gate and a step of its level, 16 times
+    // coarser), the features fit it.
     let p = |n: &str| data(&format!("middlebury/Art/{n}.png"));
     let (session, _dir) = pair(&p("view1"), &p("view5"));
     let focus = Region { x: 112, y: 64, w: 96, h: 96 };
