@@ -78,19 +78,19 @@ impl<'a> Grid<'a> {
         // ([`correlate`]) instead of a dot product a row and shift.
         let whole = ((-(x0 as i64) - self.start.0).max(-r), (w - 1 - x1 as i64 - self.start.0).min(r));
         let (mut cross, mut row) = (vec![0u64; side], vec![0u32; side]);
+        let len = (x1 + 1).saturating_sub(x0);
         let mut scores = Vec::with_capacity(side * side);
         for dy in -r..=r {
             let oy = self.start.1 + dy;
             let (ya, yb) = ((y0 as i64).max(-oy), (y1 as i64).min(h - 1 - oy));
             // Rows that keep under half the template are -inf whatever the columns.
             // (A row past `correlate`'s u32 budget, 65536 pixels, takes the dot products.)
-            let batch = total > 0 && whole.0 <= whole.1 && ya <= yb && x1 - x0 < DOT_U8_ROUNDS && ((yb - ya + 1) as usize * (x1 - x0 + 1)) as f64 >= total as f64 * 0.5;
+            let batch = total > 0 && whole.0 <= whole.1 && ya <= yb && len <= DOT_U8_ROUNDS && ((yb - ya + 1) as usize * len) as f64 >= total as f64 * 0.5;
             if batch {
                 let k = (whole.1 - whole.0 + 1) as usize;
                 cross[..k].fill(0);
                 let u = (x0 as i64 + self.start.0 + whole.0) as usize;
                 for y in ya as usize..=yb as usize {
-                    let len = x1 - x0 + 1;
                     correlate(ts.row(x0, y, len), is.row(u, (y as i64 + oy) as usize, len + k - 1), &mut row[..k]);
                     cross[..k].iter_mut().zip(&row[..k]).for_each(|(c, &v)| *c += v as u64);
                 }

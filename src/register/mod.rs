@@ -589,9 +589,7 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, steered: 
                     // Search on the coarsest level (at most 2) where the region still spans 12
                     // pixels.
                     let level = coarsest_level((x1 - x0).min(y1 - y0), 12.0, 2).unwrap_or(0);
-                    let radius = (gate / (1u32 << level) as f64).ceil() as i32 + 1;
-                    pyramid.extend_to(level + 1);
-                    let (start, ncc, runner_up) = align::search_translation(reference.target.pyramid(), &pyramid, reference.target.region(), to_crop, level, radius);
+                    let (start, ncc, runner_up) = search(reference, &mut pyramid, to_crop, gate, level);
                     if !clear_peak(ncc, runner_up) {
                         // The region's own intensity steps say whether it has texture at all; a
                         // good but not unique peak is a repeating pattern; otherwise the frame
@@ -694,17 +692,24 @@ fn matched(reference: &Reference, crop: &Gray, origin: DVec2, expected: DVec2, g
 /// pixels to it. (Refining the shift on the finer levels before matching made nothing
 /// faster: the search's cost is the level's, and the corners' zone shrank little more.)
 fn predicted_shift(reference: &Reference, pyramid: &mut Pyramid<1>, to_crop: DMat3, gate: f64) -> Option<Predicted> {
-    let region = reference.target.region();
-    let [x0, y0, x1, y1] = region;
+    let [x0, y0, x1, y1] = reference.target.region();
     let level = coarsest_level((x1 - x0).min(y1 - y0), 8.0, reference.target.pyramid().len() - 1).filter(|&l| l >= 1)?;
+    let (start, ncc, runner_up) = search(reference, pyramid, to_crop, gate, level);
     let step = (1u32 << level) as f64;
-    let radius = (gate / step).ceil() as i32 + 1;
-    pyramid.extend_to(level + 1);
-    let (start, ncc, runner_up) = align::search_translation(reference.target.pyramid(), pyramid, region, to_crop, level, radius);
     let centre = DVec2::new((x0 + x1) / 2.0, (y0 + y1) / 2.0);
     let seen = start * centre.extend(1.0);
     let shift = seen.truncate() / seen.z - to_crop.z_axis.truncate() - centre;
     clear_peak(ncc, runner_up).then_some(Predicted { shift, within: step + PREDICTED_SLACK, start, level })
+}
+
+/// The translation search ([`align::search_translation`]) for the region in the frame's crop
+/// (`pyramid`, built up to `level` here; `to_crop` reference pixels to it) on `level`, over
+/// the whole `gate` (pixels) and one step of the level past it: the warp with the best shift,
+/// its correlation and the runner-up.
+fn search(reference: &Reference, pyramid: &mut Pyramid<1>, to_crop: DMat3, gate: f64, level: usize) -> (DMat3, f64, f64) {
+    let radius = (gate / (1u32 << level) as f64).ceil() as i32 + 1;
+    pyramid.extend_to(level + 1);
+    align::search_translation(reference.target.pyramid(), pyramid, reference.target.region(), to_crop, level, radius)
 }
 
 /// The coarsest pyramid level, at most `most`, on which a region of `side` pixels (level 0)
