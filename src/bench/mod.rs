@@ -18,7 +18,7 @@ use glam::DMat3;
 use serde::Serialize;
 
 use crate::geometry::{corner_error, ModelClass, Transform};
-use crate::register::{register_frame, scaling, settle, FrameReport, ModelChoice, Preset, Reference, Region, Settings};
+use crate::register::{scaling, ModelChoice, Preset, Reference, Region, Registration, Settings};
 use crate::raster::{resize, Filter, Gray, Rgb};
 use crate::session::{FrameEntry, Mode, Session, SessionError, SessionWriter};
 use crate::synthetic::Scene;
@@ -130,8 +130,11 @@ pub(crate) fn timed(runs: &[(&Reference, &Settings)], frames: &[Gray], repeat: u
         for (k, &(reference, settings)) in runs.iter().enumerate() {
             each(k);
             let t0 = Instant::now();
-            let mut reports: Vec<FrameReport> = frames.iter().enumerate().map(|(i, f)| register_frame(reference, f, settings, i).unwrap_or_else(FrameReport::failed)).collect();
-            let Ok(()) = settle(&mut reports, settings, |i, fixed| Ok::<_, std::convert::Infallible>(register_frame(reference, &frames[i], fixed, i).unwrap_or_else(FrameReport::failed)));
+            let mut registration = Registration::new(reference, settings);
+            for f in frames {
+                registration.add(f, "");
+            }
+            let Ok(reports) = registration.finish(|i| Ok::<_, std::convert::Infallible>(frames[i].clone()));
             found[k] = reports.into_iter().map(|r| r.matrix).collect();
             times[k].push(t0.elapsed().as_secs_f64() * 1e3 / frames.len().max(1) as f64);
         }

@@ -32,7 +32,7 @@ use crate::fsio::FsError;
 use crate::compose::{self, Matte, MatteKind};
 use crate::kernels::WARP_WEIGHT_TOTAL;
 use crate::raster::{resize, Filter, Gray, RasterError, Rgb};
-use crate::register::{self, FrameReport, Reference, Region, RegisterError, Settings, Size};
+use crate::register::{self, FrameReport, Reference, Region, RegisterError, Registration, Settings, Size};
 use crate::session::{Session, SessionError};
 
 /// Everything a render is asked for.
@@ -326,17 +326,15 @@ pub fn register_planes<'a>(session: &'a dyn Frames, settings: &'a RenderSettings
     };
     let loaded = started.elapsed();
     let t = Instant::now();
-    let mut reports: Vec<Vec<FrameReport>> = vec![Vec::with_capacity(session.len()); regions.len()];
+    let mut registrations: Vec<Registration> = references.iter().map(|r| Registration::new(r, &settings.register)).collect();
     for i in 0..session.len() {
         let gray = session.frame(i)?.to_gray();
-        for (p, reference) in references.iter().enumerate() {
-            reports[p].push(register::frame_report(reference, &gray, &settings.register, session.name(i), i));
+        for registration in &mut registrations {
+            registration.add(&gray, session.name(i));
         }
         progress("register", i + 1, session.len());
     }
-    for (reference, reports) in references.iter().zip(&mut reports) {
-        register::settle(reports, &settings.register, |i, fixed| session.frame(i).map(|f| register::frame_report(reference, &f.to_gray(), fixed, session.name(i), i)))?;
-    }
+    let reports = registrations.into_iter().map(|r| r.finish(|i| session.frame(i).map(|f| f.to_gray()))).collect::<Result<Vec<_>, _>>()?;
     Ok(Registered { session, settings, regions, detail, reference, reference_gray, reports, started, loaded, registered: t.elapsed() })
 }
 

@@ -52,27 +52,36 @@ fn synthetic_planes_to_a_tenth_of_a_pixel() {
     }
 }
 
+/// A low-texture plane slanted in X and Y, seen from camera offsets on `rings`: the exact map
+/// is affine, a shift is off by up to a pixel across the region.
+fn slant(rings: &[(f64, usize)]) -> (Synthetic, Region) {
+    let scene = Scene::surface(5, (480, 360), 2, rings, Surface { depth: 4.0, slope: [0.5, 0.3], bend: 0.0 });
+    (Synthetic::new(scene), Region { x: 150, y: 110, w: 180, h: 140 })
+}
+
+/// Over a grid of the slant's focus region, per frame, where its map puts each point's true
+/// correspondence less the point (detail pixels).
+fn slant_offsets(s: &Synthetic, report: &Report) -> Vec<Vec<glam::DVec2>> {
+    let pts: Vec<(f64, f64)> = (0..10).flat_map(|j| (0..10).map(move |i| (151.5 + 18.0 * i as f64, 111.5 + 14.0 * j as f64))).collect();
+    report.frames.iter().enumerate().map(|(i, f)| {
+        let m = Transform::from_row_major(ModelClass::Homography, f.matrix.unwrap_or_else(|| panic!("frame {i}: {:?}", f.error)));
+        pts.iter().map(|&(x, y)| m.apply(glam::DVec2::from_array(s.scene.frame_point(i, x, y))).unwrap() - glam::DVec2::new(x, y)).collect()
+    }).collect()
+}
+
+/// Each frame's mean distance between where its map and where the truth put the points.
+fn slant_errors(s: &Synthetic, report: &Report) -> Vec<f64> {
+    slant_offsets(s, report).iter().map(|o| o.iter().map(|d| d.length()).sum::<f64>() / o.len() as f64).collect()
+}
+
 #[test]
 fn accurate_fits_a_slant_the_features_miss_and_keeps_a_shift_where_there_is_none() {
-    // A low-texture plane slanted in X and Y: the exact map is affine, a shift is off by up to
-    // a pixel across the region. The features' GRIC cannot see that at their noise level; the
-    // photometric residual can.
-    let scene = Scene::surface(5, (480, 360), 2, &[(0.06, 6)], Surface { depth: 4.0, slope: [0.5, 0.3], bend: 0.0 });
-    let s = Synthetic::new(scene);
-    let focus = Region { x: 150, y: 110, w: 180, h: 140 };
-    let truth_error = |report: &Report| -> Vec<f64> {
-        let pts: Vec<(f64, f64)> = (0..10).flat_map(|j| (0..10).map(move |i| (151.5 + 18.0 * i as f64, 111.5 + 14.0 * j as f64))).collect();
-        report.frames.iter().enumerate().map(|(i, f)| {
-            let m = Transform::from_row_major(ModelClass::Homography, f.matrix.unwrap_or_else(|| panic!("frame {i}: {:?}", f.error)));
-            pts.iter().map(|&(x, y)| {
-                let q = s.scene.frame_point(i, x, y);
-                (m.apply(glam::DVec2::from_array(q)).unwrap() - glam::DVec2::new(x, y)).length()
-            }).sum::<f64>() / pts.len() as f64
-        }).collect()
-    };
+    // The features' GRIC cannot see the slant at their noise level; the photometric residual
+    // can.
+    let (s, focus) = slant(&[(0.06, 6)]);
     let run = |p| register(&s.session, focus, &Settings::preset(p, ModelChoice::Auto, 1), |_, _| {}).unwrap();
     let (balanced, accurate) = (run(Preset::Balanced), run(Preset::Accurate));
-    let (eb, ea) = (median(&truth_error(&balanced)), median(&truth_error(&accurate)));
+    let (eb, ea) = (median(&slant_errors(&s, &balanced)), median(&slant_errors(&s, &accurate)));
     let models = |r: &Report| r.frames.iter().map(|f| f.model.unwrap()).collect::<std::collections::BTreeSet<_>>();
     eprintln!("slant: balanced {eb:.3} px {:?}, accurate {ea:.3} px {:?}", models(&balanced), models(&accurate));
     assert!(ea <= 0.05 && eb >= 3.0 * ea, "balanced {eb}, accurate {ea}");
@@ -83,6 +92,31 @@ fn accurate_fits_a_slant_the_features_miss_and_keeps_a_shift_where_there_is_none
     let [x, y, w, h] = fronto.scene.plane_region(1, 120, 90).unwrap();
     let report = register(&fronto.session, Region { x: x as u32, y: y as u32, w: w as u32, h: h as u32 }, &Settings::preset(Preset::Accurate, ModelChoice::Auto, 1), |_, _| {}).unwrap();
     assert!(report.frames.iter().all(|f| f.model == Some(ModelClass::Translation)), "{:?}", report.frames.iter().map(|f| f.model).collect::<Vec<_>>());
+}
+
+#[test]
+fn accurate_solves_the_frames_maps_together() {
+    // `accurate`'s joint registration (every frame also aligned on its nearest neighbours,
+    // the maps solved together) against the same preset without it, on the slant's exact
+    // maps, 12 frames on two rings: the frame-to-frame noise of the maps is what it takes out.
+    let (s, focus) = slant(&[(0.03, 6), (0.06, 6)]);
+    let accurate = Settings::preset(Preset::Accurate, ModelChoice::Auto, 1);
+    let run = |settings: &Settings| register(&s.session, focus, settings, |_, _| {}).unwrap();
+    let (alone, joint) = (run(&Settings { joint: false, ..accurate }), run(&accurate));
+    // The error, and its part that differs between frames (each point's offset less its mean
+    // over the frames: what blurs the focal plane).
+    let measure = |r: &Report| {
+        let o = slant_offsets(&s, r);
+        let (n, m) = (o.len() as f64, o[0].len());
+        let mean: Vec<glam::DVec2> = (0..m).map(|k| o.iter().map(|f| f[k]).sum::<glam::DVec2>() / n).collect();
+        let varying = (o.iter().flat_map(|f| f.iter().zip(&mean).map(|(d, c)| (*d - *c).length_squared())).sum::<f64>() / (n * m as f64)).sqrt();
+        (slant_errors(&s, r).iter().sum::<f64>() / n, varying)
+    };
+    let ((ea, va), (ej, vj)) = (measure(&alone), measure(&joint));
+    eprintln!("slant, accurate: error {ea:.4} px alone, {ej:.4} px solved together; between frames {va:.4} -> {vj:.4} px RMS");
+    // Measured: 0.0390 -> 0.0319 px, between frames 0.0327 -> 0.0222 px.
+    assert!(ej <= 0.9 * ea && vj <= 0.8 * va, "alone {ea} / {va}, together {ej} / {vj}");
+    assert_eq!(joint.frames.iter().map(|f| f.model).collect::<Vec<_>>(), alone.frames.iter().map(|f| f.model).collect::<Vec<_>>(), "the same classes");
 }
 
 #[test]
