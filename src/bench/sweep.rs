@@ -27,8 +27,8 @@ pub struct Config {
     pub settings: Settings,
 }
 
-/// The configurations of a sweep: with `quick`, the presets and 18 variations (21 in all);
-/// else 31 in all.
+/// The configurations of a sweep: with `quick`, the presets and 19 variations (22 in all);
+/// else 33 in all.
 pub fn configs(quick: bool) -> Vec<Config> {
     let base = |p| Settings::preset(p, ModelChoice::Auto, 1);
     let mut out: Vec<Config> = [Preset::Fast, Preset::Balanced, Preset::Accurate].into_iter().map(|p| Config { name: super::name(p).into(), settings: base(p) }).collect();
@@ -58,7 +58,10 @@ pub fn configs(quick: bool) -> Vec<Config> {
     // Between `fast/residual` and `accurate/gate8` on the quick front (8 frames a set) there
     // was nothing (2026-12-22, once the configurations were timed in turn): both knobs at once.
     vary(Preset::Fast, "2-per-cell+residual", &|s| Settings { detector: s.detector.per_cell(2), by_residual: true, ..s });
+    // The maps solved together (2026-12-24: on for `accurate` alone).
+    vary(Preset::Accurate, "no-joint", &|s| Settings { joint: false, ..s });
     if !quick {
+        vary(Preset::Balanced, "joint", &|s| Settings { joint: true, ..s });
         vary(Preset::Fast, "similarity", &fixed(ModelClass::Similarity));
         vary(Preset::Balanced, "threshold1", &|s| Settings { ransac: s.ransac.threshold(1.0), ..s });
         vary(Preset::Balanced, "threshold3", &|s| Settings { ransac: s.ransac.threshold(3.0), ..s });

@@ -17,8 +17,10 @@ use crate::align::{self, Target};
 use crate::geometry::fit;
 use crate::raster::{Gray, Pyramid};
 
-/// Neighbours each frame is aligned on: on the 8-frame quick sets two left the synthetic
-/// planes' error where it was, four halved it.
+/// Neighbours each frame is aligned on. In the full sweep every set with more than one frame
+/// came out more accurate with four; two did less on the synthetic surfaces (slant 0.028
+/// against 0.021 px), six and eight less on cotton wall and the chess pawn (pairs farther
+/// apart in the aperture agree less).
 const NEIGHBOURS: usize = 4;
 
 /// Frame pixels kept around the region as a frame's map places it: the room the maps may

@@ -363,7 +363,7 @@ fn the_quick_sweep_prints_a_front_and_draws_it() {
     let v: serde_json::Value = serde_json::from_str(&fs::read_to_string(&json).unwrap()).unwrap();
     let sets: std::collections::BTreeSet<&str> = v["rows"].as_array().unwrap().iter().map(|r| r["set"].as_str().unwrap()).collect();
     assert_eq!(sets.into_iter().collect::<Vec<_>>(), ["chess-pawn", "graf", "middlebury-art", "middlebury-teddy", "synthetic", "synthetic-curve", "synthetic-slant"]);
-    assert_eq!(v["summary"].as_array().unwrap().len(), 21);
+    assert_eq!(v["summary"].as_array().unwrap().len(), 22);
     let error = |set: &str, config: &str| {
         let r = v["rows"].as_array().unwrap().iter().find(|r| r["set"] == set && r["config"] == config).unwrap();
         assert_eq!(r["registered"], r["frames"], "{r}");
