@@ -134,7 +134,7 @@ pub(crate) fn timed(runs: &[(&Reference, &Settings)], frames: &[Gray], repeat: u
             for f in frames {
                 registration.add(f, "");
             }
-            let Ok(reports) = registration.finish(|i| Ok::<_, std::convert::Infallible>(frames[i].clone()));
+            let Ok(reports) = registration.finish(|i| Ok::<_, std::convert::Infallible>(&frames[i]));
             found[k] = reports.into_iter().map(|r| r.matrix).collect();
             times[k].push(t0.elapsed().as_secs_f64() * 1e3 / frames.len().max(1) as f64);
         }

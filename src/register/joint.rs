@@ -10,11 +10,13 @@
 //! each frame's map is fitted again to its points. The reference stays every frame's anchor,
 //! so the maps stay on the reference's plane; what goes is noise that differs between frames.
 
+use std::collections::BTreeSet;
+
 use glam::{DMat3, DVec2};
 
 use super::{FrameReport, Reference, Settings, MAX_RESIDUAL};
 use crate::align::{self, Target};
-use crate::geometry::fit;
+use crate::geometry::{apply, fit, Transform};
 use crate::raster::{Gray, Pyramid};
 
 /// Neighbours each frame is aligned on. In the full sweep every set with more than one frame
@@ -30,8 +32,10 @@ const MARGIN: f64 = 16.0;
 
 /// Largest difference, frame pixels at a corner of the region, between a pair's own map and
 /// the one the two frames' maps imply: past it the pair is not measuring the same surface
-/// (another part of a 3D region seen by two views apart: on the chess pawn the tenth of the
-/// pairs past 0.37 px took the error from 0.13 to 0.19 px).
+/// (another part of a 3D region seen by two views apart). On the 8-frame quick chess pawn,
+/// whose pairs differ by 0.13 px (median) and the tenth of them by over 0.37, the solve took
+/// the error from 0.132 to 0.188 px with every pair and to 0.148 without those past the
+/// rule (the full sweep's 24 frames: 0.166 -> 0.141 with it).
 const MOST_GAP: f64 = 0.3;
 
 /// Grid points a side over the region at which the maps are solved.
@@ -44,9 +48,9 @@ pub struct Crops {
     crops: Vec<Option<(Gray, DVec2)>>,
 }
 
-fn apply(m: &DMat3, p: DVec2) -> DVec2 {
-    let v = *m * p.extend(1.0);
-    v.truncate() / v.z
+/// The corners of the box `[x0, y0, x1, y1]`.
+fn corners([x0, y0, x1, y1]: [f64; 4]) -> [DVec2; 4] {
+    [DVec2::new(x0, y0), DVec2::new(x1, y0), DVec2::new(x0, y1), DVec2::new(x1, y1)]
 }
 
 /// Reference pixels to frame pixels, of a registered frame's report.
@@ -55,20 +59,31 @@ fn to_frame(reference: &Reference, report: &FrameReport) -> Option<DMat3> {
     Some(m.inverse()).filter(|m| m.is_finite())
 }
 
-/// The bounding box `[x0, y0, x1, y1]` of the reference's region in a frame, by `to_frame`.
-fn region_in(reference: &Reference, to_frame: &DMat3) -> [f64; 4] {
-    let [x0, y0, x1, y1] = reference.target.region();
-    let corners = [(x0, y0), (x1, y0), (x0, y1), (x1, y1)].map(|(x, y)| apply(to_frame, DVec2::new(x, y)));
-    let lo = corners.iter().fold(DVec2::INFINITY, |m, p| m.min(*p));
-    let hi = corners.iter().fold(DVec2::NEG_INFINITY, |m, p| m.max(*p));
-    [lo.x, lo.y, hi.x, hi.y]
+/// The bounding box `[x0, y0, x1, y1]` of the reference's region in a frame, by `to_frame`;
+/// `None` where a corner does not map.
+fn region_in(reference: &Reference, to_frame: &DMat3) -> Option<[f64; 4]> {
+    let seen = corners(reference.target.region()).map(|c| apply(to_frame, c));
+    let (lo, hi) = seen.iter().try_fold((DVec2::INFINITY, DVec2::NEG_INFINITY), |(lo, hi), p| p.map(|p| (lo.min(p), hi.max(p))))?;
+    Some([lo.x, lo.y, hi.x, hi.y])
+}
+
+/// A frame taking part in the solve.
+struct Member {
+    /// Its index among the reports.
+    index: usize,
+    /// Reference pixels to its crop's.
+    to_crop: DMat3,
+    /// Its crop's origin in the frame.
+    origin: DVec2,
+    /// Its crop (direct alignment from the maps reads level 0 alone) with the region's box in
+    /// it, as a template and as the image the others are aligned in.
+    target: Target,
 }
 
 impl Crops {
     /// Keeps the part of `frame` (grey) around the region as `report`, the next frame's, maps it.
     pub fn keep(&mut self, reference: &Reference, frame: &Gray, report: &FrameReport) {
-        let crop = to_frame(reference, report).and_then(|m| {
-            let [x0, y0, x1, y1] = region_in(reference, &m);
+        let crop = to_frame(reference, report).and_then(|m| region_in(reference, &m)).and_then(|[x0, y0, x1, y1]| {
             let (w, h) = (frame.width() as f64, frame.height() as f64);
             let [cx0, cy0, cx1, cy1] = [(x0 - MARGIN).clamp(0.0, w), (y0 - MARGIN).clamp(0.0, h), (x1 + MARGIN + 1.0).clamp(0.0, w), (y1 + MARGIN + 1.0).clamp(0.0, h)].map(|v| v as usize);
             (cx0 < cx1 && cy0 < cy1).then(|| (frame.crop(cx0, cy0, cx1, cy1), DVec2::new(cx0 as f64, cy0 as f64)))
@@ -76,70 +91,77 @@ impl Crops {
         self.crops.push(crop);
     }
 
-    /// The maps of `reports` (the frames kept, in the same order) solved together; frames
-    /// that failed, or whose crop no longer holds the region, keep theirs. Fewer than three
-    /// frames: nothing changes.
+    /// The maps of `reports` (the frames kept, in the same order) solved together. Frames
+    /// that failed, whose crop no longer holds the region, or that no pair reached keep their
+    /// maps; with fewer than three frames, or no pair, nothing changes.
     pub fn solve(&self, reference: &Reference, reports: &mut [FrameReport], settings: &Settings) {
-        // The frames taking part: index, map (reference to crop pixels), the crop (direct
-        // alignment from the maps reads level 0 alone) and the region's box in it.
-        let frames: Vec<(usize, DMat3, Pyramid<1>, [f64; 4])> = reports
+        let members: Vec<Member> = reports
             .iter()
             .zip(&self.crops)
             .enumerate()
-            .filter_map(|(i, (r, c))| {
+            .filter_map(|(index, (r, c))| {
                 let (crop, origin) = c.as_ref()?;
                 let m = to_frame(reference, r).filter(|_| r.model.is_some())?;
-                let [x0, y0, x1, y1] = region_in(reference, &m);
+                let [x0, y0, x1, y1] = region_in(reference, &m)?;
                 let b = [x0 - origin.x, y0 - origin.y, x1 - origin.x, y1 - origin.y];
                 let inside = b[0] >= 2.0 && b[1] >= 2.0 && b[2] + 2.0 <= crop.width() as f64 && b[3] + 2.0 <= crop.height() as f64;
-                inside.then(|| (i, DMat3::from_translation(-*origin) * m, Pyramid::new(crop.clone(), 1), b))
+                inside.then(|| Member { index, to_crop: DMat3::from_translation(-*origin) * m, origin: *origin, target: Target::new(Pyramid::new(crop.clone(), 1), b) })
             })
             .collect();
-        let n = frames.len();
+        let n = members.len();
         if n < 3 {
             return;
         }
         let [x0, y0, x1, y1] = reference.target.region();
         let centre = DVec2::new((x0 + x1) / 2.0, (y0 + y1) / 2.0);
         // Where each frame shows the region's centre (frame pixels: the crops' origins differ).
-        let at: Vec<DVec2> = frames.iter().map(|f| apply(&f.1, centre) + self.crops[f.0].as_ref().expect("kept").1).collect();
+        let at: Vec<DVec2> = members.iter().map(|f| apply(&f.to_crop, centre).map_or(DVec2::INFINITY, |p| p + f.origin)).collect();
         // Each frame's region aligned in its nearest neighbours, from where their maps put it:
         // (a, b, map from a's crop pixels to b's).
         let mut pairs: Vec<(usize, usize, DMat3)> = Vec::new();
-        for (a, (i, to_a, pyramid, region)) in frames.iter().enumerate() {
-            let class = reports[*i].model.expect("a registered frame has a class");
-            let target = Target::new(pyramid.clone(), *region);
+        for (a, member) in members.iter().enumerate() {
+            let class = reports[member.index].model.expect("a registered frame has a class");
             let mut near: Vec<usize> = (0..n).filter(|&b| b != a).collect();
             near.sort_by(|&p, &q| (at[p] - at[a]).length_squared().total_cmp(&(at[q] - at[a]).length_squared()).then(p.cmp(&q)));
             for &b in near.iter().take(NEIGHBOURS) {
-                let implied = frames[b].1 * to_a.inverse();
-                let Ok(found) = align::align(&target, &frames[b].2, class, implied, 0, &settings.direct) else { continue };
-                let corners = [(region[0], region[1]), (region[2], region[1]), (region[0], region[3]), (region[2], region[3])];
-                let gap = corners.iter().map(|&(x, y)| apply(&found.warp, DVec2::new(x, y)).distance(apply(&implied, DVec2::new(x, y)))).fold(0.0, f64::max);
-                if found.residual <= MAX_RESIDUAL && gap <= MOST_GAP {
+                let implied = members[b].to_crop * member.to_crop.inverse();
+                let Ok(found) = align::align(&member.target, members[b].target.pyramid(), class, implied, 0, &settings.direct) else { continue };
+                let gap = corners(member.target.region()).into_iter().map(|c| match (apply(&found.warp, c), apply(&implied, c)) {
+                    (Some(p), Some(q)) => p.distance(q),
+                    _ => f64::INFINITY,
+                });
+                if found.residual <= MAX_RESIDUAL && gap.fold(0.0, f64::max) <= MOST_GAP {
                     pairs.push((a, b, found.warp));
                 }
             }
+        }
+        if pairs.is_empty() {
+            return;
         }
         // Per grid point, every frame's position of it: its own map's, moved by the least
         // squares correction over the maps and the pairs.
         let grid: Vec<DVec2> = (0..POINTS * POINTS).map(|k| DVec2::new(x0 + (x1 - x0) * (k % POINTS) as f64 / (POINTS - 1) as f64, y0 + (y1 - y0) * (k / POINTS) as f64 / (POINTS - 1) as f64)).collect();
         let mut placed: Vec<Vec<DVec2>> = vec![Vec::with_capacity(grid.len()); n];
         for &q in &grid {
-            let start: Vec<DVec2> = frames.iter().map(|f| apply(&f.1, q)).collect();
+            let Some(start) = members.iter().map(|f| apply(&f.to_crop, q)).collect::<Option<Vec<DVec2>>>() else { return };
             let Some(moved) = corrections(&start, &pairs) else { return };
             for (p, (s, d)) in placed.iter_mut().zip(start.iter().zip(moved)) {
                 p.push(*s + d);
             }
         }
-        for (k, ((i, _, _, _), points)) in frames.iter().zip(&placed).enumerate() {
-            let r = &mut reports[*i];
+        for (k, (member, points)) in members.iter().zip(&placed).enumerate() {
+            let neighbours: BTreeSet<usize> = pairs.iter().filter_map(|&(a, b, _)| (a == k).then_some(b).or((b == k).then_some(a))).collect();
+            if neighbours.is_empty() {
+                continue;
+            }
+            let r = &mut reports[member.index];
             let class = r.model.expect("a registered frame has a class");
-            let origin = self.crops[*i].as_ref().expect("kept").1;
-            let points: Vec<DVec2> = points.iter().map(|p| *p + origin).collect();
+            let points: Vec<DVec2> = points.iter().map(|p| *p + member.origin).collect();
             if let Some(m) = fit(class, &points, &grid).map(|m| reference.to_detail * m).filter(|m| m.is_finite()) {
-                r.matrix = Some(m.transpose().to_cols_array());
-                r.neighbours = pairs.iter().filter(|p| p.0 == k || p.1 == k).count();
+                // Scaled as every report's matrix (`m[8]` = 1): the render's planes mix maps
+                // linearly, which holds only for one scale.
+                r.matrix = Some(Transform { class, m }.to_row_major());
+                r.neighbours = neighbours.len();
             }
         }
     }
@@ -204,8 +226,7 @@ mod tests {
     #[test]
     fn the_corrections_split_a_pairs_disagreement() {
         // Two frames whose maps put a point 0.3 px off what their pair measured: the least
-        // squares moves each by a third of it, towards the other; three frames in a chain with
-        // one disagreeing pair move as the normal equations solved by hand say.
+        // squares moves each by a third of it, towards the other.
         let start = [DVec2::new(10.0, 20.0), DVec2::new(15.3, 20.0)];
         let pairs = [(0, 1, DMat3::from_translation(DVec2::new(5.0, 0.0)))];
         let d = corrections(&start, &pairs).expect("converges");

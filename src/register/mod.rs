@@ -19,6 +19,7 @@ pub mod joint;
 
 pub use failure::{check_registered, Failure, FailureKind};
 
+use std::borrow::Borrow;
 use std::collections::BTreeMap;
 use std::str::FromStr;
 use std::sync::OnceLock;
@@ -227,8 +228,9 @@ pub struct Settings {
     /// the gate's corners to find, describe and match.
     pub predict: bool,
     /// After the capture's class is settled, every frame also aligned on its nearest
-    /// neighbours and the maps solved together ([`joint`]): on the gantry light fields and
-    /// the synthetic planes it took `accurate`'s error down by a third to a half.
+    /// neighbours and the maps solved together ([`joint`]): `accurate`'s error on cotton
+    /// 0.017-0.056 -> 0.009-0.035 px, chess 640 0.144 -> 0.134, the synthetic planes 0.016 ->
+    /// 0.012.
     pub joint: bool,
     /// The RNG seed.
     pub seed: u64,
@@ -309,8 +311,8 @@ pub struct FrameReport {
     /// and the `accurate` preset.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub photometric: BTreeMap<ModelClass, f64>,
-    /// Alignments with neighbouring frames that entered this frame's map ([`Settings::joint`]);
-    /// left out of the JSON where none did.
+    /// Neighbouring frames whose alignment with this one entered its map
+    /// ([`Settings::joint`]); left out of the JSON where none did.
     #[serde(skip_serializing_if = "is_zero")]
     pub neighbours: usize,
     /// Wall time for this frame, milliseconds (excluding decoding).
@@ -872,28 +874,30 @@ impl<'a> Registration<'a> {
         Registration { reference, settings, reports: Vec::new(), crops: settings.joint.then(joint::Crops::default) }
     }
 
-    /// Registers the next frame (grey, frame size), named `file`; its report.
-    pub fn add(&mut self, frame: &Gray, file: &str) -> &FrameReport {
-        let report = frame_report(self.reference, frame, self.settings, file, self.reports.len());
+    /// Registers the next frame (grey, frame size), named `file`.
+    pub fn add(&mut self, frame: &Gray, file: &str) {
+        let mut report = frame_report(self.reference, frame, self.settings, file, self.reports.len());
         if let Some(crops) = &mut self.crops {
+            let t0 = Instant::now();
             crops.keep(self.reference, frame, &report);
+            report.time_ms += t0.elapsed().as_secs_f64() * 1e3;
         }
         self.reports.push(report);
-        self.reports.last().expect("just pushed")
     }
 
     /// The reports once the capture is settled (`frame(i)` reads frame `i` again for a
     /// refit) and, with [`Settings::joint`], solved together; the solve's time goes to the
-    /// frames' `time_ms` in equal parts.
-    pub fn finish<E>(self, mut frame: impl FnMut(usize) -> Result<Gray, E>) -> Result<Vec<FrameReport>, E> {
+    /// registered frames' `time_ms` in equal parts.
+    pub fn finish<G: Borrow<Gray>, E>(self, mut frame: impl FnMut(usize) -> Result<G, E>) -> Result<Vec<FrameReport>, E> {
         let Registration { reference, settings, mut reports, crops } = self;
         let files: Vec<String> = reports.iter().map(|r| r.file.clone()).collect();
-        settle(&mut reports, settings, |i, fixed| frame(i).map(|f| frame_report(reference, &f, fixed, &files[i], i)))?;
+        settle(&mut reports, settings, |i, fixed| frame(i).map(|f| frame_report(reference, f.borrow(), fixed, &files[i], i)))?;
         if let Some(crops) = crops {
             let t0 = Instant::now();
             crops.solve(reference, &mut reports, settings);
-            let each = t0.elapsed().as_secs_f64() * 1e3 / reports.len().max(1) as f64;
-            reports.iter_mut().for_each(|r| r.time_ms += each);
+            let ok = reports.iter().filter(|r| r.status == "ok").count();
+            let each = t0.elapsed().as_secs_f64() * 1e3 / ok.max(1) as f64;
+            reports.iter_mut().filter(|r| r.status == "ok").for_each(|r| r.time_ms += each);
         }
         Ok(reports)
     }

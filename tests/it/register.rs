@@ -117,6 +117,14 @@ fn accurate_solves_the_frames_maps_together() {
     // Measured: 0.0390 -> 0.0319 px, between frames 0.0327 -> 0.0222 px.
     assert!(ej <= 0.9 * ea && vj <= 0.8 * va, "alone {ea} / {va}, together {ej} / {vj}");
     assert_eq!(joint.frames.iter().map(|f| f.model).collect::<Vec<_>>(), alone.frames.iter().map(|f| f.model).collect::<Vec<_>>(), "the same classes");
+    assert!(joint.frames.iter().all(|f| f.neighbours > 0) && alone.frames.iter().all(|f| f.neighbours == 0));
+    // A homography solved together is written as every report's (h33 = 1): the render mixes
+    // maps linearly between planes, which holds for one scale only.
+    let homographies = run(&Settings { model: ModelChoice::Fixed(ModelClass::Homography), ..accurate });
+    for f in &homographies.frames {
+        let m = f.matrix.expect("registered");
+        assert!(f.neighbours > 0 && m.iter().all(|v| v.is_finite()) && (m[8] - 1.0).abs() < 1e-12, "{m:?}");
+    }
 }
 
 #[test]
