@@ -260,7 +260,8 @@ const BENCH_HELP: &str = "Registration speed against accuracy.
   aperture bench [--quick] [--plot FILE.svg] [--json FILE]
           The sweep: the presets, and each with one knob turned (detector density, RANSAC cap
           and threshold, model, class by the residual, gate, refinement levels and
-          convergence, direct refinement off, matching near a predicted shift), on every data set
+          convergence, direct refinement off, matching near a predicted shift, the maps solved
+          together), on every data set
           found: the synthetic capture (exact maps) and a slanted and a curved synthetic
           surface (exact correspondences), tests/data (chess: gantry positions; graf:
           homographies; Middlebury: disparity) and ../shared/data where present (cotton,
@@ -268,7 +269,7 @@ const BENCH_HELP: &str = "Registration speed against accuracy.
           only). Per set and configuration: host ms per frame (single thread, median of 5 or
           7 runs), the median registration error (DESIGN.md) and the photometric residual;
           across the sets, the Pareto front of time against error. --quick: 8 frames a set and
-          21 configurations (under 2 minutes); else up to 64 frames and 31 (under 20).
+          22 configurations (under 2 minutes); else up to 64 frames and 33 (under 20).
           --sets synthetic,cotton: only the sets whose names start so.
   aperture bench SESSION --focus X,Y,W,H
           Your own session: per preset, time and the photometric residual in the focus region.

@@ -1,7 +1,7 @@
 //! The speed-accuracy sweep: registration configurations (the presets, and each with one
 //! knob turned: detector density, RANSAC cap and threshold, model, class by the residual,
 //! gate, refinement levels and convergence, direct refinement off, matching near a predicted
-//! shift) run on every data set
+//! shift, the maps solved together) run on every data set
 //! ([`super::data`]), timed alike (host, single thread, median of the repeats) and scored by
 //! the one registration error. Across the sets each configuration gets the geometric means
 //! of its times and of its median errors (each set counts alike, whatever its scale); the

@@ -14,7 +14,7 @@ use std::collections::BTreeSet;
 
 use glam::{DMat3, DVec2};
 
-use super::{FrameReport, Reference, Settings, MAX_RESIDUAL};
+use super::{crop_around, FrameReport, Reference, Settings, MAX_RESIDUAL};
 use crate::align::{self, Target};
 use crate::geometry::{apply, fit, Transform};
 use crate::raster::{Gray, Pyramid};
@@ -83,11 +83,10 @@ struct Member {
 impl Crops {
     /// Keeps the part of `frame` (grey) around the region as `report`, the next frame's, maps it.
     pub fn keep(&mut self, reference: &Reference, frame: &Gray, report: &FrameReport) {
-        let crop = to_frame(reference, report).and_then(|m| region_in(reference, &m)).and_then(|[x0, y0, x1, y1]| {
-            let (w, h) = (frame.width() as f64, frame.height() as f64);
-            let [cx0, cy0, cx1, cy1] = [(x0 - MARGIN).clamp(0.0, w), (y0 - MARGIN).clamp(0.0, h), (x1 + MARGIN + 1.0).clamp(0.0, w), (y1 + MARGIN + 1.0).clamp(0.0, h)].map(|v| v as usize);
-            (cx0 < cx1 && cy0 < cy1).then(|| (frame.crop(cx0, cy0, cx1, cy1), DVec2::new(cx0 as f64, cy0 as f64)))
-        });
+        let crop = to_frame(reference, report)
+            .and_then(|m| region_in(reference, &m))
+            .map(|region| crop_around(frame, region, MARGIN))
+            .filter(|(crop, _)| crop.width() > 0 && crop.height() > 0);
         self.crops.push(crop);
     }
 
@@ -183,19 +182,20 @@ fn corrections(start: &[DVec2], pairs: &[(usize, usize, DMat3)]) -> Option<Vec<D
         })
         .collect();
     let n = start.len();
+    let transposed = |j: [DVec2; 2], r: DVec2| DVec2::new(j[0].dot(r), j[1].dot(r));
     // A^T A d, and A^T r at d = 0.
     let normal = |d: &[DVec2], out: &mut [DVec2]| {
         out.copy_from_slice(d);
         for &(a, b, _, j) in &terms {
             let r = d[b] - (j[0] * d[a].x + j[1] * d[a].y);
             out[b] += r;
-            out[a] -= DVec2::new(j[0].dot(r), j[1].dot(r));
+            out[a] -= transposed(j, r);
         }
     };
     let mut rhs = vec![DVec2::ZERO; n];
     for &(a, b, r, j) in &terms {
         rhs[b] -= r;
-        rhs[a] += DVec2::new(j[0].dot(r), j[1].dot(r));
+        rhs[a] += transposed(j, r);
     }
     let dot = |x: &[DVec2], y: &[DVec2]| x.iter().zip(y).map(|(p, q)| p.dot(*q)).sum::<f64>();
     let mut d = vec![DVec2::ZERO; n];

@@ -520,11 +520,7 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, steered: 
     // Everything per frame works on the part the focus region can reach (the region plus the
     // gate), plus a descriptor patch and some pyramid margin; `offset` maps that crop's
     // pixels to the frame's.
-    let g = gate.ceil() + (PATCH_RADIUS + 8) as f64;
-    let (w, h) = (frame.width() as f64, frame.height() as f64);
-    let [cx0, cy0, cx1, cy1] = [(x0 - g).clamp(0.0, w), (y0 - g).clamp(0.0, h), (x1 + g + 1.0).clamp(0.0, w), (y1 + g + 1.0).clamp(0.0, h)].map(|v| v as usize);
-    let crop = frame.crop(cx0, cy0, cx1, cy1);
-    let origin = DVec2::new(cx0 as f64, cy0 as f64);
+    let (crop, origin) = crop_around(frame, [x0, y0, x1, y1], gate.ceil() + (PATCH_RADIUS + 8) as f64);
     let offset = DMat3::from_translation(origin);
     let to_crop = offset.inverse();
     // Levels: refinement starts at `refine_from`; the searches' are added where they run.
@@ -657,6 +653,14 @@ fn fit_frame(reference: &Reference, frame: &Gray, settings: &Settings, steered: 
         registered.by_residual = scored.into_iter().map(|(c, _, score)| (c, score)).collect();
     }
     Ok(registered)
+}
+
+/// The part of `frame` within `margin` pixels of the box `[x0, y0, x1, y1]` (frame pixels),
+/// clipped to the frame, and its origin in the frame.
+fn crop_around(frame: &Gray, [x0, y0, x1, y1]: [f64; 4], margin: f64) -> (Gray, DVec2) {
+    let (w, h) = (frame.width() as f64, frame.height() as f64);
+    let [cx0, cy0, cx1, cy1] = [(x0 - margin).clamp(0.0, w), (y0 - margin).clamp(0.0, h), (x1 + margin + 1.0).clamp(0.0, w), (y1 + margin + 1.0).clamp(0.0, h)].map(|v| v as usize);
+    (frame.crop(cx0, cy0, cx1, cy1), DVec2::new(cx0 as f64, cy0 as f64))
 }
 
 /// The reference features' matches in a frame, within `gate` pixels of the displacement
