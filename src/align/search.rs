@@ -14,8 +14,8 @@ use crate::raster::{Gray, Pyramid};
 /// the answer at its coarsest level, and a low-texture region's coarse levels carry little.
 /// Returns `init` with its translation replaced (level-0 pixels), the best correlation, and
 /// the runner-up: a runner-up close to the best means the region's texture repeats or is too
-/// weak to say where it is. For a strong best (at least [`STRONG_PEAK`]) the runner-up is the
-/// best other peak ([`peaks`]), so a coarse, smooth texture's broad peak counts as one place;
+/// weak to say where it is. For a strong best (at least `STRONG_PEAK`) the runner-up is the
+/// best other peak (`peaks`), so a coarse, smooth texture's broad peak counts as one place;
 /// below, it is the best shift more than 2 pixels away, so a weak match must stand out from
 /// everything around it (a detail of another scene, or turned, correlates up to 0.9 with some shift, on a hill).
 pub fn search_translation(template: &Pyramid<1>, image: &Pyramid<1>, region: [f64; 4], init: DMat3, level: usize, radius: i32) -> (DMat3, f64, f64) {

@@ -152,7 +152,7 @@ pub struct External {
 }
 
 /// Runs `configs` on `sets`: each set's first `max_frames` frames, `repeat` times each, the
-/// configurations in turn ([`super::timed`]); `progress(set, config)` before each pass.
+/// configurations in turn (`super::timed`); `progress(set, config)` before each pass.
 /// `external(set)` (another program's results on that set, scored beside them) is asked for
 /// just before the set's own runs, so that both are timed in the same spell of the machine.
 pub fn sweep(sets: &[DataSet], configs: &[Config], mut external: impl FnMut(&DataSet) -> Vec<External>, max_frames: usize, repeat: usize, mut progress: impl FnMut(&str, &str)) -> Result<Sweep, SessionError> {

@@ -41,7 +41,7 @@ impl Detector {
         self
     }
 
-    /// The same detector with its cell shrunk (down to [`MIN_CELL`] pixels) until a
+    /// The same detector with its cell shrunk (down to `MIN_CELL` pixels) until a
     /// `width x height` region holds cells for at least `features` corners: a sparse preset
     /// on a small region still finds enough to fit, instead of falling back to the much
     /// slower featureless search.

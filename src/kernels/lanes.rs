@@ -390,7 +390,7 @@ pub fn box5(src: &[u8], width: usize, height: usize, out: &mut [u16]) {
 /// in two vector passes that meet in `row.samples` (`bilinear_rows`, then
 /// `accumulate_rows`; fused, with u32 sums in the loop, LLVM goes four lanes wide and
 /// widens each byte on its own), and the coverage as the run's two ends. Any other span is a
-/// gather, which NEON cannot do ([`gather_rows`]); its outputs inside the source are one run
+/// gather, which NEON cannot do (`gather_rows`); its outputs inside the source are one run
 /// too, and the same accumulation pass takes its samples.
 ///
 /// # Panics

@@ -224,7 +224,7 @@ pub struct Settings {
     /// photometric residual supports ([`photometric_score`]) instead of the features' GRIC.
     pub by_residual: bool,
     /// Find the region's shift first by the translation search on a coarse level, then match
-    /// features only near it ([`predicted_shift`]), on corners detected near it: a fraction of
+    /// features only near it (`predicted_shift`), on corners detected near it: a fraction of
     /// the gate's corners to find, describe and match.
     pub predict: bool,
     /// After the capture's class is settled, every frame also aligned on its nearest
@@ -474,7 +474,7 @@ pub fn frame_report(reference: &Reference, frame: &Gray, settings: &Settings, fi
 /// Registers frame number `index` (grey, frame size) against `reference`: the matrix from
 /// frame pixels to detail pixels, or why there is none. The frame's RNG stream comes from the
 /// seed and `index`, so a frame's answer does not depend on which frames came before it.
-/// A frame a narrow gate finds nothing in is tried once more with [`WIDE_GATE`]: a hand that
+/// A frame a narrow gate finds nothing in is tried once more with `WIDE_GATE`: a hand that
 /// is steady most of the time is not steady all of it (with `fast`'s 8%, 9 of the 62
 /// handheld book frames were lost that 15% registers), and the try costs only those frames.
 /// With [`Settings::oriented`], a frame still unplaced gets a last look with steered
