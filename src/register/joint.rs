@@ -55,7 +55,7 @@ fn corners([x0, y0, x1, y1]: [f64; 4]) -> [DVec2; 4] {
 
 /// Reference pixels to frame pixels, of a registered frame's report.
 fn to_frame(reference: &Reference, report: &FrameReport) -> Option<DMat3> {
-    let m = reference.to_detail.inverse() * DMat3::from_cols_array(&report.matrix?).transpose();
+    let m = reference.to_detail.inverse() * Transform::from_row_major(report.model?, report.matrix?).m;
     Some(m.inverse()).filter(|m| m.is_finite())
 }
 
@@ -93,18 +93,18 @@ impl Crops {
     /// The maps of `reports` (the frames kept, in the same order) solved together. Frames
     /// that failed, whose crop no longer holds the region, or that no pair reached keep their
     /// maps; with fewer than three frames, or no pair, nothing changes.
-    pub fn solve(&self, reference: &Reference, reports: &mut [FrameReport], settings: &Settings) {
+    pub fn solve(self, reference: &Reference, reports: &mut [FrameReport], settings: &Settings) {
         let members: Vec<Member> = reports
             .iter()
-            .zip(&self.crops)
+            .zip(self.crops)
             .enumerate()
             .filter_map(|(index, (r, c))| {
-                let (crop, origin) = c.as_ref()?;
-                let m = to_frame(reference, r).filter(|_| r.model.is_some())?;
+                let (crop, origin) = c?;
+                let m = to_frame(reference, r)?;
                 let [x0, y0, x1, y1] = region_in(reference, &m)?;
                 let b = [x0 - origin.x, y0 - origin.y, x1 - origin.x, y1 - origin.y];
                 let inside = b[0] >= 2.0 && b[1] >= 2.0 && b[2] + 2.0 <= crop.width() as f64 && b[3] + 2.0 <= crop.height() as f64;
-                inside.then(|| Member { index, to_crop: DMat3::from_translation(-*origin) * m, origin: *origin, target: Target::new(Pyramid::new(crop.clone(), 1), b) })
+                inside.then(|| Member { index, to_crop: DMat3::from_translation(-origin) * m, origin, target: Target::new(Pyramid::new(crop, 1), b) })
             })
             .collect();
         let n = members.len();
