@@ -80,39 +80,70 @@ impl TwoBest {
     }
 }
 
-/// Frame features sorted into square buckets wider than the gate (row-major), so everything
-/// within the gate of a point lies in the 3x3 buckets around it: three runs of consecutive
-/// slots, whose descriptors are contiguous for [`kernels::hamming_many`].
+/// Frame features sorted into square buckets a fraction of the gate wide (row-major), so
+/// everything within the gate of a point lies in the buckets whose rows and columns are within
+/// `reach` of its own, trimmed to the gate's disc row by row: runs of consecutive slots, whose
+/// descriptors and positions are contiguous for [`kernels::hamming_many`] and the gate test.
+/// Buckets a quarter of the gate wide visit about 0.55 of the candidates of gate-wide ones.
 struct Buckets {
     origin: DVec2,
     side: f64,
     cols: usize,
     rows: usize,
+    /// Bucket columns each way that can hold a point within the gate, by the bucket rows
+    /// apart (`across.len() - 1` rows each way at most).
+    across: Vec<i64>,
     /// Bucket `b` holds slots `start[b] .. start[b + 1]`.
     start: Vec<usize>,
     /// Frame feature index of each slot.
     index: Vec<usize>,
     /// Descriptor of each slot.
     desc: Vec<Descriptor>,
+    /// Position of each slot.
+    pos: Vec<DVec2>,
 }
 
-/// Most buckets along a side: a small gate gets buckets wider than itself instead of a huge
-/// grid.
+/// The cost of visiting a run of buckets, in candidates' distances and gate tests.
+const RUN_COST: f64 = 6.0;
+/// Most buckets along a side: a small gate gets wider buckets instead of a huge grid.
 const MAX_BUCKETS: f64 = 32.0;
-/// Buckets are this much wider than the gate: then two points within the gate are, in bucket
-/// units, less than 1 - 1e-6 apart exactly and still under 1 after rounding (errors near
-/// 1e-14), so their buckets are neighbours.
-const SLACK: f64 = 1e-6;
+/// Relative slack on every bound, far above the rounding error of the cell arithmetic (near
+/// 1e-14): a bound may take in a bucket too many, never one too few.
+const SLACK: f64 = 1e-9;
+
+/// Buckets away from a point's own, along one axis, that can hold a point within `reach_px`:
+/// two coordinates `reach_px` apart fall at most `ceil(reach_px / side)` buckets apart.
+fn cells(reach_px: f64, side: f64) -> i64 {
+    // The cast saturates (a chord of a huge gate overflows to infinity): every bucket.
+    ((reach_px / side * (1.0 + SLACK)).floor() as i64).saturating_add(1)
+}
 
 impl Buckets {
     fn new(frame: &[Feature], gate: f64) -> Buckets {
         let lo = frame.iter().fold(DVec2::INFINITY, |m, f| m.min(f.pos));
         let hi = frame.iter().fold(DVec2::NEG_INFINITY, |m, f| m.max(f.pos));
         let extent = if frame.is_empty() { 0.0 } else { (hi - lo).max_element() };
-        let side = (gate * (1.0 + SLACK)).max(extent / MAX_BUCKETS).max(1.0);
+        // Buckets a little wider than the gate over `per_gate`, so the gate spans just under
+        // that many: finer buckets visit fewer candidates outside the gate's disc and more
+        // runs; a run costs about as much as six candidates (instruction counts). With the
+        // features' density, the cheaper of one to four, per reference feature.
+        let density = frame.len() as f64 / ((hi.x - lo.x) * (hi.y - lo.y)).max(1.0);
+        let cost = |k: f64| (2.0 * k + 1.0) * RUN_COST + density * ((2.0 * k + 1.0) / k * gate).powi(2);
+        let per_gate = [1.0, 2.0, 3.0, 4.0].into_iter().min_by(|&a, &b| cost(a).total_cmp(&cost(b))).expect("four choices");
+        let side = (gate / per_gate * (1.0 + 1e-6)).max(extent / MAX_BUCKETS).max(1.0);
         let count = |len: f64| (len / side).floor() as usize + 1;
         let (cols, rows) = if frame.is_empty() { (1, 1) } else { (count(hi.x - lo.x), count(hi.y - lo.y)) };
-        let mut b = Buckets { origin: lo, side, cols, rows, start: vec![0; cols * rows + 1], index: Vec::new(), desc: Vec::new() };
+        // Points `k` rows apart are at least `k - 1` bucket sides apart vertically, so that row
+        // holds only the chord of the gate's disc that far out. A gate that is not finite: an
+        // infinite one has a single bucket, and a NaN one matches nothing.
+        let reach = if gate.is_finite() { cells(gate, side) } else { 1 };
+        let across = (0..=reach)
+            .map(|k| {
+                let gap = ((k - 1).max(0) as f64 * side * (1.0 - SLACK)).min(gate);
+                cells(((gate - gap) * (gate + gap)).sqrt(), side).min(reach)
+            })
+            .collect();
+        let mut b = Buckets { origin: lo, side, cols, rows, across, start: vec![0; cols * rows + 1], index: Vec::new(), desc: Vec::new(), pos: Vec::new() };
         // Counting sort by bucket; features keep their order inside a bucket.
         let bucket: Vec<usize> = frame.iter().map(|f| b.cell(f.pos).map(|(x, y)| y as usize * cols + x as usize).expect("inside its own grid")).collect();
         for &k in &bucket {
@@ -128,6 +159,7 @@ impl Buckets {
             next[k] += 1;
         }
         b.desc = b.index.iter().map(|&i| frame[i].desc).collect();
+        b.pos = b.index.iter().map(|&i| frame[i].pos).collect();
         b
     }
 
@@ -140,9 +172,16 @@ impl Buckets {
     /// Runs of slots that hold every frame feature within the gate of `p`.
     fn runs(&self, p: DVec2) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
         let (cols, rows) = (self.cols as i64, self.rows as i64);
-        let span = self.cell(p).map(|(x, y)| (x.saturating_sub(1).max(0), x.saturating_add(1).min(cols - 1), y.saturating_sub(1).max(0), y.saturating_add(1).min(rows - 1)));
-        let (x0, x1, y0, y1) = span.unwrap_or((0, -1, 0, -1));
-        (y0..=y1).filter(move |_| x0 <= x1).map(move |y| self.start[(y * cols + x0) as usize]..self.start[(y * cols + x1) as usize + 1])
+        let reach = self.across.len() as i64 - 1;
+        let (x, y, y_span) = match self.cell(p) {
+            Some((x, y)) => (x, y, y.saturating_sub(reach).max(0)..=y.saturating_add(reach).min(rows - 1)),
+            None => (0, 0, 1..=0),
+        };
+        y_span.filter_map(move |row| {
+            let across = self.across[row.abs_diff(y) as usize];
+            let (x0, x1) = (x.saturating_sub(across).max(0), x.saturating_add(across).min(cols - 1));
+            (x0 <= x1).then(|| self.start[(row * cols + x0) as usize]..self.start[(row * cols + x1) as usize + 1])
+        })
     }
 }
 
@@ -163,8 +202,8 @@ pub fn match_features(reference: &[Feature], frame: &[Feature], cfg: &Matcher) -
         for run in buckets.runs(r.pos) {
             let dist = &mut dist[..run.len()];
             kernels::hamming_many(&r.desc, &buckets.desc[run.clone()], dist);
-            for (&fi, &d) in buckets.index[run].iter().zip(dist.iter()) {
-                if r.pos.distance_squared(frame[fi].pos) <= g2 {
+            for ((&fi, &d), &pos) in buckets.index[run.clone()].iter().zip(dist.iter()).zip(&buckets.pos[run]) {
+                if r.pos.distance_squared(pos) <= g2 {
                     fwd.offer(d, fi);
                     if back[fi].is_none_or(|(bd, _)| d < bd) {
                         back[fi] = Some((d, ri));
@@ -234,9 +273,9 @@ mod tests {
     }
 
     fn features(max: usize) -> impl Strategy<Value = Vec<Feature>> {
-        // Integer positions (distances exactly at the gate happen) and few descriptor bits
-        // (ties in distance happen).
-        proptest::collection::vec((0u8..120, 0u8..90, 0u64..64), 0..max).prop_map(|v| v.into_iter().map(|(x, y, b)| feat(x as f64, y as f64, b * 0x0101)).collect())
+        // Quarter-pixel positions (distances exactly at the gate happen, and points on bucket
+        // edges) and few descriptor bits (ties in distance happen).
+        proptest::collection::vec((0u16..480, 0u16..360, 0u64..64), 0..max).prop_map(|v| v.into_iter().map(|(x, y, b)| feat(x as f64 / 4.0, y as f64 / 4.0, b * 0x0101)).collect())
     }
 
     use proptest::prelude::*;
@@ -245,7 +284,7 @@ mod tests {
         #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
 
         #[test]
-        fn buckets_match_brute_force(reference in features(30), frame in features(80), gate in prop_oneof![Just(0.0), Just(10.0), 1.0f64..150.0, Just(f64::INFINITY)]) {
+        fn buckets_match_brute_force(reference in features(30), frame in features(80), gate in prop_oneof![Just(0.0), Just(10.0), Just(12.0), 0.25f64..150.0, Just(1e300), Just(f64::INFINITY)]) {
             let cfg = Matcher::default().gate(gate).max_distance(12);
             prop_assert_eq!(match_features(&reference, &frame, &cfg), naive(&reference, &frame, &cfg));
         }
