@@ -198,12 +198,17 @@ pub fn match_features(reference: &[Feature], frame: &[Feature], cfg: &Matcher) -
     // are visited in order), from one distance per pair within the gate.
     let mut forward = vec![TwoBest::NONE; reference.len()];
     let mut back: Vec<Option<(u32, usize)>> = vec![None; frame.len()];
+    // A candidate farther than `max_distance` is never a match, and as a runner-up it leaves
+    // every best within `max_distance` distinct once `ratio` times it exceeds that: then it
+    // changes nothing, like most pairs of unrelated descriptors (near 128 bits of 256).
+    let kept = |d: u32| d <= cfg.max_distance || !(cfg.ratio * d as f64 > cfg.max_distance as f64);
+    let cap = (0..=kernels::BRIEF_BITS as u32).rev().find(|&d| kept(d)).unwrap_or(0);
     for ((ri, r), fwd) in reference.iter().enumerate().zip(&mut forward) {
         for run in buckets.runs(r.pos) {
             let dist = &mut dist[..run.len()];
             kernels::hamming_many(&r.desc, &buckets.desc[run.clone()], dist);
             for ((&fi, &d), &pos) in buckets.index[run.clone()].iter().zip(dist.iter()).zip(&buckets.pos[run]) {
-                if r.pos.distance_squared(pos) <= g2 {
+                if d <= cap && r.pos.distance_squared(pos) <= g2 {
                     fwd.offer(d, fi);
                     if back[fi].is_none_or(|(bd, _)| d < bd) {
                         back[fi] = Some((d, ri));
@@ -284,8 +289,15 @@ mod tests {
         #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
 
         #[test]
-        fn buckets_match_brute_force(reference in features(30), frame in features(80), gate in prop_oneof![Just(0.0), Just(10.0), Just(12.0), 0.25f64..150.0, Just(1e300), Just(f64::INFINITY)]) {
-            let cfg = Matcher::default().gate(gate).max_distance(12);
+        fn buckets_match_brute_force(
+            reference in features(30),
+            frame in features(80),
+            gate in prop_oneof![Just(0.0), Just(10.0), Just(12.0), 0.25f64..150.0, Just(1e300), Just(f64::INFINITY)],
+            // Descriptor distances here are 0 to 12: limits below that drop candidates.
+            max_distance in 0u32..14,
+            ratio in prop_oneof![Just(0.8), Just(0.5), Just(1.0), Just(1.5), Just(0.0)],
+        ) {
+            let cfg = Matcher::default().gate(gate).max_distance(max_distance).ratio(ratio);
             prop_assert_eq!(match_features(&reference, &frame, &cfg), naive(&reference, &frame, &cfg));
         }
     }
