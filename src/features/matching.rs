@@ -173,14 +173,12 @@ impl Buckets {
     fn runs(&self, p: DVec2) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
         let (cols, rows) = (self.cols as i64, self.rows as i64);
         let reach = self.across.len() as i64 - 1;
-        let (x, y, y_span) = match self.cell(p) {
-            Some((x, y)) => (x, y, y.saturating_sub(reach).max(0)..=y.saturating_add(reach).min(rows - 1)),
-            None => (0, 0, 1..=0),
-        };
-        y_span.filter_map(move |row| {
-            let across = self.across[row.abs_diff(y) as usize];
-            let (x0, x1) = (x.saturating_sub(across).max(0), x.saturating_add(across).min(cols - 1));
-            (x0 <= x1).then(|| self.start[(row * cols + x0) as usize]..self.start[(row * cols + x1) as usize + 1])
+        self.cell(p).into_iter().flat_map(move |(x, y)| {
+            (y.saturating_sub(reach).max(0)..=y.saturating_add(reach).min(rows - 1)).filter_map(move |row| {
+                let across = self.across[row.abs_diff(y) as usize];
+                let (x0, x1) = (x.saturating_sub(across).max(0), x.saturating_add(across).min(cols - 1));
+                (x0 <= x1).then(|| self.start[(row * cols + x0) as usize]..self.start[(row * cols + x1) as usize + 1])
+            })
         })
     }
 }
@@ -201,7 +199,8 @@ pub fn match_features(reference: &[Feature], frame: &[Feature], cfg: &Matcher) -
     // A candidate farther than `max_distance` is never a match, and as a runner-up it leaves
     // every best within `max_distance` distinct once `ratio` times it exceeds that: then it
     // changes nothing, like most pairs of unrelated descriptors (near 128 bits of 256).
-    let kept = |d: u32| d <= cfg.max_distance || !(cfg.ratio * d as f64 > cfg.max_distance as f64);
+    // (A NaN ratio keeps every candidate: then only a best without a runner-up is distinct.)
+    let kept = |d: u32| d <= cfg.max_distance || (cfg.ratio * d as f64).partial_cmp(&(cfg.max_distance as f64)) != Some(std::cmp::Ordering::Greater);
     let cap = (0..=kernels::BRIEF_BITS as u32).rev().find(|&d| kept(d)).unwrap_or(0);
     for ((ri, r), fwd) in reference.iter().enumerate().zip(&mut forward) {
         for run in buckets.runs(r.pos) {
@@ -295,7 +294,7 @@ mod tests {
             gate in prop_oneof![Just(0.0), Just(10.0), Just(12.0), 0.25f64..150.0, Just(1e300), Just(f64::INFINITY)],
             // Descriptor distances here are 0 to 12: limits below that drop candidates.
             max_distance in 0u32..14,
-            ratio in prop_oneof![Just(0.8), Just(0.5), Just(1.0), Just(1.5), Just(0.0)],
+            ratio in prop_oneof![Just(0.8), Just(0.5), Just(1.0), Just(1.5), Just(0.0), Just(f64::NAN)],
         ) {
             let cfg = Matcher::default().gate(gate).max_distance(max_distance).ratio(ratio);
             prop_assert_eq!(match_features(&reference, &frame, &cfg), naive(&reference, &frame, &cfg));
