@@ -3,7 +3,7 @@
 //! (Device-side cost is measured as ARM instruction counts under qemu-arm, not here.)
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use painted_aperture::kernels::{lanes, pyr_down_size, scalar};
+use painted_aperture::kernels::{lanes, pyr_down_size, scalar, BriefPattern};
 use painted_aperture::raster::resize::taps;
 use painted_aperture::raster::Filter;
 
@@ -50,7 +50,8 @@ fn features(cr: &mut Criterion) {
     let centres: Vec<usize> = (0..200).map(|i| (40 + i % 20 * 25) + (40 + i / 20 * 40) * w).collect();
     let mut g = cr.benchmark_group("brief_bits 200 features");
     g.throughput(Throughput::Elements(centres.len() as u64));
-    g.bench_function("lanes", |b| b.iter(|| centres.iter().map(|&c| lanes::brief_bits(&sums, c, &pairs)[0]).fold(0, |a, d| a ^ d)));
+    let pattern = BriefPattern::new(pairs);
+    g.bench_function("lanes", |b| b.iter(|| centres.iter().map(|&c| lanes::brief_bits(&sums, c, &pattern)[0]).fold(0, |a, d| a ^ d)));
     g.bench_function("scalar", |b| b.iter(|| centres.iter().map(|&c| scalar::brief_bits(&sums, c, &pairs)[0]).fold(0, |a, d| a ^ d)));
     g.finish();
     // One descriptor against 1000 (a large frame's features).

@@ -9,7 +9,7 @@ use glam::DVec2;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::kernels::BRIEF_BITS;
+use crate::kernels::{BriefPattern, BRIEF_BITS};
 use crate::raster::Gray;
 
 pub use crate::kernels::Descriptor;
@@ -121,9 +121,9 @@ pub fn describe(img: &Gray, boxes: &BoxSums, points: &[DVec2], oriented: bool) -
     // Each pattern's offsets as signed row-major indices for this image width, computed once
     // per pattern used: a bit is then two loads and a compare ([`crate::kernels::brief_bits`]).
     let stride = boxes.w as isize;
-    let to_index = |p: &Pattern| p.map(|[a, b]| [a.1 as isize * stride + a.0 as isize, b.1 as isize * stride + b.0 as isize]);
+    let to_index = |p: &Pattern| BriefPattern::new(p.map(|[a, b]| [a.1 as isize * stride + a.0 as isize, b.1 as isize * stride + b.0 as isize]));
     let plain = to_index(pattern());
-    let mut steered_index: Vec<Option<[[isize; 2]; BRIEF_BITS]>> = vec![None; if oriented { ANGLE_BINS } else { 0 }];
+    let mut steered_index: Vec<Option<BriefPattern>> = vec![None; if oriented { ANGLE_BINS } else { 0 }];
     points
         .iter()
         .map(|p| {

@@ -3,7 +3,7 @@
 //! on the device). No `unsafe`: bounds checks are hoisted by slicing rows to their exact
 //! length before each loop.
 
-use super::{pyr_down_size, warp_q8, warp_square, warp_weights, Descriptor, Span, Taps, WarpRow, BRIEF_BITS, DOT_LANES, DOT_ROUNDS, DOT_U8_ROUNDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, SAMPLE_BIAS, SAMPLE_MAX, SAMPLE_SHIFT, SD_MAX, V_SHIFT, WARP_FRAC_BITS, WIDEN_LANE};
+use super::{pyr_down_size, warp_q8, warp_square, warp_weights, BriefPattern, Descriptor, Span, Taps, WarpRow, BRIEF_BITS, DOT_LANES, DOT_ROUNDS, DOT_U8_ROUNDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, SAMPLE_BIAS, SAMPLE_MAX, SAMPLE_SHIFT, SD_MAX, V_SHIFT, WARP_FRAC_BITS, WIDEN_LANE};
 
 /// `out[j] = f([rows[0][j], .., rows[K - 1][j]])` for every `j` of `out`, in
 /// [`WIDEN_LANE`]-byte lanes, then the odd byte left over.
@@ -698,16 +698,24 @@ const BYTES: usize = BRIEF_BITS / 8;
 /// compares lanes of consecutive bytes at once (`a < b`, NEON `vcgt.u16` on 8 lanes, `vmovn`)
 /// and merges the 8 chunks into bits (`vand`, `vorr`); the bytes are the descriptor's
 /// little-endian words. The gather stays scalar loads: ARMv7 NEON has no gather instruction,
-/// so LLVM emits one `ldrh` per sum (`qemu/neon-check` counts the pack only). No branch
-/// depends on the data, unlike a test-and-set loop, which mispredicts half its bits.
+/// so LLVM emits one `ldrh` per sum (`qemu/neon-check` counts the pack only), unchecked
+/// within the pattern's range, which is checked once. No branch depends on the data, unlike
+/// a test-and-set loop, which mispredicts half its bits.
 ///
 /// # Panics
 /// When an offset leaves `sums`.
 #[inline(never)]
-pub fn brief_bits(sums: &[u16], centre: usize, pairs: &[[isize; 2]; BRIEF_BITS]) -> Descriptor {
-    let at = |o: isize| sums[(centre as isize + o) as usize];
+pub fn brief_bits(sums: &[u16], centre: usize, pattern: &BriefPattern) -> Descriptor {
+    let inside = |o: isize| centre.checked_add_signed(o).is_some_and(|i| i < sums.len());
+    assert!(inside(pattern.lo) && inside(pattern.hi), "a BRIEF offset leaves the box sums");
+    // A pointer to the centre, so a load is one `ldrh` with the offset as its index (wrapping:
+    // the centre itself need not be in the slice, only where the offsets take it).
+    let base = sums.as_ptr().wrapping_add(centre);
+    // SAFETY: every offset lies in `pattern.lo ..= pattern.hi` (`BriefPattern::new` sets the
+    // fields, and nothing else does), so `centre + o` lies between two in-bounds indices.
+    let at = |o: isize| unsafe { *base.wrapping_offset(o) };
     let (mut a, mut b) = ([0u16; BRIEF_BITS], [0u16; BRIEF_BITS]);
-    for (k, tests) in pairs.chunks_exact(8).enumerate() {
+    for (k, tests) in pattern.pairs.chunks_exact(8).enumerate() {
         for (j, &[p, q]) in tests.iter().enumerate() {
             a[j * BYTES + k] = at(p);
             b[j * BYTES + k] = at(q);

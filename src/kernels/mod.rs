@@ -301,5 +301,25 @@ pub const BRIEF_WORDS: usize = BRIEF_BITS / 64;
 /// A binary descriptor: bit `i` is bit `i % 64` of word `i / 64`.
 pub type Descriptor = [u64; BRIEF_WORDS];
 
+/// A BRIEF pattern as offset pairs into an image of box sums, with the smallest and largest
+/// offset, found once per pattern: [`lanes::brief_bits`] then checks one range a descriptor
+/// instead of each of its 512 loads (a compare and a branch each, about 40% of its ARM
+/// instructions).
+#[derive(Debug, Clone)]
+pub struct BriefPattern {
+    pairs: [[isize; 2]; BRIEF_BITS],
+    lo: isize,
+    hi: isize,
+}
+
+impl BriefPattern {
+    /// The pattern whose bit `i` compares the sums at offsets `pairs[i][0]` and `pairs[i][1]`.
+    pub fn new(pairs: [[isize; 2]; BRIEF_BITS]) -> Self {
+        let all = pairs.iter().flatten();
+        let (lo, hi) = (*all.clone().min().expect("256 pairs"), *all.max().expect("256 pairs"));
+        BriefPattern { pairs, lo, hi }
+    }
+}
+
 #[cfg(test)]
 mod tests;

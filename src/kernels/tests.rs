@@ -4,7 +4,7 @@
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
 
-use super::{lanes, pyr_down_size, scalar, Taps, BRIEF_BITS, DOT_U8_ROUNDS};
+use super::{lanes, pyr_down_size, scalar, BriefPattern, Taps, BRIEF_BITS, DOT_U8_ROUNDS};
 use crate::raster::resize::taps;
 use crate::raster::Filter;
 
@@ -340,15 +340,30 @@ fn brief_bits_number_the_tests_in_order() {
         let pairs = pairs_at(&idx, 300);
         let want: [u64; 4] = std::array::from_fn(|w| less.iter().filter(|&&i| i / 64 == w).fold(0, |m, &i| m | 1 << (i % 64)));
         assert_eq!(scalar::brief_bits(&sums, 300, &pairs), want, "bits {less:?}");
-        assert_eq!(lanes::brief_bits(&sums, 300, &pairs), want, "bits {less:?}");
+        assert_eq!(lanes::brief_bits(&sums, 300, &BriefPattern::new(pairs)), want, "bits {less:?}");
     }
     // Equal sums are not less; the extremes of u16 compare correctly.
     let flat = vec![u16::MAX; 9];
     let pairs = [[-4, 4]; BRIEF_BITS];
-    assert_eq!(lanes::brief_bits(&flat, 4, &pairs), [0; 4]);
+    assert_eq!(lanes::brief_bits(&flat, 4, &BriefPattern::new(pairs)), [0; 4]);
     let ends = [0, 0, 0, 0, 0, 0, 0, 0, u16::MAX];
-    assert_eq!(lanes::brief_bits(&ends, 4, &pairs), [u64::MAX; 4]);
+    assert_eq!(lanes::brief_bits(&ends, 4, &BriefPattern::new(pairs)), [u64::MAX; 4]);
     assert_eq!(scalar::brief_bits(&ends, 4, &pairs), [u64::MAX; 4]);
+}
+
+#[test]
+fn brief_offsets_leaving_the_sums_panic_on_both_paths() {
+    // One offset of the 512 past either end: a panic, never a read outside the sums.
+    let sums = [7u16; 9];
+    for (centre, bad) in [(4, 5), (4, -5), (0, -1), (8, 1)] {
+        let mut pairs = [[0, 0]; BRIEF_BITS];
+        pairs[BRIEF_BITS / 2][1] = bad;
+        let lanes = std::panic::catch_unwind(|| lanes::brief_bits(&sums, centre, &BriefPattern::new(pairs)));
+        let scalar = std::panic::catch_unwind(|| scalar::brief_bits(&sums, centre, &pairs));
+        assert!(lanes.is_err() && scalar.is_err(), "centre {centre}, offset {bad}");
+    }
+    let edges = [[-4, 4]; BRIEF_BITS];
+    assert_eq!(lanes::brief_bits(&sums, 4, &BriefPattern::new(edges)), [0; 4], "offsets reaching both ends exactly");
 }
 
 #[test]
@@ -374,7 +389,7 @@ proptest! {
         let idx: Vec<usize> = seeds[1..].iter().map(|&s| s % n).collect();
         let centre = seeds[0] % n;
         let pairs = pairs_at(&idx, centre);
-        prop_assert_eq!(scalar::brief_bits(&sums, centre, &pairs), lanes::brief_bits(&sums, centre, &pairs));
+        prop_assert_eq!(scalar::brief_bits(&sums, centre, &pairs), lanes::brief_bits(&sums, centre, &BriefPattern::new(pairs)));
     }
 
     #[test]
