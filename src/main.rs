@@ -1,5 +1,6 @@
 //! `aperture`, the command line: parses, calls the library, prints. Exit status 0 on
-//! success, 2 on a usage error (clap), 1 on any other error, with one line `error: ...`.
+//! success, 2 on a usage error (clap), 1 on any other error, with one line `error: ...`, and
+//! 141 (a shell's status for SIGPIPE) when standard output is closed before the output ends.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -384,6 +385,30 @@ fn to_model(m: ModelArg) -> ModelChoice {
     }
 }
 
+/// Standard output was a pipe its reader closed (`aperture check S | head`): the reader has
+/// what it wanted, so the command stops there quietly, where `println!` would panic.
+#[derive(Debug)]
+struct StdoutClosed;
+
+impl std::fmt::Display for StdoutClosed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("standard output was closed")
+    }
+}
+
+impl std::error::Error for StdoutClosed {}
+
+/// A line on standard output, returning from the function on a closed pipe
+/// ([`StdoutClosed`]) or another write error.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = writeln!(std::io::stdout(), $($arg)*) {
+            return Err(if e.kind() == std::io::ErrorKind::BrokenPipe { Box::new(StdoutClosed) } else { format!("writing to standard output: {e}").into() });
+        }
+    }};
+}
+
 fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), Box<dyn std::error::Error>> {
     Ok(fsio::write_json(path, value)?)
 }
@@ -400,8 +425,13 @@ fn open_session(dir: &Path, allow_incomplete: bool) -> Result<Session, Box<dyn s
 
 /// One line on standard error, or on standard output when that is not taken by a JSON
 /// output (`-`).
-fn say(stdout_is_json: bool, line: &str) {
-    if stdout_is_json { eprintln!("{line}") } else { println!("{line}") }
+fn say(stdout_is_json: bool, line: &str) -> Result<(), Box<dyn std::error::Error>> {
+    if stdout_is_json {
+        eprintln!("{line}");
+    } else {
+        out!("{line}");
+    }
+    Ok(())
 }
 
 fn render_cmd(a: RenderArgs) -> Result<(), Box<dyn std::error::Error>> {
@@ -425,6 +455,7 @@ fn render_cmd(a: RenderArgs) -> Result<(), Box<dyn std::error::Error>> {
     let inputs: Vec<PathUse> = mask.into_iter().map(|m| PathUse::read("the --bokeh mask", m)).collect();
     let bar = if a.quiet { ProgressBar::hidden() } else { ProgressBar::new(0) };
     bar.set_style(ProgressStyle::with_template("{msg:>9} [{bar:40}] {pos}/{len}").expect("template is valid").progress_chars("=> "));
+    let mut printed = Ok(());
     let report = render::render_to_files(
         &s,
         &settings,
@@ -435,10 +466,16 @@ fn render_cmd(a: RenderArgs) -> Result<(), Box<dyn std::error::Error>> {
             bar.set_length(total as u64);
             bar.set_position(done as u64);
         },
-        &mut |path| bar.suspend(|| say(json_on_stdout, &path.display().to_string())),
+        // Every output is written even when standard output went away after the first.
+        &mut |path| {
+            if printed.is_ok() {
+                printed = bar.suspend(|| say(json_on_stdout, &path.display().to_string()));
+            }
+        },
     );
     bar.finish_and_clear();
     let r = report?;
+    printed?;
     let ok = r.frames.len() - r.left_out.len();
     eprintln!("{ok} of {} frames registered, {} in the aperture, {:.0} ms", r.frames.len(), r.aperture.used, r.timings_ms.total);
     Ok(())
@@ -478,7 +515,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         Command::Demo { out, session, focus, allow_incomplete } => {
             let s = open_session(&session.unwrap_or_else(demo::bundled_session), allow_incomplete)?;
             let path = demo::render(&s, focus.unwrap_or(demo::FOCUS), &out)?;
-            println!("{}", path.display());
+            out!("{}", path.display());
         }
         Command::Import { dir, out, detail, frame_width } => {
             let opts = session::ImportOptions { detail, frame_width: frame_width as usize };
@@ -489,7 +526,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             })?;
             let (w, h) = s.frame_size();
             let (dw, dh) = s.detail_size();
-            println!("{}: detail {dw}x{dh}, {} frames of {w}x{h}", out.display(), s.len());
+            out!("{}: detail {dw}x{dh}, {} frames of {w}x{h}", out.display(), s.len());
         }
         Command::Register { session, focus, fit, json } => {
             let s = open_session(&session, true)?;
@@ -500,7 +537,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             let report = register::register(&s, focus, &fit.settings(), |_, _| {})?;
             write_json(&json, &report)?;
             let ok = report.frames.iter().filter(|f| f.status == "ok").count();
-            say(json == Path::new("-"), &format!("{}: {ok} of {} frames registered in {:.1} ms", json.display(), report.frames.len(), report.total_ms));
+            say(json == Path::new("-"), &format!("{}: {ok} of {} frames registered in {:.1} ms", json.display(), report.frames.len(), report.total_ms))?;
             register::check_registered(&report.frames, focus)?;
         }
         Command::Bench { quick, json, session, repeat, render: true, warp_passes, .. } => {
@@ -511,11 +548,11 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             if warp_passes.is_none() {
                 let (fw, fh) = s.frame_size();
                 let (dw, dh) = render::bench::DETAIL;
-                println!("render, {} frames of {fw}x{fh} composed to {dw}x{dh}", r.frames);
-                println!("warp + blend {:.1} ms ({:.2} ms/frame), compose {:.1} ms, total {:.1} ms", r.warp_ms, r.warp_ms_per_frame, r.compose_ms, r.total_ms);
+                out!("render, {} frames of {fw}x{fh} composed to {dw}x{dh}", r.frames);
+                out!("warp + blend {:.1} ms ({:.2} ms/frame), compose {:.1} ms, total {:.1} ms", r.warp_ms, r.warp_ms_per_frame, r.compose_ms, r.total_ms);
                 match r.peak_rss_mb {
-                    Some(mb) => println!("peak RSS of a full render {mb:.1} MB{}", if made { " (includes making the session: run again)" } else { "" }),
-                    None => println!("peak RSS: /proc/self/status not available"),
+                    Some(mb) => out!("peak RSS of a full render {mb:.1} MB{}", if made { " (includes making the session: run again)" } else { "" }),
+                    None => out!("peak RSS: /proc/self/status not available"),
                 }
             }
             if let Some(path) = json {
@@ -531,10 +568,10 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             fsio::check_paths(&uses)?;
             let results = bench::run_session(&s, focus, &presets, repeat.unwrap_or(if quick { 3 } else { 5 }))?;
             let (fw, fh) = s.frame_size();
-            println!("registration of {}, {} frames of {fw}x{fh}, focus {focus}", target.display(), s.len());
-            println!("{:<10} {:>10} {:>12} {:>24}", "preset", "registered", "ms/frame", "residual grey (med/max)");
+            out!("registration of {}, {} frames of {fw}x{fh}, focus {focus}", target.display(), s.len());
+            out!("{:<10} {:>10} {:>12} {:>24}", "preset", "registered", "ms/frame", "residual grey (med/max)");
             for r in &results {
-                println!("{:<10} {:>7}/{:<2} {:>12.3} {:>14.2} / {:<7.2}", r.preset, r.registered, r.frames, r.ms_per_frame, r.median_residual, r.worst_residual);
+                out!("{:<10} {:>7}/{:<2} {:>12.3} {:>14.2} / {:<7.2}", r.preset, r.registered, r.frames, r.ms_per_frame, r.median_residual, r.worst_residual);
             }
             if let Some(path) = json {
                 write_json(&path, &results)?;
@@ -592,7 +629,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             print!("{}", bench::sweep::print(&sw));
             if let Some(path) = plot {
                 bench::sweep::plot(&sw, &path)?;
-                println!("plot: {}", path.display());
+                out!("plot: {}", path.display());
             }
             if let Some(path) = json {
                 write_json(&path, &sw)?;
@@ -605,10 +642,10 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             let s = bench::session(&scene, &dir)?;
             let results = bench::run(&scene, &s, &presets, repeat.unwrap_or(if quick { 3 } else { 7 }), !baseline)?;
             let (fw, fh) = s.frame_size();
-            println!("registration, {} frames of {fw}x{fh}, focus {} (capture cached in {})", s.len(), bench::focus(&scene), dir.display());
-            println!("{:<10} {:>10} {:>12} {:>14} {:>13}", "preset", "registered", "ms/frame", "median err px", "worst err px");
+            out!("registration, {} frames of {fw}x{fh}, focus {} (capture cached in {})", s.len(), bench::focus(&scene), dir.display());
+            out!("{:<10} {:>10} {:>12} {:>14} {:>13}", "preset", "registered", "ms/frame", "median err px", "worst err px");
             for r in &results {
-                println!("{:<10} {:>7}/{:<2} {:>12.3} {:>14.4} {:>13.4}", r.preset, r.registered, r.frames, r.ms_per_frame, r.median_error_px, r.worst_error_px);
+                out!("{:<10} {:>7}/{:<2} {:>12.3} {:>14.4} {:>13.4}", r.preset, r.registered, r.frames, r.ms_per_frame, r.median_error_px, r.worst_error_px);
             }
             if let Some(path) = json {
                 write_json(&path, &results)?;
@@ -629,7 +666,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         Command::Check { session, repair: false } => {
             let r = session::check(&session)?;
             for p in r.problems() {
-                println!("{p}");
+                out!("{p}");
             }
             if !r.is_ok() {
                 let advice = match r.would_repair() {
@@ -640,18 +677,18 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 return Err(session::SessionError::CheckFailed { path: session, problems: r.problems().len(), advice }.into());
             }
             let ((w, h), (dw, dh)) = (r.frame_size().unwrap_or_default(), r.detail_size().unwrap_or_default());
-            println!("{}: ok, {} frames of {w}x{h}, detail {dw}x{dh}", session.display(), r.whole_frames());
+            out!("{}: ok, {} frames of {w}x{h}, detail {dw}x{dh}", session.display(), r.whole_frames());
         }
         Command::Check { session, repair: true } => {
             let r = session::repair(&session)?;
             for p in &r.left_out {
-                println!("left out: {p}");
+                out!("left out: {p}");
             }
             for f in &r.added {
-                println!("added: {}", r.session.dir().join(f).display());
+                out!("added: {}", r.session.dir().join(f).display());
             }
             if r.changed && r.mode_unknown {
-                println!("the old index does not say how the frames were taken: recorded as \"import\"");
+                out!("the old index does not say how the frames were taken: recorded as \"import\"");
             }
             let s = &r.session;
             let ((w, h), (dw, dh)) = (s.frame_size(), s.detail_size());
@@ -660,13 +697,13 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 (None, true) => "repaired (a new index)".to_owned(),
                 (_, false) => "session.json unchanged".to_owned(),
             };
-            println!("{}: {what}, {} frames of {w}x{h}, detail {dw}x{dh}", session.display(), s.len());
+            out!("{}: {what}, {} frames of {w}x{h}, detail {dw}x{dh}", session.display(), s.len());
         }
         Command::Cameras => {
             let cams = capture::list_cameras()?;
-            println!("{} camera(s)", cams.len());
+            out!("{} camera(s)", cams.len());
             for (i, c) in cams.iter().enumerate() {
-                println!("{i}: {}", c.id);
+                out!("{i}: {}", c.id);
             }
         }
     }
@@ -704,7 +741,7 @@ fn capture_cmd(a: CaptureArgs) -> Result<(), Box<dyn std::error::Error>> {
     let c = capture::run::capture(devices, mode, &a.out, a.reconstruct.into())?;
     let (fw, fh) = c.session.frame_size();
     let (dw, dh) = c.session.detail_size();
-    println!("{}: detail {dw}x{dh}, {} frames of {fw}x{fh}, focus {}", a.out.display(), c.session.len(), c.focus);
+    out!("{}: detail {dw}x{dh}, {} frames of {fw}x{fh}, focus {}", a.out.display(), c.session.len(), c.focus);
     Ok(())
 }
 
@@ -725,6 +762,9 @@ fn main() -> ExitCode {
     }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
+        // What a shell reports for a program SIGPIPE ended (128 + 13), as for `git log | head`:
+        // not a success, since the command did not finish.
+        Err(e) if e.is::<StdoutClosed>() => ExitCode::from(141),
         Err(e) => {
             // One line: error messages carry their context; newlines would split it.
             eprintln!("error: {}", e.to_string().replace('\n', " "));

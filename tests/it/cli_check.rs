@@ -73,6 +73,18 @@ fn check_says_ok_of_a_good_session_and_changes_nothing() {
 }
 
 #[test]
+fn a_closed_standard_output_stops_check_with_sigpipes_status_not_a_panic() {
+    // `aperture check S | head -0`: the reader is gone before the first line.
+    let tmp = tempfile::tempdir().unwrap();
+    let s = chess_copy(tmp.path());
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let o = Command::new(env!("CARGO_BIN_EXE_aperture")).args(["check", s.to_str().unwrap()]).stdout(writer).output().unwrap();
+    assert_eq!(o.status.code(), Some(141), "{}", text(&o.stderr));
+    assert!(o.stderr.is_empty(), "{}", text(&o.stderr));
+}
+
+#[test]
 fn check_on_what_is_not_a_session_is_a_one_line_error() {
     let tmp = tempfile::tempdir().unwrap();
     fs::write(tmp.path().join("notes.txt"), "mine").unwrap();
