@@ -398,15 +398,18 @@ impl std::fmt::Display for StdoutClosed {
 
 impl std::error::Error for StdoutClosed {}
 
-/// A line on standard output, returning from the function on a closed pipe
-/// ([`StdoutClosed`]) or another write error.
+/// `text` on standard output; a closed pipe is [`StdoutClosed`], another failure a one-line
+/// error.
+fn out_text(text: std::fmt::Arguments) -> Result<(), Box<dyn std::error::Error>> {
+    use std::io::Write as _;
+    std::io::stdout().write_fmt(text).map_err(|e| -> Box<dyn std::error::Error> { if e.kind() == std::io::ErrorKind::BrokenPipe { Box::new(StdoutClosed) } else { format!("writing to standard output: {e}").into() } })
+}
+
+/// `println!` through [`out_text`], returning its error from the function.
 macro_rules! out {
-    ($($arg:tt)*) => {{
-        use std::io::Write as _;
-        if let Err(e) = writeln!(std::io::stdout(), $($arg)*) {
-            return Err(if e.kind() == std::io::ErrorKind::BrokenPipe { Box::new(StdoutClosed) } else { format!("writing to standard output: {e}").into() });
-        }
-    }};
+    ($($arg:tt)*) => {
+        out_text(format_args!("{}\n", format_args!($($arg)*)))?
+    };
 }
 
 fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), Box<dyn std::error::Error>> {
@@ -626,7 +629,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 bar.inc(1);
             })?;
             bar.finish_and_clear();
-            print!("{}", bench::sweep::print(&sw));
+            out_text(format_args!("{}", bench::sweep::print(&sw)))?;
             if let Some(path) = plot {
                 bench::sweep::plot(&sw, &path)?;
                 out!("plot: {}", path.display());

@@ -1,7 +1,8 @@
 //! The vector-friendly versions: the same arithmetic as [`super::scalar`], reorganised into
 //! whole-row passes over u16 lanes that LLVM vectorizes (NEON `vld2`/`vmla.i16`/`vmlal.u16`
-//! on the device). No `unsafe`: bounds checks are hoisted by slicing rows to their exact
-//! length before each loop.
+//! on the device). Bounds checks are hoisted by slicing rows to their exact length before
+//! each loop; the one `unsafe` is [`brief_bits`]'s gather, whose offsets are data, checked
+//! as a range once a descriptor.
 
 use super::{pyr_down_size, warp_q8, warp_square, warp_weights, BriefPattern, Descriptor, Span, Taps, WarpRow, BRIEF_BITS, DOT_LANES, DOT_ROUNDS, DOT_U8_ROUNDS, H_SHIFT, POS_BITS, PYR_BIAS, PYR_SHIFT, SAMPLE_BIAS, SAMPLE_MAX, SAMPLE_SHIFT, SD_MAX, V_SHIFT, WARP_FRAC_BITS, WIDEN_LANE};
 
