@@ -79,7 +79,7 @@ enum Command {
     #[command(group(clap::ArgGroup::new("per_preset").args(["synthetic", "target"]).multiple(true)))]
     Bench {
         /// Your own session: benchmark its frames on --focus instead of the synthetic capture.
-        #[arg(value_name = "SESSION", requires = "focus", conflicts_with_all = ["render", "baseline", "session"])]
+        #[arg(value_name = "SESSION", requires = "focus", conflicts_with_all = ["render", "session"])]
         target: Option<PathBuf>,
         /// With SESSION: the focus region X,Y,W,H in detail-image pixels.
         #[arg(long, requires = "target")]
@@ -108,6 +108,10 @@ enum Command {
         /// python3 is, in its own virtual environment).
         #[arg(long, conflicts_with_all = ["synthetic", "render", "target"])]
         no_opencv: bool,
+        /// The sweep: each row's ARM instructions per frame from this JSON of the same sweep
+        /// run under qemu/count --marks (qemu/bench-arm --sweep makes it and passes it).
+        #[arg(long, value_name = "FILE", conflicts_with_all = ["synthetic", "render", "target"])]
+        insns: Option<PathBuf>,
         /// Write the results as JSON too.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -118,10 +122,6 @@ enum Command {
         /// painted-aperture/bench-session[-quick] in the user's cache folder).
         #[arg(long, requires = "cached")]
         session: Option<PathBuf>,
-        /// With --synthetic: decode frames and prepare the reference, but register nothing
-        /// (the baseline of an instruction count).
-        #[arg(long, requires = "synthetic")]
-        baseline: bool,
         /// Runs per preset (the median is reported; default 3 with --quick, else 7).
         #[arg(long)]
         repeat: Option<usize>,
@@ -271,11 +271,15 @@ const BENCH_HELP: &str = "Registration speed against accuracy.
           7 runs), the median registration error (DESIGN.md) and the photometric residual;
           across the sets, the Pareto front of time against error. --quick: 8 frames a set and
           22 configurations (under 2 minutes); else up to 64 frames and 33 (under 20).
-          --sets synthetic,cotton: only the sets whose names start so.
+          --sets synthetic,cotton: only the sets whose names start so. ARM instructions per
+          frame beside the times: qemu/bench-arm --sweep [--quick] [--sets ...].
   aperture bench SESSION --focus X,Y,W,H
           Your own session: per preset, time and the photometric residual in the focus region.
-  aperture bench --synthetic [--preset P] [--baseline]
+  aperture bench --synthetic [--preset P]
           The synthetic capture alone, per preset (the ARM instruction-count probe).
+
+Under qemu/count --marks FILE each of these counts its registration passes in ARM
+instructions too (PNG decoding and the reference left out): an \"M insns\" column.
   aperture bench --render
           Rendering: warp + blend and compose, with peak memory.
 
@@ -416,6 +420,12 @@ fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), Box<dyn 
     Ok(fsio::write_json(path, value)?)
 }
 
+/// A JSON file a command reads (`what`: the option that names it), at most 64 MB.
+fn read_json(path: &Path, what: &'static str) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
+    let bytes = fsio::read_bounded(path, 64 << 20, what)?;
+    serde_json::from_slice(&bytes).map_err(|e| format!("{what} {}: not JSON: {e}", path.display()).into())
+}
+
 /// Opens a session for a command: an incomplete one only with `allow_incomplete`, and then
 /// with its warning line.
 fn open_session(dir: &Path, allow_incomplete: bool) -> Result<Session, Box<dyn std::error::Error>> {
@@ -482,6 +492,20 @@ fn render_cmd(a: RenderArgs) -> Result<(), Box<dyn std::error::Error>> {
     let ok = r.frames.len() - r.left_out.len();
     eprintln!("{ok} of {} frames registered, {} in the aperture, {:.0} ms", r.frames.len(), r.aperture.used, r.timings_ms.total);
     Ok(())
+}
+
+/// The bench tables' ARM instructions column: its head, where a counter counts.
+fn insns_head(counter: &Option<bench::insns::Counter>) -> String {
+    counter.as_ref().map(|_| format!(" {:>12}", "M insns")).unwrap_or_default()
+}
+
+/// A cell of that column (M a frame).
+fn insns_cell(counter: &Option<bench::insns::Counter>, v: Option<f64>) -> String {
+    match (counter, v) {
+        (None, _) => String::new(),
+        (Some(_), Some(v)) => format!(" {:>12.3}", v / 1e6),
+        (Some(_), None) => format!(" {:>12}", "-"),
+    }
 }
 
 /// The presets a bench runs: those named, else all three.
@@ -569,18 +593,19 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             let mut uses = s.paths();
             uses.extend(json.iter().map(|j| PathUse::write("--json", j)));
             fsio::check_paths(&uses)?;
-            let results = bench::run_session(&s, focus, &presets, repeat.unwrap_or(if quick { 3 } else { 5 }))?;
+            let counter = bench::insns::Counter::from_env()?;
+            let results = bench::run_session(&s, focus, &presets, repeat.unwrap_or(if quick { 3 } else { 5 }), counter.as_ref())?;
             let (fw, fh) = s.frame_size();
             out!("registration of {}, {} frames of {fw}x{fh}, focus {focus}", target.display(), s.len());
-            out!("{:<10} {:>10} {:>12} {:>24}", "preset", "registered", "ms/frame", "residual grey (med/max)");
+            out!("{:<10} {:>10} {:>12}{} {:>24}", "preset", "registered", "ms/frame", insns_head(&counter), "residual grey (med/max)");
             for r in &results {
-                out!("{:<10} {:>7}/{:<2} {:>12.3} {:>14.2} / {:<7.2}", r.preset, r.registered, r.frames, r.ms_per_frame, r.median_residual, r.worst_residual);
+                out!("{:<10} {:>7}/{:<2} {:>12.3}{} {:>14.2} / {:<7.2}", r.preset, r.registered, r.frames, r.ms_per_frame, insns_cell(&counter, r.insns_per_frame), r.median_residual, r.worst_residual);
             }
             if let Some(path) = json {
                 write_json(&path, &results)?;
             }
         }
-        Command::Bench { quick, synthetic: false, json, plot, data, shared, sets: only, no_opencv, repeat, .. } => {
+        Command::Bench { quick, synthetic: false, json, plot, data, shared, sets: only, no_opencv, insns, repeat, .. } => {
             let src = bench::data::Sources {
                 tests: data.unwrap_or_else(|| "tests/data".into()),
                 shared: shared.unwrap_or_else(|| "../shared/data".into()),
@@ -588,6 +613,8 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             };
             let uses: Vec<PathUse> = json.iter().map(|j| PathUse::write("--json", j)).chain(plot.iter().map(|p| PathUse::write("--plot", p))).collect();
             fsio::check_paths(&uses)?;
+            let counter = bench::insns::Counter::from_env()?;
+            let counted = insns.map(|path| read_json(&path, "--insns").map(|v| (path, v))).transpose()?;
             let wanted = |name: &str| only.is_empty() || only.iter().any(|o| name.starts_with(o.as_str()));
             let (sets, missing) = bench::data::data_sets(&src, quick, &wanted)?;
             for m in &missing {
@@ -624,11 +651,16 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                     }
                 }
             };
-            let sw = bench::sweep::sweep(&sets, &configs, external, max_frames, repeat, |set, config| {
+            let mut sw = bench::sweep::sweep(&sets, &configs, external, max_frames, repeat, counter.as_ref(), |set, config| {
                 bar.set_message(format!("{set}: {config}"));
                 bar.inc(1);
             })?;
             bar.finish_and_clear();
+            if let Some((path, v)) = counted {
+                if bench::sweep::with_insns(&mut sw, &v) == 0 {
+                    return Err(format!("--insns {}: no ARM counts for these sets and configurations (a sweep run under qemu/count --marks writes them)", path.display()).into());
+                }
+            }
             out_text(format_args!("{}", bench::sweep::print(&sw)))?;
             if let Some(path) = plot {
                 bench::sweep::plot(&sw, &path)?;
@@ -638,17 +670,18 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 write_json(&path, &sw)?;
             }
         }
-        Command::Bench { quick, json, preset: presets, session, baseline, repeat, .. } => {
+        Command::Bench { quick, json, preset: presets, session, repeat, .. } => {
             let presets = bench_presets(presets);
             let scene = bench::scene(quick);
+            let counter = bench::insns::Counter::from_env()?;
             let dir = session.unwrap_or_else(|| bench::default_cache(if quick { "bench-session-quick" } else { "bench-session" }));
             let s = bench::session(&scene, &dir)?;
-            let results = bench::run(&scene, &s, &presets, repeat.unwrap_or(if quick { 3 } else { 7 }), !baseline)?;
+            let results = bench::run(&scene, &s, &presets, repeat.unwrap_or(if quick { 3 } else { 7 }), counter.as_ref())?;
             let (fw, fh) = s.frame_size();
             out!("registration, {} frames of {fw}x{fh}, focus {} (capture cached in {})", s.len(), bench::focus(&scene), dir.display());
-            out!("{:<10} {:>10} {:>12} {:>14} {:>13}", "preset", "registered", "ms/frame", "median err px", "worst err px");
+            out!("{:<10} {:>10} {:>12}{} {:>14} {:>13}", "preset", "registered", "ms/frame", insns_head(&counter), "median err px", "worst err px");
             for r in &results {
-                out!("{:<10} {:>7}/{:<2} {:>12.3} {:>14.4} {:>13.4}", r.preset, r.registered, r.frames, r.ms_per_frame, r.median_error_px, r.worst_error_px);
+                out!("{:<10} {:>7}/{:<2} {:>12.3}{} {:>14.4} {:>13.4}", r.preset, r.registered, r.frames, r.ms_per_frame, insns_cell(&counter, r.insns_per_frame), r.median_error_px, r.worst_error_px);
             }
             if let Some(path) = json {
                 write_json(&path, &results)?;

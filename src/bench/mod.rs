@@ -22,8 +22,10 @@ use crate::register::{scaling, ModelChoice, Preset, Reference, Region, Registrat
 use crate::raster::{resize, Filter, Gray, Rgb};
 use crate::session::{FrameEntry, Mode, Session, SessionError, SessionWriter};
 use crate::synthetic::Scene;
+use insns::Counter;
 
 pub mod data;
+pub mod insns;
 pub mod opencv;
 pub mod sweep;
 
@@ -103,6 +105,8 @@ pub struct PresetResult {
     pub frames: usize,
     /// Wall time per frame, ms: median over the repeats of the mean over frames.
     pub ms_per_frame: f64,
+    /// ARM instructions per frame (counted under qemu/count --marks, else `None`).
+    pub insns_per_frame: Option<f64>,
     /// Median focus-region corner error, detail pixels.
     pub median_error_px: f64,
     /// Worst focus-region corner error, detail pixels.
@@ -121,32 +125,51 @@ pub(crate) fn name(p: Preset) -> &'static str {
 /// `frames` registered by each of `runs` (a reference and its settings) `repeat` times, the
 /// runs in turn within each repeat, so that a slow spell of the machine falls on all of them
 /// alike and their ratios hold (its speed wanders by up to 2x within a sweep); `each(k)`
-/// before each registration pass of run `k`. Per run: the median over the repeats of the wall
-/// time per frame (ms), and each frame's matrix (frame pixels to detail pixels) or `None`.
-pub(crate) fn timed(runs: &[(&Reference, &Settings)], frames: &[Gray], repeat: usize, mut each: impl FnMut(usize)) -> Vec<(f64, Vec<Option<DMat3>>)> {
+/// before each registration pass of run `k`. With a `counter`, each run's first pass is
+/// counted in ARM instructions too (under qemu/count --marks).
+pub(crate) fn timed(runs: &[(&Reference, &Settings)], frames: &[Gray], repeat: usize, counter: Option<&Counter>, mut each: impl FnMut(usize)) -> Vec<Timed> {
     let mut times = vec![Vec::new(); runs.len()];
     let mut found = vec![Vec::new(); runs.len()];
-    for _ in 0..repeat.max(1) {
+    let mut insns = vec![None; runs.len()];
+    let per_frame = |v: f64| v / frames.len().max(1) as f64;
+    for pass in 0..repeat.max(1) {
         for (k, &(reference, settings)) in runs.iter().enumerate() {
             each(k);
             let t0 = Instant::now();
-            let mut registration = Registration::new(reference, settings);
-            for f in frames {
-                registration.add(f, "");
-            }
-            let Ok(reports) = registration.finish(|i| Ok::<_, std::convert::Infallible>(&frames[i]));
+            let (reports, n) = Counter::maybe(counter.filter(|_| pass == 0), || {
+                let mut registration = Registration::new(reference, settings);
+                for f in frames {
+                    registration.add(f, "");
+                }
+                registration.finish(|i| Ok::<_, std::convert::Infallible>(&frames[i]))
+            });
+            times[k].push(per_frame(t0.elapsed().as_secs_f64() * 1e3));
+            let Ok(reports) = reports;
             found[k] = reports.into_iter().map(|r| r.matrix).collect();
-            times[k].push(t0.elapsed().as_secs_f64() * 1e3 / frames.len().max(1) as f64);
+            if pass == 0 {
+                insns[k] = n.map(|n| per_frame(n as f64));
+            }
         }
     }
     times
         .into_iter()
         .zip(found)
-        .map(|(mut t, f)| {
+        .zip(insns)
+        .map(|((mut t, f), insns_per_frame)| {
             t.sort_by(f64::total_cmp);
-            (t[t.len() / 2], f.into_iter().map(|m| m.map(|m| DMat3::from_cols_array(&m).transpose())).collect())
+            Timed { ms_per_frame: t[t.len() / 2], insns_per_frame, found: f.into_iter().map(|m| m.map(|m| DMat3::from_cols_array(&m).transpose())).collect() }
         })
         .collect()
+}
+
+/// One run's numbers from [`timed`].
+pub(crate) struct Timed {
+    /// The median over the repeats of the wall time per frame, ms.
+    pub ms_per_frame: f64,
+    /// ARM instructions per frame (with a counter).
+    pub insns_per_frame: Option<f64>,
+    /// Each frame's matrix (frame pixels to detail pixels), or `None`.
+    pub found: Vec<Option<DMat3>>,
 }
 
 /// The first `n` frames of `session`, grey.
@@ -160,9 +183,9 @@ pub(crate) fn median_worst(mut v: Vec<f64>) -> (f64, f64) {
     (v.get(v.len() / 2).copied().unwrap_or(f64::NAN), v.last().copied().unwrap_or(f64::NAN))
 }
 
-/// Runs `presets` over the session `repeat` times each. With `register` false, only decodes
-/// the frames and prepares the reference: the baseline an instruction count subtracts.
-pub fn run(scene: &Scene, session: &Session, presets: &[Preset], repeat: usize, register: bool) -> Result<Vec<PresetResult>, SessionError> {
+/// Runs `presets` over the session `repeat` times each (with a `counter`, each one's first
+/// pass counted in ARM instructions).
+pub fn run(scene: &Scene, session: &Session, presets: &[Preset], repeat: usize, counter: Option<&Counter>) -> Result<Vec<PresetResult>, SessionError> {
     let focus = focus(scene);
     let frames = gray_frames(session, session.len())?;
     let detail = session.load_detail()?.to_gray();
@@ -170,10 +193,7 @@ pub fn run(scene: &Scene, session: &Session, presets: &[Preset], repeat: usize, 
     for &p in presets {
         let settings = Settings::preset(p, ModelChoice::Auto, 1);
         let reference = Reference::new(&detail, session.frame_size(), focus, &settings);
-        if !register {
-            continue;
-        }
-        let (ms_per_frame, found) = timed(&[(&reference, &settings)], &frames, repeat, |_| {}).remove(0);
+        let Timed { ms_per_frame, insns_per_frame, found } = timed(&[(&reference, &settings)], &frames, repeat, counter, |_| {}).remove(0);
         let errors: Vec<f64> = found
             .iter()
             .enumerate()
@@ -184,7 +204,7 @@ pub fn run(scene: &Scene, session: &Session, presets: &[Preset], repeat: usize, 
             .collect();
         let registered = errors.len();
         let (median_error_px, worst_error_px) = median_worst(errors);
-        out.push(PresetResult { preset: name(p), registered, frames: frames.len(), ms_per_frame, median_error_px, worst_error_px });
+        out.push(PresetResult { preset: name(p), registered, frames: frames.len(), ms_per_frame, insns_per_frame, median_error_px, worst_error_px });
     }
     Ok(out)
 }
@@ -200,14 +220,17 @@ pub struct SessionResult {
     pub frames: usize,
     /// Wall time per frame, ms: median over the repeats of the mean over frames.
     pub ms_per_frame: f64,
+    /// ARM instructions per frame (counted under qemu/count --marks, else `None`).
+    pub insns_per_frame: Option<f64>,
     /// Median over the registered frames of the photometric residual ([`residual`]), grey levels.
     pub median_residual: f64,
     /// The largest of them.
     pub worst_residual: f64,
 }
 
-/// Runs `presets` on `focus` of a user's `session`, `repeat` times each.
-pub fn run_session(session: &Session, focus: Region, presets: &[Preset], repeat: usize) -> Result<Vec<SessionResult>, SessionError> {
+/// Runs `presets` on `focus` of a user's `session`, `repeat` times each (with a `counter`, as
+/// [`run`]).
+pub fn run_session(session: &Session, focus: Region, presets: &[Preset], repeat: usize, counter: Option<&Counter>) -> Result<Vec<SessionResult>, SessionError> {
     let frames = gray_frames(session, session.len())?;
     let detail = session.load_detail()?.to_gray();
     let small = resize(&detail, session.frame_size().0, session.frame_size().1, Filter::Area);
@@ -215,14 +238,14 @@ pub fn run_session(session: &Session, focus: Region, presets: &[Preset], repeat:
     let settings: Vec<Settings> = presets.iter().map(|&p| Settings::preset(p, ModelChoice::Auto, 1)).collect();
     let references: Vec<Reference> = settings.iter().map(|s| Reference::new(&detail, session.frame_size(), focus, s)).collect();
     let runs: Vec<(&Reference, &Settings)> = references.iter().zip(&settings).collect();
-    let results = timed(&runs, &frames, repeat, |_| {});
+    let results = timed(&runs, &frames, repeat, counter, |_| {});
     Ok(presets
         .iter()
         .zip(results)
-        .map(|(&p, (ms_per_frame, found))| {
+        .map(|(&p, Timed { ms_per_frame, insns_per_frame, found })| {
             let residuals: Vec<f64> = found.iter().zip(&frames).filter_map(|(m, f)| residual(&small, &to_detail, focus, f, m.as_ref()?)).collect();
             let (median_residual, worst_residual) = median_worst(residuals);
-            SessionResult { preset: name(p), registered: found.iter().flatten().count(), frames: frames.len(), ms_per_frame, median_residual, worst_residual }
+            SessionResult { preset: name(p), registered: found.iter().flatten().count(), frames: frames.len(), ms_per_frame, insns_per_frame, median_residual, worst_residual }
         })
         .collect())
 }

@@ -13,6 +13,7 @@ use glam::DMat3;
 use serde::Serialize;
 
 use super::data::{errors, floor, DataSet, Truth};
+use super::insns::Counter;
 use crate::geometry::ModelClass;
 use crate::raster::{resize, Filter};
 use crate::register::{scaling, ModelChoice, Preset, Reference, Settings};
@@ -90,6 +91,9 @@ pub struct Row {
     pub frames: usize,
     /// Host wall time per frame, ms (median of the repeats).
     pub ms_per_frame: f64,
+    /// ARM instructions per frame: counted where the sweep ran under qemu/count --marks, or
+    /// taken from such a sweep ([`with_insns`]); else `None`.
+    pub insns_per_frame: Option<f64>,
     /// Median registration error of the registered frames, detail pixels (`None` where the
     /// set has no geometric truth).
     pub error_px: Option<f64>,
@@ -104,6 +108,9 @@ pub struct Summary {
     pub config: String,
     /// Geometric mean over the sets of the time per frame, ms.
     pub ms_per_frame: f64,
+    /// Geometric mean over the sets of the ARM instructions per frame, where every set has
+    /// them.
+    pub insns_per_frame: Option<f64>,
     /// Geometric mean over the sets with geometric truth of the median error, detail pixels.
     pub error_px: f64,
     /// Sets where it registered fewer than 90% of the frames (it is then left off the front).
@@ -152,10 +159,11 @@ pub struct External {
 }
 
 /// Runs `configs` on `sets`: each set's first `max_frames` frames, `repeat` times each, the
-/// configurations in turn (`super::timed`); `progress(set, config)` before each pass.
-/// `external(set)` (another program's results on that set, scored beside them) is asked for
-/// just before the set's own runs, so that both are timed in the same spell of the machine.
-pub fn sweep(sets: &[DataSet], configs: &[Config], mut external: impl FnMut(&DataSet) -> Vec<External>, max_frames: usize, repeat: usize, mut progress: impl FnMut(&str, &str)) -> Result<Sweep, SessionError> {
+/// configurations in turn (`super::timed`, counting ARM instructions with a `counter`);
+/// `progress(set, config)` before each pass. `external(set)` (another program's results on
+/// that set, scored beside them) is asked for just before the set's own runs, so that both
+/// are timed in the same spell of the machine.
+pub fn sweep(sets: &[DataSet], configs: &[Config], mut external: impl FnMut(&DataSet) -> Vec<External>, max_frames: usize, repeat: usize, counter: Option<&Counter>, mut progress: impl FnMut(&str, &str)) -> Result<Sweep, SessionError> {
     let mut rows = Vec::new();
     let mut names: Vec<String> = configs.iter().map(|c| c.name.clone()).collect();
     for set in sets {
@@ -166,20 +174,20 @@ pub fn sweep(sets: &[DataSet], configs: &[Config], mut external: impl FnMut(&Dat
         let detail = s.load_detail()?.to_gray();
         let small = resize(&detail, s.frame_size().0, s.frame_size().1, Filter::Area);
         let to_detail = scaling(s.frame_size(), s.detail_size());
-        let row = |config: &str, ms_per_frame: f64, found: &[Option<DMat3>]| {
+        let row = |config: &str, ms_per_frame: f64, insns_per_frame: Option<f64>, found: &[Option<DMat3>]| {
             let residuals = found.iter().zip(&frames).filter_map(|(m, f)| super::residual(&small, &to_detail, set.focus, f, m.as_ref()?)).collect();
             let errs: Vec<f64> = errors(set, found).into_iter().flatten().collect();
             let error_px = (!matches!(set.truth, Truth::Photometric)).then(|| super::median_worst(errs).0);
-            Row { config: config.to_owned(), set: set.name.clone(), registered: found.iter().flatten().count(), frames: n, ms_per_frame, error_px, residual: super::median_worst(residuals).0 }
+            Row { config: config.to_owned(), set: set.name.clone(), registered: found.iter().flatten().count(), frames: n, ms_per_frame, insns_per_frame, error_px, residual: super::median_worst(residuals).0 }
         };
         let references: Vec<Reference> = configs.iter().map(|c| Reference::new(&detail, s.frame_size(), set.focus, &c.settings)).collect();
         let runs: Vec<(&Reference, &Settings)> = references.iter().zip(configs.iter().map(|c| &c.settings)).collect();
-        let results = super::timed(&runs, &frames, repeat, |k| progress(&set.name, &configs[k].name));
-        for (c, (ms_per_frame, found)) in configs.iter().zip(results) {
-            rows.push(row(&c.name, ms_per_frame, &found));
+        let results = super::timed(&runs, &frames, repeat, counter, |k| progress(&set.name, &configs[k].name));
+        for (c, t) in configs.iter().zip(results) {
+            rows.push(row(&c.name, t.ms_per_frame, t.insns_per_frame, &t.found));
         }
         for e in theirs.iter().filter(|e| e.set == set.name) {
-            rows.push(row(&e.config, e.ms_per_frame, &e.maps[..e.maps.len().min(n)]));
+            rows.push(row(&e.config, e.ms_per_frame, None, &e.maps[..e.maps.len().min(n)]));
             if !names.contains(&e.config) {
                 names.push(e.config.clone());
             }
@@ -202,10 +210,11 @@ fn summarize(names: &[String], rows: &[Row]) -> Vec<Summary> {
         .map(|name| {
             let mine: Vec<&Row> = rows.iter().filter(|r| &r.config == name).collect();
             let ms = geometric_mean(&mine.iter().map(|r| r.ms_per_frame).collect::<Vec<_>>());
+            let insns_per_frame = mean_insns(&mine);
             let errs: Vec<f64> = mine.iter().filter_map(|r| r.error_px).filter(|e| e.is_finite()).collect();
             let error_px = if errs.is_empty() { f64::NAN } else { geometric_mean(&errs) };
             let fails_on = mine.iter().filter(|r| r.registered * 10 < r.frames * 9).map(|r| r.set.clone()).collect();
-            Summary { config: name.clone(), ms_per_frame: ms, error_px, fails_on, front: false }
+            Summary { config: name.clone(), ms_per_frame: ms, insns_per_frame, error_px, fails_on, front: false }
         })
         .collect();
     let ok = |s: &Summary| s.fails_on.is_empty() && s.error_px.is_finite();
@@ -216,9 +225,43 @@ fn summarize(names: &[String], rows: &[Row]) -> Vec<Summary> {
     out
 }
 
+/// The geometric mean of `rows`' ARM instructions per frame, where each has them.
+fn mean_insns(rows: &[&Row]) -> Option<f64> {
+    let v: Option<Vec<f64>> = rows.iter().map(|r| r.insns_per_frame).collect();
+    v.filter(|v| !v.is_empty()).map(|v| geometric_mean(&v))
+}
+
+/// Fills in `sw`'s ARM instructions per frame from `counted`, the JSON of the same sweep run
+/// under qemu/count --marks (qemu/bench-arm --sweep), row by row (set and configuration), and
+/// the summary's means from them; how many rows got a count.
+pub fn with_insns(sw: &mut Sweep, counted: &serde_json::Value) -> usize {
+    let empty = Vec::new();
+    let theirs = counted["rows"].as_array().unwrap_or(&empty);
+    let mut filled = 0;
+    for r in &mut sw.rows {
+        let same = |o: &&serde_json::Value| o["set"] == r.set.as_str() && o["config"] == r.config.as_str();
+        r.insns_per_frame = theirs.iter().find(same).and_then(|o| o["insns_per_frame"].as_f64());
+        filled += usize::from(r.insns_per_frame.is_some());
+    }
+    let stress: Vec<&str> = sw.sets.iter().filter(|s| s.stress).map(|s| s.name.as_str()).collect();
+    for s in &mut sw.summary {
+        let mine: Vec<&Row> = sw.rows.iter().filter(|r| r.config == s.config && !stress.contains(&r.set.as_str())).collect();
+        s.insns_per_frame = mean_insns(&mine);
+    }
+    filled
+}
+
 /// The sweep as text: per set, each configuration's numbers; then the summary, the front marked.
 pub fn print(sw: &Sweep) -> String {
     use std::fmt::Write;
+    // ARM instructions, where the sweep has them (M a frame).
+    let counted = sw.rows.iter().any(|r| r.insns_per_frame.is_some());
+    let insns = |v: Option<f64>| match (counted, v) {
+        (false, _) => String::new(),
+        (true, Some(v)) => format!(" {:>9.2}", v / 1e6),
+        (true, None) => format!(" {:>9}", "-"),
+    };
+    let head = if counted { format!(" {:>9}", "M insns") } else { String::new() };
     let mut t = String::new();
     let mut last = "";
     for r in &sw.rows {
@@ -228,14 +271,15 @@ pub fn print(sw: &Sweep) -> String {
             let focus = info.map(|s| format!(", focus {}", s.focus)).unwrap_or_default();
             let floor = info.and_then(|s| s.floor_px).map(|f| format!(" (affine floor {f:.3} px)")).unwrap_or_default();
             let floor = if info.is_some_and(|s| s.stress) { format!("{floor} (a stress test: not in the summary)") } else { floor };
-            let _ = writeln!(t, "\n{}{focus}{floor}\n{:<34} {:>10} {:>9} {:>10} {:>9}", r.set, "config", "registered", "ms/frame", "error px", "residual");
+            let _ = writeln!(t, "\n{}{focus}{floor}\n{:<34} {:>10} {:>9}{head} {:>10} {:>9}", r.set, "config", "registered", "ms/frame", "error px", "residual");
         }
         let err = r.error_px.map(|e| format!("{e:.3}")).unwrap_or_else(|| "-".into());
-        let _ = writeln!(t, "{:<34} {:>7}/{:<2} {:>9.3} {:>10} {:>9.2}", r.config, r.registered, r.frames, r.ms_per_frame, err, r.residual);
+        let _ = writeln!(t, "{:<34} {:>7}/{:<2} {:>9.3}{} {:>10} {:>9.2}", r.config, r.registered, r.frames, r.ms_per_frame, insns(r.insns_per_frame), err, r.residual);
     }
-    let _ = writeln!(t, "\nacross the sets (geometric means over the sets of ms/frame and of the median error; * the Pareto front)\n{:<34} {:>9} {:>10}  fails on", "config", "ms/frame", "error px");
+    let means = if counted { "ms/frame, of ARM instructions" } else { "ms/frame" };
+    let _ = writeln!(t, "\nacross the sets (geometric means over the sets of {means} and of the median error; * the Pareto front)\n{:<34} {:>9}{head} {:>10}  fails on", "config", "ms/frame", "error px");
     for s in &sw.summary {
-        let _ = writeln!(t, "{:<32}{} {:>9.3} {:>10.3}  {}", s.config, if s.front { " *" } else { "  " }, s.ms_per_frame, s.error_px, s.fails_on.join(", "));
+        let _ = writeln!(t, "{:<32}{} {:>9.3}{} {:>10.3}  {}", s.config, if s.front { " *" } else { "  " }, s.ms_per_frame, insns(s.insns_per_frame), s.error_px, s.fails_on.join(", "));
     }
     t
 }
@@ -329,9 +373,31 @@ mod tests {
     }
 
     #[test]
+    fn arm_counts_fill_the_rows_they_name_and_the_means_of_the_configurations_counted_everywhere() {
+        let row = |c: &str, set: &str| Row { config: c.into(), set: set.into(), registered: 1, frames: 1, ms_per_frame: 1.0, insns_per_frame: None, error_px: Some(0.1), residual: 1.0 };
+        let names: Vec<String> = ["a", "b"].map(String::from).to_vec();
+        let rows = vec![row("a", "s"), row("b", "s"), row("a", "t"), row("b", "t"), row("a", "x")];
+        let info = |name: &str, stress| SetInfo { name: name.into(), focus: crate::register::Region { x: 0, y: 0, w: 1, h: 1 }, floor_px: None, stress };
+        let mut sw = Sweep { summary: summarize(&names, &rows), rows, sets: vec![info("s", false), info("t", false), info("x", true)] };
+        let counted = serde_json::json!({ "rows": [
+            { "set": "s", "config": "a", "insns_per_frame": 2e6 },
+            { "set": "t", "config": "a", "insns_per_frame": 8e6 },
+            { "set": "s", "config": "b", "insns_per_frame": 1e6 },
+            { "set": "t", "config": "b", "insns_per_frame": null },
+            { "set": "x", "config": "a", "insns_per_frame": 1e9 },
+        ] });
+        assert_eq!(with_insns(&mut sw, &counted), 4);
+        // `a`: the geometric mean of 2 and 8 M (the stress test's left out); `b` lacks one set.
+        assert!((sw.summary[0].insns_per_frame.unwrap() - 4e6).abs() < 1.0, "{:?}", sw.summary[0]);
+        assert_eq!(sw.summary[1].insns_per_frame, None);
+        assert_eq!(with_insns(&mut sw, &serde_json::json!({ "rows": [] })), 0);
+        assert!(sw.rows.iter().all(|r| r.insns_per_frame.is_none()), "a second fill replaces the first");
+    }
+
+    #[test]
     fn the_front_keeps_what_nothing_beats() {
         let names: Vec<String> = ["a", "b", "c", "d"].map(String::from).to_vec();
-        let row = |c: &str, ms: f64, e: f64, reg: usize| Row { config: c.into(), set: "s".into(), registered: reg, frames: 10, ms_per_frame: ms, error_px: Some(e), residual: 1.0 };
+        let row = |c: &str, ms: f64, e: f64, reg: usize| Row { config: c.into(), set: "s".into(), registered: reg, frames: 10, ms_per_frame: ms, insns_per_frame: None, error_px: Some(e), residual: 1.0 };
         // a fast and rough, b slow and exact, c beaten by a on both, d the best but failing.
         let s = summarize(&names, &[row("a", 1.0, 0.5, 10), row("b", 4.0, 0.1, 10), row("c", 2.0, 0.6, 10), row("d", 0.5, 0.05, 5)]);
         assert_eq!(s.iter().map(|s| s.front).collect::<Vec<_>>(), [true, true, false, false]);

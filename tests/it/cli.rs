@@ -384,6 +384,31 @@ fn the_quick_sweep_prints_a_front_and_draws_it() {
     // --sets names the sets; one that names none is refused before any work.
     let o = Command::new(env!("CARGO_BIN_EXE_aperture")).args(["bench", "--quick", "--no-opencv", "--sets", "nothing"]).env("XDG_CACHE_HOME", dir.path()).output().unwrap();
     assert_error(&o, &["--sets nothing", "synthetic-slant"]);
+
+    // ARM instructions: a sweep's rows take them from a sweep counted under qemu/count
+    // --marks (here its JSON made by hand), and the table shows them.
+    let slant = |extra: &[&std::ffi::OsStr]| Command::new(env!("CARGO_BIN_EXE_aperture")).args(["bench", "--quick", "--no-opencv", "--repeat", "1", "--sets", "synthetic-slant"]).args(extra).env("XDG_CACHE_HOME", dir.path()).output().unwrap();
+    let counted = dir.path().join("counted.json");
+    let mut c = v.clone();
+    for (i, r) in c["rows"].as_array_mut().unwrap().iter_mut().enumerate() {
+        r["insns_per_frame"] = serde_json::json!(1e6 * (1 + i) as f64);
+    }
+    fs::write(&counted, c.to_string()).unwrap();
+    let o = slant(&["--insns".as_ref(), counted.as_os_str()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    let fast = c["rows"].as_array().unwrap().iter().find(|r| r["set"] == "synthetic-slant" && r["config"] == "fast").unwrap()["insns_per_frame"].as_f64().unwrap();
+    let summary: Vec<&str> = out.lines().skip_while(|l| !l.starts_with("across the sets")).collect();
+    assert!(summary[1].contains("M insns") && summary[2].split_whitespace().any(|w| w == format!("{:.2}", fast / 1e6)), "{out}");
+    // A JSON without counts (the host's own) is refused, and so is a count that cannot be.
+    assert_error(&slant(&["--insns".as_ref(), json.as_os_str()]), &["--insns", "no ARM counts"]);
+    let o = Command::new(env!("CARGO_BIN_EXE_aperture"))
+        .args(["bench", "--quick", "--no-opencv", "--sets", "synthetic-slant"])
+        .env("XDG_CACHE_HOME", dir.path())
+        .env("APERTURE_INSN_MARKS", dir.path().join("marks"))
+        .output()
+        .unwrap();
+    assert_error(&o, &["APERTURE_INSN_MARKS", "qemu/count --marks"]);
 }
 
 #[test]
