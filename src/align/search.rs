@@ -118,7 +118,7 @@ impl<'a> Grid<'a> {
                 } else {
                     (ya..=yb).map(|y| dot_u8(&t.row(y)[xa..=xb], &img.row((y as i64 + oy) as usize)[u..])).sum()
                 };
-                scores.push(ncc(count as f64, [st, si, stt, sii, sti].map(|v| v as f64)));
+                scores.push(ncc(count as f64, [st, si, stt, sii, sti].map(exact_f64)));
             }
         }
         scores
@@ -139,6 +139,13 @@ impl<'a> Grid<'a> {
         let delta = c0 + shift - DVec2::new(now.x / now.z, now.y / now.z);
         (DMat3::from_translation(delta) * init, score, runner_up)
     }
+}
+
+/// `v as f64`, exactly so below 2^53 (the sums here are below 2^48), from its two 32-bit
+/// halves: ARMv7 converts a u32 to f64 in one instruction but a u64 in a library call
+/// (`__aeabi_ul2d`: 8% of `fast`'s instructions on the chess pawn, five per shift scored).
+pub(super) fn exact_f64(v: u64) -> f64 {
+    (v >> 32) as u32 as f64 * 4294967296.0 + v as u32 as f64
 }
 
 /// The normalised cross-correlation of `n` pixel pairs from their sums `[t, i, tt, ii, ti]`;

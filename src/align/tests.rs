@@ -233,3 +233,12 @@ fn a_broad_peak_is_unique_and_a_repeat_is_not() {
         assert_eq!(best - runner_up >= 0.05, unique, "best {best}, runner-up {runner_up}");
     }
 }
+
+#[test]
+fn sums_convert_to_f64_exactly_as_a_cast_does() {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+    let edges = [0, 1, u32::MAX as u64, 1 << 32, (1 << 32) + 1, (1 << 48) + 12345, (1 << 53) - 1];
+    for v in edges.into_iter().chain((0..10_000).map(|_| rng.gen_range(0..1u64 << 53))) {
+        assert_eq!(search::exact_f64(v).to_bits(), (v as f64).to_bits(), "{v}");
+    }
+}
