@@ -77,22 +77,35 @@ impl<'a> Grid<'a> {
         // template row, so their cross terms come from one correlation a row
         // ([`correlate`]) instead of a dot product a row and shift.
         let whole = ((-(x0 as i64) - self.start.0).max(-r), (w - 1 - x1 as i64 - self.start.0).min(r));
-        let (mut cross, mut row) = (vec![0u64; side], vec![0u32; side]);
+        let (mut cross, mut row, mut rows) = (vec![0u64; side], vec![0u32; side], vec![0u32; side]);
         let len = (x1 + 1).saturating_sub(x0);
+        // The template's rows correlated with the zeros after them up to a whole number of
+        // vector steps ([`STEP`]): the vector loop then has no scalar tail (on ARM the last
+        // three of a row of 11 took as long as the eight before them).
+        let padded = len.next_multiple_of(STEP);
+        // Row correlations are summed in u32 (vector adds) for as many rows as stay within
+        // its budget, then widened.
+        let per_widening = (DOT_U8_ROUNDS / padded.max(1)).max(1);
+        // The whole template's sums, for the shifts that keep all of it.
+        let whole_template = if total > 0 { ts.rect(x0, y0, len, y1 + 1 - y0) } else { (0, 0) };
         let mut scores = Vec::with_capacity(side * side);
         for dy in -r..=r {
             let oy = self.start.1 + dy;
             let (ya, yb) = ((y0 as i64).max(-oy), (y1 as i64).min(h - 1 - oy));
             // Rows that keep under half the template are -inf whatever the columns.
             // (A row past `correlate`'s u32 budget, 65536 pixels, takes the dot products.)
-            let batch = total > 0 && whole.0 <= whole.1 && ya <= yb && len <= DOT_U8_ROUNDS && ((yb - ya + 1) as usize * len) as f64 >= total as f64 * 0.5;
+            let batch = total > 0 && whole.0 <= whole.1 && ya <= yb && padded <= DOT_U8_ROUNDS && ((yb - ya + 1) as usize * len) as f64 >= total as f64 * 0.5;
             if batch {
                 let k = (whole.1 - whole.0 + 1) as usize;
                 cross[..k].fill(0);
+                rows[..k].fill(0);
                 let u = (x0 as i64 + self.start.0 + whole.0) as usize;
-                for y in ya as usize..=yb as usize {
-                    correlate(ts.row(x0, y, len), is.row(u, (y as i64 + oy) as usize, len + k - 1), &mut row[..k]);
-                    cross[..k].iter_mut().zip(&row[..k]).for_each(|(c, &v)| *c += v as u64);
+                for (n, y) in (ya as usize..=yb as usize).enumerate() {
+                    correlate(ts.row(x0, y, padded), is.row(u, (y as i64 + oy) as usize, padded + k - 1), &mut row[..k]);
+                    rows[..k].iter_mut().zip(&row[..k]).for_each(|(r, &v)| *r += v);
+                    if (n + 1) % per_widening == 0 || y == yb as usize {
+                        cross[..k].iter_mut().zip(&mut rows[..k]).for_each(|(c, r)| *c += std::mem::take(r) as u64);
+                    }
                 }
             }
             for dx in -r..=r {
@@ -111,7 +124,7 @@ impl<'a> Grid<'a> {
                 }
                 let (xa, xb, ya, yb) = (xa as usize, xb as usize, ya as usize, yb as usize);
                 let (u, v) = ((xa as i64 + ox) as usize, (ya as i64 + oy) as usize);
-                let (st, stt) = ts.rect(xa, ya, xb - xa + 1, yb - ya + 1);
+                let (st, stt) = if count == total { whole_template } else { ts.rect(xa, ya, xb - xa + 1, yb - ya + 1) };
                 let (si, sii) = is.rect(u, v, xb - xa + 1, yb - ya + 1);
                 let sti = if batch && (whole.0..=whole.1).contains(&dx) {
                     cross[(dx - whole.0) as usize]
@@ -176,17 +189,29 @@ fn peaks(scores: &[f64], side: usize) -> (Option<usize>, f64) {
     let Some((bi, top)) = best else { return (None, f64::NEG_INFINITY) };
     let (bx, by) = ((bi % side) as i64, (bi / side) as i64);
     let at = |x: i64, y: i64| if x < 0 || y < 0 || x >= side as i64 || y >= side as i64 { f64::NEG_INFINITY } else { scores[y as usize * side + x as usize] };
-    let runner_up = (0..scores.len())
-        .map(|i| ((i % side) as i64, (i / side) as i64, scores[i]))
-        .filter(|&(x, y, s)| s.is_finite() && ((x - bx).abs() > 2 || (y - by).abs() > 2))
-        .filter(|&(x, y, s)| top < STRONG_PEAK || (-1..=1).all(|dy| (-1..=1).all(|dx| at(x + dx, y + dy) <= s)))
-        .map(|(_, _, s)| s)
-        .fold(f64::NEG_INFINITY, f64::max);
+    // The largest score that passes; a cell no higher than the largest so far is not tested
+    // (the neighbourhood test, nine reads, was most of a search's scoring).
+    let mut runner_up = f64::NEG_INFINITY;
+    for (i, &s) in scores.iter().enumerate() {
+        let (x, y) = ((i % side) as i64, (i / side) as i64);
+        if s > runner_up && s.is_finite() && ((x - bx).abs() > 2 || (y - by).abs() > 2) && (top < STRONG_PEAK || (-1..=1).all(|dy| (-1..=1).all(|dx| at(x + dx, y + dy) <= s))) {
+            runner_up = s;
+        }
+    }
     (Some(bi), runner_up)
 }
 
-/// A rectangle of an image: its pixels widened to u16, and summed-area tables of their values
-/// and squares (exact in u64).
+/// The terms [`correlate`]'s vector loop takes a step on ARM (four u16, one `vmlal.u16` a
+/// shift).
+const STEP: usize = 4;
+
+/// Zeros after each row of [`Sums::values`]: a row read up to [`PAD`] values past its end
+/// stays in the buffer (the template's, zeros, make them add nothing; the frame's are
+/// multiplied by them).
+const PAD: usize = STEP - 1;
+
+/// A rectangle of an image: its pixels widened to u16 (each row followed by [`PAD`] zeros),
+/// and summed-area tables of their values and squares (exact in u64).
 struct Sums {
     origin: (usize, usize),
     width: usize,
@@ -203,12 +228,12 @@ impl Sums {
         let h = if w == 0 { 0 } else { h };
         let (x0, y0) = (x0.max(0) as usize, y0.max(0) as usize);
         let stride = w + 1;
-        let mut values = Vec::with_capacity(w * h);
+        let mut values = Vec::with_capacity((w + PAD) * h);
         let (mut sum, mut squares) = (vec![0u64; stride * (h + 1)], vec![0u64; stride * (h + 1)]);
         for y in 0..h {
             let (mut s, mut q) = (0u64, 0u64);
             let row = &g.row(y0 + y)[x0..x0 + w];
-            values.extend(row.iter().map(|&v| v as u16));
+            values.extend(row.iter().map(|&v| v as u16).chain([0; PAD]));
             for (x, &v) in row.iter().enumerate() {
                 s += v as u64;
                 q += v as u64 * v as u64;
@@ -220,14 +245,16 @@ impl Sums {
         Sums { origin: (x0, y0), width: w, values, stride, sum, squares }
     }
 
-    /// `len` pixels of row `y` from column `x` (image coordinates, inside the rectangle).
+    /// `len` values of row `y` from column `x` (image coordinates, inside the rectangle; up
+    /// to [`PAD`] past its end).
     fn row(&self, x: usize, y: usize, len: usize) -> &[u16] {
         let (x, y) = (x - self.origin.0, y - self.origin.1);
-        &self.values[y * self.width + x..][..len]
+        &self.values[y * (self.width + PAD) + x..][..len]
     }
 
     /// The sum and the sum of squares over the `w x h` rectangle at `(x, y)` (image
     /// coordinates, inside the table's rectangle).
+    #[inline(always)]
     fn rect(&self, x: usize, y: usize, w: usize, h: usize) -> (u64, u64) {
         let (x, y) = (x - self.origin.0, y - self.origin.1);
         let at = |t: &[u64]| {

@@ -221,6 +221,19 @@ fn search_scores_equal_their_definition() {
 }
 
 #[test]
+fn a_template_over_the_u32_budget_of_its_row_sums_scores_its_definition() {
+    // Rows of 1100 bright pixels: 59 of them fill the u32 sums of products (by the bound),
+    // the template has 100, whose products overflow u32 (about 5.7e9).
+    let mut rng = rand::rngs::StdRng::seed_from_u64(9);
+    let image = Gray::from_fn(1200, 120, |_, _| [rng.random_range(200..=255)]);
+    let p = Pyramid::new(image, 1);
+    let g = search::Grid::new(&p, &p, [40.0, 10.0, 1139.0, 109.0], DMat3::IDENTITY, 0);
+    let (got, want) = (g.scores(2), scores_by_definition(&g, 2));
+    assert_eq!(got.iter().map(|s| s.to_bits()).collect::<Vec<_>>(), want.iter().map(|s| s.to_bits()).collect::<Vec<_>>());
+    assert_eq!(got[12], 1.0, "the template against itself");
+}
+
+#[test]
 fn a_broad_peak_is_unique_and_a_repeat_is_not() {
     // A smooth blob: one broad, strong peak. Stripes with a period of 8 pixels: peaks 8 apart.
     let blob = Gray::from_fn(160, 120, |x, y| [(255.0 * (-((x as f64 - 80.0).powi(2) + (y as f64 - 60.0).powi(2)) / 800.0).exp()) as u8]);
@@ -238,7 +251,7 @@ fn a_broad_peak_is_unique_and_a_repeat_is_not() {
 fn sums_convert_to_f64_exactly_as_a_cast_does() {
     let mut rng = rand::rngs::StdRng::seed_from_u64(5);
     let edges = [0, 1, u32::MAX as u64, 1 << 32, (1 << 32) + 1, (1 << 48) + 12345, (1 << 53) - 1];
-    for v in edges.into_iter().chain((0..10_000).map(|_| rng.gen_range(0..1u64 << 53))) {
+    for v in edges.into_iter().chain((0..10_000).map(|_| rng.random_range(0..1u64 << 53))) {
         assert_eq!(search::exact_f64(v).to_bits(), (v as f64).to_bits(), "{v}");
     }
 }
