@@ -416,6 +416,16 @@ macro_rules! out {
     };
 }
 
+/// `eprintln!` that cannot panic: a line standard error cannot take (closed, as in
+/// `aperture ... 2>&1 | head -1` once `head` is gone) is dropped, and the command goes on to
+/// its own exit status.
+macro_rules! err_line {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
+
 fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), Box<dyn std::error::Error>> {
     Ok(fsio::write_json(path, value)?)
 }
@@ -431,7 +441,7 @@ fn read_json(path: &Path, what: &'static str) -> Result<serde_json::Value, Box<d
 fn open_session(dir: &Path, allow_incomplete: bool) -> Result<Session, Box<dyn std::error::Error>> {
     let s = Session::open(dir, allow_incomplete)?;
     if let Some(w) = s.incomplete_warning() {
-        eprintln!("warning: {w}");
+        err_line!("warning: {w}");
     }
     Ok(s)
 }
@@ -440,7 +450,7 @@ fn open_session(dir: &Path, allow_incomplete: bool) -> Result<Session, Box<dyn s
 /// output (`-`).
 fn say(stdout_is_json: bool, line: &str) -> Result<(), Box<dyn std::error::Error>> {
     if stdout_is_json {
-        eprintln!("{line}");
+        err_line!("{line}");
     } else {
         out!("{line}");
     }
@@ -490,7 +500,7 @@ fn render_cmd(a: RenderArgs) -> Result<(), Box<dyn std::error::Error>> {
     let r = report?;
     printed?;
     let ok = r.frames.len() - r.left_out.len();
-    eprintln!("{ok} of {} frames registered, {} in the aperture, {:.0} ms", r.frames.len(), r.aperture.used, r.timings_ms.total);
+    err_line!("{ok} of {} frames registered, {} in the aperture, {:.0} ms", r.frames.len(), r.aperture.used, r.timings_ms.total);
     Ok(())
 }
 
@@ -547,8 +557,8 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         Command::Import { dir, out, detail, frame_width } => {
             let opts = session::ImportOptions { detail, frame_width: frame_width as usize };
             let s = session::import(&dir, &out, &opts, |event| match event {
-                ImportEvent::Skipped { path, reason } => eprintln!("skipped {}: {reason}", path.display()),
-                ImportEvent::Warning(w) => eprintln!("warning: {w}"),
+                ImportEvent::Skipped { path, reason } => err_line!("skipped {}: {reason}", path.display()),
+                ImportEvent::Warning(w) => err_line!("warning: {w}"),
                 ImportEvent::Frame { .. } => {}
             })?;
             let (w, h) = s.frame_size();
@@ -618,7 +628,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             let wanted = |name: &str| only.is_empty() || only.iter().any(|o| name.starts_with(o.as_str()));
             let (sets, missing) = bench::data::data_sets(&src, quick, &wanted)?;
             for m in &missing {
-                eprintln!("skipped {m}");
+                err_line!("skipped {m}");
             }
             if sets.is_empty() {
                 return Err(format!("--sets {}: no data set here by that name (the sets: {})", only.join(","), bench::data::NAMES.join(", ")).into());
@@ -630,7 +640,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             // OpenCV set by set, just before our own runs on the set: the same spell of the
             // machine times both (its speed wanders within a sweep).
             let (script, venv) = (Path::new("benches/opencv.py"), bench::default_cache("opencv-venv"));
-            let mut opencv = !no_opencv && bench::opencv::environment(script, &venv).map_err(|why| eprintln!("skipped OpenCV: {why}")).is_ok();
+            let mut opencv = !no_opencv && bench::opencv::environment(script, &venv).map_err(|why| err_line!("skipped OpenCV: {why}")).is_ok();
             let mut said = false;
             let external = |set: &bench::data::DataSet| {
                 if !opencv {
@@ -640,12 +650,12 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 match bench::opencv::run(script, &venv, std::slice::from_ref(set), max_frames, repeat) {
                     Ok((ext, version)) => {
                         if !std::mem::replace(&mut said, true) {
-                            bar.suspend(|| eprintln!("OpenCV {version} on the same frames (benches/opencv.py)"));
+                            bar.suspend(|| err_line!("OpenCV {version} on the same frames (benches/opencv.py)"));
                         }
                         ext
                     }
                     Err(why) => {
-                        bar.suspend(|| eprintln!("skipped OpenCV: {why}"));
+                        bar.suspend(|| err_line!("skipped OpenCV: {why}"));
                         opencv = false;
                         Vec::new()
                     }
@@ -793,7 +803,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     // Before any file is made: SIGINT and SIGTERM remove what is unfinished (fsio::interrupt).
     if let Err(e) = fsio::install() {
-        eprintln!("error: cannot watch for interruptions: {e}");
+        err_line!("error: cannot watch for interruptions: {e}");
         return ExitCode::FAILURE;
     }
     match run(cli) {
@@ -803,7 +813,7 @@ fn main() -> ExitCode {
         Err(e) if e.is::<StdoutClosed>() => ExitCode::from(141),
         Err(e) => {
             // One line: error messages carry their context; newlines would split it.
-            eprintln!("error: {}", e.to_string().replace('\n', " "));
+            err_line!("error: {}", e.to_string().replace('\n', " "));
             ExitCode::FAILURE
         }
     }

@@ -85,6 +85,16 @@ fn a_closed_standard_output_stops_check_with_sigpipes_status_not_a_panic() {
 }
 
 #[test]
+fn a_closed_standard_error_is_no_panic_and_the_status_stays_the_commands() {
+    // `aperture check MISSING 2>&1 | head -0`: the error line has nowhere to go.
+    let tmp = tempfile::tempdir().unwrap();
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let o = Command::new(env!("CARGO_BIN_EXE_aperture")).args(["check", tmp.path().join("none").to_str().unwrap()]).stderr(writer).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+}
+
+#[test]
 fn check_on_what_is_not_a_session_is_a_one_line_error() {
     let tmp = tempfile::tempdir().unwrap();
     fs::write(tmp.path().join("notes.txt"), "mine").unwrap();
