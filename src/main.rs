@@ -277,11 +277,11 @@ const BENCH_HELP: &str = "Registration speed against accuracy.
           Your own session: per preset, time and the photometric residual in the focus region.
   aperture bench --synthetic [--preset P]
           The synthetic capture alone, per preset (the ARM instruction-count probe).
-
-Under qemu/count --marks FILE each of these counts its registration passes in ARM
-instructions too (PNG decoding and the reference left out): an \"M insns\" column.
   aperture bench --render
           Rendering: warp + blend and compose, with peak memory.
+
+Under qemu/count --marks FILE the registration benches count their passes in ARM
+instructions too (PNG decoding and the reference left out): an \"M insns\" column.
 
 Sessions the sweep makes from files are cached in painted-aperture/ in the user's cache folder.";
 
@@ -504,20 +504,6 @@ fn render_cmd(a: RenderArgs) -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// The bench tables' ARM instructions column: its head, where a counter counts.
-fn insns_head(counter: &Option<bench::insns::Counter>) -> String {
-    counter.as_ref().map(|_| format!(" {:>12}", "M insns")).unwrap_or_default()
-}
-
-/// A cell of that column (M a frame).
-fn insns_cell(counter: &Option<bench::insns::Counter>, v: Option<f64>) -> String {
-    match (counter, v) {
-        (None, _) => String::new(),
-        (Some(_), Some(v)) => format!(" {:>12.3}", v / 1e6),
-        (Some(_), None) => format!(" {:>12}", "-"),
-    }
-}
-
 /// The presets a bench runs: those named, else all three.
 fn bench_presets(named: Vec<PresetArg>) -> Vec<Preset> {
     if named.is_empty() { vec![Preset::Fast, Preset::Balanced, Preset::Accurate] } else { named.into_iter().map(to_preset).collect() }
@@ -607,9 +593,9 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             let results = bench::run_session(&s, focus, &presets, repeat.unwrap_or(if quick { 3 } else { 5 }), counter.as_ref())?;
             let (fw, fh) = s.frame_size();
             out!("registration of {}, {} frames of {fw}x{fh}, focus {focus}", target.display(), s.len());
-            out!("{:<10} {:>10} {:>12}{} {:>24}", "preset", "registered", "ms/frame", insns_head(&counter), "residual grey (med/max)");
+            out!("{:<10} {:>10} {:>12}{} {:>24}", "preset", "registered", "ms/frame", bench::insns::head(counter.is_some(), 12), "residual grey (med/max)");
             for r in &results {
-                out!("{:<10} {:>7}/{:<2} {:>12.3}{} {:>14.2} / {:<7.2}", r.preset, r.registered, r.frames, r.ms_per_frame, insns_cell(&counter, r.insns_per_frame), r.median_residual, r.worst_residual);
+                out!("{:<10} {:>7}/{:<2} {:>12.3}{} {:>14.2} / {:<7.2}", r.preset, r.registered, r.frames, r.ms_per_frame, bench::insns::cell(counter.is_some(), r.insns_per_frame, 12), r.median_residual, r.worst_residual);
             }
             if let Some(path) = json {
                 write_json(&path, &results)?;
@@ -689,9 +675,9 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             let results = bench::run(&scene, &s, &presets, repeat.unwrap_or(if quick { 3 } else { 7 }), counter.as_ref())?;
             let (fw, fh) = s.frame_size();
             out!("registration, {} frames of {fw}x{fh}, focus {} (capture cached in {})", s.len(), bench::focus(&scene), dir.display());
-            out!("{:<10} {:>10} {:>12}{} {:>14} {:>13}", "preset", "registered", "ms/frame", insns_head(&counter), "median err px", "worst err px");
+            out!("{:<10} {:>10} {:>12}{} {:>14} {:>13}", "preset", "registered", "ms/frame", bench::insns::head(counter.is_some(), 12), "median err px", "worst err px");
             for r in &results {
-                out!("{:<10} {:>7}/{:<2} {:>12.3}{} {:>14.4} {:>13.4}", r.preset, r.registered, r.frames, r.ms_per_frame, insns_cell(&counter, r.insns_per_frame), r.median_error_px, r.worst_error_px);
+                out!("{:<10} {:>7}/{:<2} {:>12.3}{} {:>14.4} {:>13.4}", r.preset, r.registered, r.frames, r.ms_per_frame, bench::insns::cell(counter.is_some(), r.insns_per_frame, 12), r.median_error_px, r.worst_error_px);
             }
             if let Some(path) = json {
                 write_json(&path, &results)?;

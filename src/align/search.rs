@@ -77,7 +77,7 @@ impl<'a> Grid<'a> {
         // template row, so their cross terms come from one correlation a row
         // ([`correlate`]) instead of a dot product a row and shift.
         let whole = ((-(x0 as i64) - self.start.0).max(-r), (w - 1 - x1 as i64 - self.start.0).min(r));
-        let (mut cross, mut row, mut rows) = (vec![0u64; side], vec![0u32; side], vec![0u32; side]);
+        let (mut cross, mut row, mut partial) = (vec![0u64; side], vec![0u32; side], vec![0u32; side]);
         let len = (x1 + 1).saturating_sub(x0);
         // The template's rows correlated with the zeros after them up to a whole number of
         // vector steps ([`STEP`]): the vector loop then has no scalar tail (on ARM the last
@@ -98,13 +98,13 @@ impl<'a> Grid<'a> {
             if batch {
                 let k = (whole.1 - whole.0 + 1) as usize;
                 cross[..k].fill(0);
-                rows[..k].fill(0);
+                partial[..k].fill(0);
                 let u = (x0 as i64 + self.start.0 + whole.0) as usize;
                 for (n, y) in (ya as usize..=yb as usize).enumerate() {
                     correlate(ts.row(x0, y, padded), is.row(u, (y as i64 + oy) as usize, padded + k - 1), &mut row[..k]);
-                    rows[..k].iter_mut().zip(&row[..k]).for_each(|(r, &v)| *r += v);
+                    partial[..k].iter_mut().zip(&row[..k]).for_each(|(p, &v)| *p += v);
                     if (n + 1) % per_widening == 0 || y == yb as usize {
-                        cross[..k].iter_mut().zip(&mut rows[..k]).for_each(|(c, r)| *c += std::mem::take(r) as u64);
+                        cross[..k].iter_mut().zip(&mut partial[..k]).for_each(|(c, p)| *c += std::mem::take(p) as u64);
                     }
                 }
             }

@@ -55,6 +55,21 @@ impl Counter {
     }
 }
 
+/// A table's column of ARM instructions, `width` wide: its head, empty where the table has no
+/// counts (`shown` false).
+pub fn head(shown: bool, width: usize) -> String {
+    if shown { format!(" {:>width$}", "M insns") } else { String::new() }
+}
+
+/// A cell of that column: M instructions a frame, `-` for a row without a count.
+pub fn cell(shown: bool, v: Option<f64>, width: usize) -> String {
+    match (shown, v) {
+        (false, _) => String::new(),
+        (true, Some(v)) => format!(" {:>width$.2}", v / 1e6),
+        (true, None) => format!(" {:>width$}", "-"),
+    }
+}
+
 fn mark(phase: libc::c_long) {
     // SAFETY: a system call with one integer argument and no memory passed; outside the
     // plugin it returns ENOSYS and changes nothing.

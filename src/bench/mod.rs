@@ -146,9 +146,7 @@ pub(crate) fn timed(runs: &[(&Reference, &Settings)], frames: &[Gray], repeat: u
             times[k].push(per_frame(t0.elapsed().as_secs_f64() * 1e3));
             let Ok(reports) = reports;
             found[k] = reports.into_iter().map(|r| r.matrix).collect();
-            if pass == 0 {
-                insns[k] = n.map(|n| per_frame(n as f64));
-            }
+            insns[k] = insns[k].or(n.map(|n| per_frame(n as f64)));
         }
     }
     times

@@ -254,14 +254,10 @@ pub fn with_insns(sw: &mut Sweep, counted: &serde_json::Value) -> usize {
 /// The sweep as text: per set, each configuration's numbers; then the summary, the front marked.
 pub fn print(sw: &Sweep) -> String {
     use std::fmt::Write;
-    // ARM instructions, where the sweep has them (M a frame).
+    // ARM instructions, where the sweep has them.
     let counted = sw.rows.iter().any(|r| r.insns_per_frame.is_some());
-    let insns = |v: Option<f64>| match (counted, v) {
-        (false, _) => String::new(),
-        (true, Some(v)) => format!(" {:>9.2}", v / 1e6),
-        (true, None) => format!(" {:>9}", "-"),
-    };
-    let head = if counted { format!(" {:>9}", "M insns") } else { String::new() };
+    let insns = |v: Option<f64>| super::insns::cell(counted, v, 9);
+    let head = super::insns::head(counted, 9);
     let mut t = String::new();
     let mut last = "";
     for r in &sw.rows {
