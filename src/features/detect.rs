@@ -140,8 +140,9 @@ pub fn detect_near(img: &Gray, region: [usize; 4], zone: Option<[f64; 4]>, cfg: 
 /// Marks the peaks of row `mid` from column `from` on, one per entry of `out` (1, else 0): at
 /// least `min` and a strict maximum over the 8 neighbours, a tie going to the first in raster
 /// order.
-/// Every comparison is evaluated (`&`, not `&&`), so the loop has no data-dependent branch and
-/// vectorizes (NEON `vcgt.s32`/`vcge.s32`, `vand`).
+/// The neighbours before it in raster order are beaten strictly, the ones after it matched at
+/// least: two maxima of four, so the loop has no data-dependent branch and vectorizes (NEON
+/// `vmax.s32`, `vcgt.s32`/`vcge.s32`, `vand`).
 fn peak_row(up: &[i32], mid: &[i32], down: &[i32], from: usize, min: i32, out: &mut [u8]) {
     let n = out.len();
     let (u, m, d) = (&up[from - 1..from + n + 1], &mid[from - 1..from + n + 1], &down[from - 1..from + n + 1]);
@@ -149,7 +150,9 @@ fn peak_row(up: &[i32], mid: &[i32], down: &[i32], from: usize, min: i32, out: &
     // for ARM.
     for i in 0..n {
         let v = m[i + 1];
-        out[i] = ((v >= min) & (v > u[i]) & (v > u[i + 1]) & (v > u[i + 2]) & (v > m[i]) & (v >= m[i + 2]) & (v >= d[i]) & (v >= d[i + 1]) & (v >= d[i + 2])) as u8;
+        let before = u[i].max(u[i + 1]).max(u[i + 2].max(m[i]));
+        let after = m[i + 2].max(d[i]).max(d[i + 1].max(d[i + 2]));
+        out[i] = ((v >= min) & (v > before) & (v >= after)) as u8;
     }
 }
 

@@ -214,11 +214,11 @@ fn v_mac(acc: &mut [i32], row: &[i32], w: i16) {
 
 /// Harris response; bit-identical to [`super::scalar::harris`].
 ///
-/// Row passes: central differences into i16 gradient rows and their products into a ring of
-/// five i32 rows (the window's height; rows clamped at the borders). The window's vertical
-/// sums are running sums (per output row, the row leaving the window is subtracted and the
-/// one entering added: two row passes instead of five), padded by replication, and one fused
-/// pass sums them horizontally and computes the response. Memory is a few rows, not images.
+/// Row passes: a source row's central differences and their products, into a ring of five
+/// i32 rows (the window's height; rows clamped at the borders). The window's
+/// vertical sums are running sums (per output row, the row entering the window added and the
+/// one leaving subtracted in one pass), padded by replication, summed horizontally, and the
+/// response taken from those. Memory is a few rows, not images.
 ///
 /// # Panics
 /// When a buffer's length does not match `width * height`.
@@ -234,37 +234,52 @@ pub fn harris(src: &[u8], width: usize, height: usize, out: &mut [i32]) {
     let r = HARRIS_RADIUS;
     let taps = 2 * r + 1;
     let clamp = |y: isize| y.clamp(0, h as isize - 1) as usize;
-    // ring[slot] holds the products of source row `held[slot]`, slot = row % taps. A row
-    // enters the ring only after the row `taps` before it (same slot) has left the sums.
+    let row = |y: usize| &src[y * w..][..w];
+    // The products (xx, yy, xy) of source row `y`.
+    let mut g = [vec![0i16; w], vec![0i16; w]];
+    let mut products_of = |y: usize, p: &mut [Vec<i32>; 3]| {
+        let [xx, yy, xy] = p;
+        products(row(y.saturating_sub(1)), row(y), row((y + 1).min(h - 1)), &mut g, xx, yy, xy);
+    };
+    // ring[slot] holds the products of source row `held[slot]`, slot = row % taps; `fresh`
+    // takes a new row's products, swapped into its slot once the row leaving the window (which
+    // may have the same slot) is out of the sums.
     let mut ring = vec![[vec![0i32; w], vec![0i32; w], vec![0i32; w]]; taps];
     let mut held = vec![usize::MAX; taps];
-    let (mut gx, mut gy) = (vec![0i16; w], vec![0i16; w]);
+    let mut fresh = [vec![0i32; w], vec![0i32; w], vec![0i32; w]];
     // Vertical sums of the window of output row y, with `r` replicated entries each side,
     // and their horizontal sums.
     let mut vs = [vec![0i32; w + 2 * r], vec![0i32; w + 2 * r], vec![0i32; w + 2 * r]];
     let mut hs = [vec![0i32; w], vec![0i32; w], vec![0i32; w]];
     for y in 0..h {
-        // The window is rows clamp(y - r ..= y + r): all of them enter at y = 0, then one
-        // leaves and one enters per row.
-        let entering = if y == 0 { 0..taps } else { taps - 1..taps };
-        if y > 0 {
-            let leaving = clamp(y as isize - r as isize - 1) % taps;
-            for (v, p) in vs.iter_mut().zip(&ring[leaving]) {
-                sub_from(&mut v[r..r + w], p);
+        if y == 0 {
+            // The window is rows clamp(-r ..= r): all of them enter.
+            for k in 0..taps {
+                let sy = clamp(k as isize - r as isize);
+                let slot = sy % taps;
+                if held[slot] != sy {
+                    held[slot] = sy;
+                    products_of(sy, &mut ring[slot]);
+                }
+                for (v, p) in vs.iter_mut().zip(&ring[slot]) {
+                    add_into(&mut v[r..r + w], p);
+                }
             }
-        }
-        for k in entering {
-            let sy = clamp((y + k) as isize - r as isize);
-            let slot = sy % taps;
-            if held[slot] != sy {
-                held[slot] = sy;
-                let row = |y: usize| &src[y * w..][..w];
-                gradients(row(sy.saturating_sub(1)), row(sy), row((sy + 1).min(h - 1)), &mut gx, &mut gy);
-                let [xx, yy, xy] = &mut ring[slot];
-                products(&gx, &gy, xx, yy, xy);
+        } else {
+            // Then one row enters and one leaves per output row.
+            let (entering, leaving) = (clamp((y + r) as isize), clamp(y as isize - r as isize - 1));
+            let (slot, out_slot) = (entering % taps, leaving % taps);
+            let new = held[slot] != entering;
+            if new {
+                products_of(entering, &mut fresh);
             }
-            for (v, p) in vs.iter_mut().zip(&ring[slot]) {
-                add_into(&mut v[r..r + w], p);
+            let incoming = if new { &fresh } else { &ring[slot] };
+            for ((v, p), q) in vs.iter_mut().zip(incoming).zip(&ring[out_slot]) {
+                update(&mut v[r..r + w], p, q);
+            }
+            if new {
+                held[slot] = entering;
+                std::mem::swap(&mut ring[slot], &mut fresh);
             }
         }
         for (v, hsum) in vs.iter_mut().zip(hs.iter_mut()) {
@@ -277,10 +292,14 @@ pub fn harris(src: &[u8], width: usize, height: usize, out: &mut [i32]) {
     }
 }
 
-/// Central differences of row `mid` (replicated at the ends) and between rows `down` and `up`.
+/// Central differences of row `mid` (replicated at the ends) and between rows `down` and
+/// `up`, then their products gx^2, gy^2 and gx gy. (Two passes: in one, LLVM squared the
+/// differences on ARM through widened bytes and half the work stayed scalar.)
 #[inline(always)]
-fn gradients(up: &[u8], mid: &[u8], down: &[u8], gx: &mut [i16], gy: &mut [i16]) {
-    let w = gx.len();
+fn products(up: &[u8], mid: &[u8], down: &[u8], g: &mut [Vec<i16>; 2], xx: &mut [i32], yy: &mut [i32], xy: &mut [i32]) {
+    let w = xx.len();
+    let [gx, gy] = g;
+    let (gx, gy) = (&mut gx[..w], &mut gy[..w]);
     if w > 1 {
         gx[0] = mid[1] as i16 - mid[0] as i16;
         gx[w - 1] = mid[w - 1] as i16 - mid[w - 2] as i16;
@@ -293,13 +312,8 @@ fn gradients(up: &[u8], mid: &[u8], down: &[u8], gx: &mut [i16], gy: &mut [i16])
     for ((g, &a), &b) in gy.iter_mut().zip(down).zip(up) {
         *g = a as i16 - b as i16;
     }
-}
-
-#[inline(always)]
-fn products(gx: &[i16], gy: &[i16], xx: &mut [i32], yy: &mut [i32], xy: &mut [i32]) {
-    let n = xx.len();
-    let (gx, gy, yy, xy) = (&gx[..n], &gy[..n], &mut yy[..n], &mut xy[..n]);
-    for i in 0..n {
+    let (yy, xy) = (&mut yy[..w], &mut xy[..w]);
+    for i in 0..w {
         let (a, b) = (gx[i] as i32, gy[i] as i32);
         xx[i] = a * a;
         yy[i] = b * b;
@@ -308,18 +322,18 @@ fn products(gx: &[i16], gy: &[i16], xx: &mut [i32], yy: &mut [i32], xy: &mut [i3
 }
 
 #[inline(always)]
-fn add_into(acc: &mut [i32], row: &[i32]) {
-    let row = &row[..acc.len()];
-    for (a, &b) in acc.iter_mut().zip(row) {
-        *a += b;
+fn update(acc: &mut [i32], add: &[i32], sub: &[i32]) {
+    let (add, sub) = (&add[..acc.len()], &sub[..acc.len()]);
+    for i in 0..acc.len() {
+        acc[i] += add[i] - sub[i];
     }
 }
 
 #[inline(always)]
-fn sub_from(acc: &mut [i32], row: &[i32]) {
+fn add_into(acc: &mut [i32], row: &[i32]) {
     let row = &row[..acc.len()];
     for (a, &b) in acc.iter_mut().zip(row) {
-        *a -= b;
+        *a += b;
     }
 }
 
@@ -336,8 +350,8 @@ fn window_sum(v: &[i32], out: &mut [i32]) {
     }
 }
 
-/// The response from the window sums. The sums of squares are non-negative and `|sxy|` is
-/// below 2^21, so every product is an unsigned 32 x 32 -> 64-bit multiply (NEON `vmull.u32`;
+/// The response from the window sums. The sums of squares are non-negative, they and `|sxy|`
+/// are below 2^21 and the trace below 2^22, so every product is an unsigned 32 x 32 -> 64-bit multiply (NEON `vmull.u32`;
 /// SSE2 `pmuludq`, where a signed i64 multiply stays scalar) with the same value as the signed
 /// one; the differences are then taken in i64.
 #[inline(always)]
@@ -347,7 +361,7 @@ fn response(sxx: &[i32], syy: &[i32], sxy: &[i32], out: &mut [i32]) {
     let (sxx, syy, sxy) = (&sxx[..n], &syy[..n], &sxy[..n]);
     for i in 0..n {
         let (a, b, c) = (sxx[i] as u32 as u64, syy[i] as u32 as u64, sxy[i].unsigned_abs() as u64);
-        let t = a + b;
+        let t = (sxx[i] as u32 + syy[i] as u32) as u64;
         out[i] = (((a * b) as i64 - (c * c) as i64 - ((t * t) >> HARRIS_K_SHIFT) as i64) >> HARRIS_OUT_SHIFT) as i32;
     }
 }
