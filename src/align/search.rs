@@ -108,7 +108,18 @@ impl<'a> Grid<'a> {
                     }
                 }
             }
+            // The shifts that keep the whole template (the common case): its sums, the frame's
+            // over the same rectangle, the row's cross terms; what the general case below
+            // makes of them, without its per-shift clipping in i64.
+            let rows = (y1 + 1).saturating_sub(y0);
+            let full_rows = batch && (ya, yb) == (y0 as i64, y1 as i64);
+            let (st, stt) = whole_template;
             for dx in -r..=r {
+                if full_rows && (whole.0..=whole.1).contains(&dx) {
+                    let (si, sii) = is.rect((x0 as i64 + self.start.0 + dx) as usize, (y0 as i64 + oy) as usize, len, rows);
+                    scores.push(ncc(total as f64, [st, si, stt, sii, cross[(dx - whole.0) as usize]].map(exact_f64)));
+                    continue;
+                }
                 let ox = self.start.0 + dx;
                 // The template pixels this shift keeps inside the frame: a rectangle.
                 let (xa, xb) = ((x0 as i64).max(-ox), (x1 as i64).min(w - 1 - ox));
