@@ -368,7 +368,9 @@ fn response(sxx: &[i32], syy: &[i32], sxy: &[i32], out: &mut [i32]) {
 
 /// 5x5 box sums; bit-identical to [`super::scalar::box5`]. Two separable passes of row-wide
 /// u16 adds: the five bytes of each horizontal window widened and summed in one pass
-/// (`widen`), then five rows of those (NEON `vadd.i16`).
+/// (`widen`), then a running sum of those down the columns, each output row the one above it
+/// plus the row entering the window less the row leaving it (NEON `vadd.i16`, `vsub.i16`;
+/// wrapping, and exact since every sum fits in u16). Only the border is zeroed.
 ///
 /// # Panics
 /// When a buffer's length does not match `width * height`.
@@ -377,8 +379,8 @@ pub fn box5(src: &[u8], width: usize, height: usize, out: &mut [u16]) {
     let (w, h, r) = (width, height, super::BOX5_RADIUS);
     assert_eq!(src.len(), w * h, "source length");
     assert_eq!(out.len(), w * h, "output length");
-    out.fill(0);
     if w <= 2 * r || h <= 2 * r {
+        out.fill(0);
         return;
     }
     let n = w - 2 * r;
@@ -389,11 +391,26 @@ pub fn box5(src: &[u8], width: usize, height: usize, out: &mut [u16]) {
         let window: [&[u8]; 2 * super::BOX5_RADIUS + 1] = std::array::from_fn(|k| &row[k..]);
         widen(window, dst, |v| v.iter().map(|&b| b as u16).sum());
     }
+    let hrow = |y: usize| &rows[y * n..][..n];
+    out[..r * w].fill(0);
+    out[(h - r) * w..].fill(0);
     for y in r..h - r {
-        let dst = &mut out[y * w + r..y * w + r + n];
-        dst.copy_from_slice(&rows[(y - r) * n..][..n]);
-        for k in 1..=2 * r {
-            dst.iter_mut().zip(&rows[(y - r + k) * n..][..n]).for_each(|(o, &v)| *o += v);
+        let (above, rest) = out.split_at_mut(y * w);
+        let line = &mut rest[..w];
+        line[..r].fill(0);
+        line[r + n..].fill(0);
+        let dst = &mut line[r..r + n];
+        if y == r {
+            dst.copy_from_slice(hrow(0));
+            for k in 1..=2 * r {
+                dst.iter_mut().zip(hrow(k)).for_each(|(o, &v)| *o += v);
+            }
+        } else {
+            let prev = &above[(y - 1) * w + r..][..n];
+            let (enter, leave) = (hrow(y + r), hrow(y - r - 1));
+            for i in 0..n {
+                dst[i] = prev[i].wrapping_add(enter[i]).wrapping_sub(leave[i]);
+            }
         }
     }
 }
