@@ -689,13 +689,18 @@ fn matched(reference: &Reference, crop: &Gray, origin: DVec2, expected: DVec2, g
     let (sx0, sy0) = (sx0.min(sx1), sy0.min(sy1));
     let part = crop.crop(sx0, sy0, sx1, sy1);
     let at = DVec2::new(sx0 as f64, sy0 as f64);
-    let near: Vec<(DVec2, i32)> = corners.iter().map(|&(p, v)| (p - at, v)).collect();
-    let mut frame_features = describe_all(&part, &near, steered);
-    // Frame pixels, less the expected displacement while they are matched.
-    for f in &mut frame_features {
-        f.pos += at + origin - expected;
-    }
+    // Only the corners within the matching gate of a reference feature can match (positions
+    // as the matcher sees them: frame pixels less the expected displacement); the others are
+    // not described (on the cotton face, 4 in 10 of `fast`'s). The matches are the same:
+    // the matcher's candidates are the features within the gate.
     let reference_features = reference.features(steered);
+    let to_matched = at + origin - expected;
+    let reachable = |p: DVec2| reference_features.iter().any(|r| r.pos.distance_squared(p + to_matched) <= gate * gate);
+    let near: Vec<(DVec2, i32)> = corners.iter().map(|&(p, v)| (p - at, v)).filter(|&(p, _)| reachable(p)).collect();
+    let mut frame_features = describe_all(&part, &near, steered);
+    for f in &mut frame_features {
+        f.pos += to_matched;
+    }
     features::match_features(reference_features, &frame_features, &Matcher::default().gate(gate))
         .iter()
         .map(|m| (frame_features[m.frame].pos + expected, reference_features[m.reference].pos))
