@@ -1,7 +1,5 @@
 //! Harris corners inside a region, strongest per grid cell, with a quadratic sub-pixel peak.
 
-use std::cmp::Reverse;
-
 use glam::DVec2;
 
 use super::PATCH_RADIUS;
@@ -101,34 +99,43 @@ pub fn detect_near(img: &Gray, region: [usize; 4], zone: Option<[f64; 4]>, cfg: 
     let r = |x: usize, y: usize| resp[(y - cy0) * cw + (x - cx0)];
     let row = |y: usize| &resp[(y - cy0) * cw..][..cw];
 
-    // Every peak with its cell, sorted by cell (raster order), strongest first within one
-    // (ties in raster order): one list and one sort, not a list a cell.
-    let gw = (x1 - x0).div_ceil(cfg.cell);
-    let mut found: Vec<(usize, Reverse<i32>, usize, usize)> = Vec::new();
+    // Each cell's strongest `per_cell` peaks, strongest first (ties in raster order: peaks
+    // come in raster order, and one displaces only weaker ones), kept as the rows are scanned:
+    // no list of every peak to sort. (A cell holds at most `cell^2` peaks.)
+    let (gw, gh) = ((x1 - x0).div_ceil(cfg.cell), (y1 - y0).div_ceil(cfg.cell));
+    let k = cfg.per_cell.min(cfg.cell * cfg.cell);
+    let mut best = vec![(0i32, 0usize, 0usize); gw * gh * k];
+    let mut held = vec![0usize; gw * gh];
     let mut peaks = vec![0u8; x1 - x0];
     for y in y0..y1 {
         peak_row(row(y - 1), row(y), row(y + 1), x0 - cx0, cfg.min_response, &mut peaks);
         let mut keep = |from: usize, flags: &[u8]| {
             for (i, _) in flags.iter().enumerate().filter(|(_, &p)| p != 0) {
                 let x = x0 + from + i;
-                found.push(((y - y0) / cfg.cell * gw + (x - x0) / cfg.cell, Reverse(row(y)[x - cx0]), y, x));
+                let (v, c) = (row(y)[x - cx0], (y - y0) / cfg.cell * gw + (x - x0) / cfg.cell);
+                let cell = &mut best[c * k..][..k];
+                let at = cell[..held[c]].iter().position(|e| e.0 < v).unwrap_or(held[c]);
+                if at < k {
+                    held[c] = (held[c] + 1).min(k);
+                    cell.copy_within(at..held[c] - 1, at + 1);
+                    cell[at] = (v, y, x);
+                }
             }
         };
         // Peaks are rare (about 1 pixel in 70): eight flags a word, so most of a row is a few
         // word tests.
         let words = peaks.chunks_exact(8);
         let tail = words.remainder();
-        for (k, word) in words.enumerate() {
+        for (w, word) in words.enumerate() {
             if u64::from_ne_bytes(word.try_into().expect("eight flags")) != 0 {
-                keep(8 * k, word);
+                keep(8 * w, word);
             }
         }
         keep(peaks.len() - tail.len(), tail);
     }
-    found.sort_unstable();
     let mut out = Vec::new();
-    for cell in found.chunk_by(|a, b| a.0 == b.0) {
-        for &(_, Reverse(v), y, x) in cell.iter().take(cfg.per_cell) {
+    for (c, &n) in held.iter().enumerate() {
+        for &(v, y, x) in &best[c * k..][..n] {
             let dx = peak_offset(r(x - 1, y), v, r(x + 1, y));
             let dy = peak_offset(r(x, y - 1), v, r(x, y + 1));
             out.push((DVec2::new(x as f64 + dx, y as f64 + dy), v));
@@ -196,6 +203,39 @@ mod tests {
             let got: Vec<_> = near.iter().filter(|(p, _)| inside(*p)).collect();
             assert_eq!(got, want, "zone {zone:?}");
             assert!(near.len() < all.len() && !want.is_empty(), "zone {zone:?}: {} of {}", near.len(), all.len());
+        }
+    }
+
+    #[test]
+    fn each_cells_strongest_peaks_in_order() {
+        // Against the definition: every peak of the whole image's response (the scalar
+        // kernel), grouped by cell, strongest first with ties in raster order, `per_cell` of
+        // them. A coarse, repeating image gives equal responses, so the ties are exercised.
+        let img = Gray::from_fn(90, 70, |x, y| [(((x / 3) * 7 + (y / 3) * 13) % 5 * 50) as u8]);
+        let mut resp = vec![0; 90 * 70];
+        kernels::scalar::harris(img.as_slice(), 90, 70, &mut resp);
+        let r = |x: usize, y: usize| resp[y * 90 + x];
+        let region = [20, 18, 70, 52];
+        for (cell, per_cell) in [(5, 1), (5, 3), (7, 2), (12, 40)] {
+            let mut want: Vec<(usize, std::cmp::Reverse<i32>, usize, usize)> = Vec::new();
+            for y in region[1]..region[3] {
+                for x in region[0]..region[2] {
+                    let v = r(x, y);
+                    let before = [r(x - 1, y - 1), r(x, y - 1), r(x + 1, y - 1), r(x - 1, y)];
+                    let after = [r(x + 1, y), r(x - 1, y + 1), r(x, y + 1), r(x + 1, y + 1)];
+                    if v >= 1 && before.iter().all(|&b| v > b) && after.iter().all(|&a| v >= a) {
+                        let c = (y - region[1]) / cell * (region[2] - region[0]).div_ceil(cell) + (x - region[0]) / cell;
+                        want.push((c, std::cmp::Reverse(v), y, x));
+                    }
+                }
+            }
+            want.sort_unstable();
+            let want: Vec<_> = want.chunk_by(|a, b| a.0 == b.0).flat_map(|c| c.iter().take(per_cell)).map(|&(_, v, y, x)| (v.0, x, y)).collect();
+            let got = detect(&img, region, &Detector::default().cell(cell).per_cell(per_cell));
+            assert_eq!(got.len(), want.len(), "cell {cell}, {per_cell} a cell");
+            for ((p, v), &(wv, x, y)) in got.iter().zip(&want) {
+                assert!(*v == wv && (p.x - x as f64).abs() <= 0.5 && (p.y - y as f64).abs() <= 0.5, "cell {cell}: {p} {v}, want ({x}, {y}) {wv}");
+            }
         }
     }
 
