@@ -107,18 +107,26 @@ pub fn detect_near(img: &Gray, region: [usize; 4], zone: Option<[f64; 4]>, cfg: 
     let mut best = vec![(0i32, 0usize, 0usize); gw * gh * k];
     let mut held = vec![0usize; gw * gh];
     let mut peaks = vec![0u8; x1 - x0];
+    // The cell column of each column (no division a peak).
+    let column: Vec<usize> = (0..x1 - x0).map(|i| i / cfg.cell).collect();
     for y in y0..y1 {
-        peak_row(row(y - 1), row(y), row(y + 1), x0 - cx0, cfg.min_response, &mut peaks);
+        let here = row(y);
+        peak_row(row(y - 1), here, row(y + 1), x0 - cx0, cfg.min_response, &mut peaks);
+        let cells = (y - y0) / cfg.cell * gw;
         let mut keep = |from: usize, flags: &[u8]| {
             for (i, _) in flags.iter().enumerate().filter(|(_, &p)| p != 0) {
                 let x = x0 + from + i;
-                let (v, c) = (row(y)[x - cx0], (y - y0) / cfg.cell * gw + (x - x0) / cfg.cell);
-                let cell = &mut best[c * k..][..k];
-                let at = cell[..held[c]].iter().position(|e| e.0 < v).unwrap_or(held[c]);
-                if at < k {
-                    held[c] = (held[c] + 1).min(k);
-                    cell.copy_within(at..held[c] - 1, at + 1);
-                    cell[at] = (v, y, x);
+                let (v, c) = (here[x - cx0], cells + column[from + i]);
+                let (cell, n) = (&mut best[c * k..][..k], held[c]);
+                if n < k || cell.last().is_some_and(|e| e.0 < v) {
+                    // Into its place from the end (a full cell loses its weakest).
+                    let mut i = n.min(k - 1);
+                    while i > 0 && cell[i - 1].0 < v {
+                        cell[i] = cell[i - 1];
+                        i -= 1;
+                    }
+                    cell[i] = (v, y, x);
+                    held[c] = (n + 1).min(k);
                 }
             }
         };
