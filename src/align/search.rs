@@ -202,11 +202,15 @@ fn peaks(scores: &[f64], side: usize) -> (Option<usize>, f64) {
     let at = |x: i64, y: i64| if x < 0 || y < 0 || x >= side as i64 || y >= side as i64 { f64::NEG_INFINITY } else { scores[y as usize * side + x as usize] };
     // The largest score that passes; a cell no higher than the largest so far is not tested
     // (the neighbourhood test, nine reads, was most of a search's scoring).
+    // (Row by row, so that a cell's place is not a division: on ARM, a library call.)
     let mut runner_up = f64::NEG_INFINITY;
-    for (i, &s) in scores.iter().enumerate() {
-        let (x, y) = ((i % side) as i64, (i / side) as i64);
-        if s > runner_up && s.is_finite() && ((x - bx).abs() > 2 || (y - by).abs() > 2) && (top < STRONG_PEAK || (-1..=1).all(|dy| (-1..=1).all(|dx| at(x + dx, y + dy) <= s))) {
-            runner_up = s;
+    for (y, row) in scores.chunks(side).enumerate() {
+        let y = y as i64;
+        for (x, &s) in row.iter().enumerate() {
+            let x = x as i64;
+            if s > runner_up && s.is_finite() && ((x - bx).abs() > 2 || (y - by).abs() > 2) && (top < STRONG_PEAK || (-1..=1).all(|dy| (-1..=1).all(|dx| at(x + dx, y + dy) <= s))) {
+                runner_up = s;
+            }
         }
     }
     (Some(bi), runner_up)
@@ -244,13 +248,17 @@ impl Sums {
         for y in 0..h {
             let (mut s, mut q) = (0u64, 0u64);
             let row = &g.row(y0 + y)[x0..x0 + w];
-            values.extend(row.iter().map(|&v| v as u16).chain([0; PAD]));
-            for (x, &v) in row.iter().enumerate() {
+            values.extend(row.iter().map(|&v| v as u16));
+            values.extend([0; PAD]);
+            // Each table row is the one above plus the row's running sum (row slices: no
+            // bounds check a pixel).
+            let (sum_above, sum_here) = sum[y * stride..(y + 2) * stride].split_at_mut(stride);
+            let (sq_above, sq_here) = squares[y * stride..(y + 2) * stride].split_at_mut(stride);
+            for ((&v, (s_out, &s_up)), (q_out, &q_up)) in row.iter().zip(sum_here[1..].iter_mut().zip(&sum_above[1..])).zip(sq_here[1..].iter_mut().zip(&sq_above[1..])) {
                 s += v as u64;
                 q += v as u64 * v as u64;
-                let i = (y + 1) * stride + x + 1;
-                sum[i] = sum[i - stride] + s;
-                squares[i] = squares[i - stride] + q;
+                *s_out = s_up + s;
+                *q_out = q_up + q;
             }
         }
         Sums { origin: (x0, y0), width: w, values, stride, sum, squares }
