@@ -120,12 +120,12 @@ pub fn detect_near(img: &Gray, region: [usize; 4], zone: Option<[f64; 4]>, cfg: 
                 let (cell, n) = (&mut best[c * k..][..k], held[c]);
                 if n < k || cell.last().is_some_and(|e| e.0 < v) {
                     // Into its place from the end (a full cell loses its weakest).
-                    let mut i = n.min(k - 1);
-                    while i > 0 && cell[i - 1].0 < v {
-                        cell[i] = cell[i - 1];
-                        i -= 1;
+                    let mut at = n.min(k - 1);
+                    while at > 0 && cell[at - 1].0 < v {
+                        cell[at] = cell[at - 1];
+                        at -= 1;
                     }
-                    cell[i] = (v, y, x);
+                    cell[at] = (v, y, x);
                     held[c] = (n + 1).min(k);
                 }
             }
