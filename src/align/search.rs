@@ -201,8 +201,8 @@ fn peaks(scores: &[f64], side: usize) -> (Option<usize>, f64) {
     let (bx, by) = ((bi % side) as i64, (bi / side) as i64);
     let at = |x: i64, y: i64| if x < 0 || y < 0 || x >= side as i64 || y >= side as i64 { f64::NEG_INFINITY } else { scores[y as usize * side + x as usize] };
     // The largest score that passes; a cell no higher than the largest so far is not tested
-    // (the neighbourhood test, nine reads, was most of a search's scoring).
-    // (Row by row, so that a cell's place is not a division: on ARM, a library call.)
+    // (the neighbourhood test, nine reads, was most of a search's scoring). Row by row, so
+    // that a cell's place is not a division (on ARM, a library call).
     let mut runner_up = f64::NEG_INFINITY;
     for (y, row) in scores.chunks(side).enumerate() {
         let y = y as i64;

@@ -215,8 +215,8 @@ fn v_mac(acc: &mut [i32], row: &[i32], w: i16) {
 /// Harris response; bit-identical to [`super::scalar::harris`].
 ///
 /// Row passes: a source row's central differences and their products, into a ring of five
-/// i32 rows (the window's height; rows clamped at the borders). The window's
-/// vertical sums are running sums (per output row, the row entering the window added and the
+/// i32 rows (the window's height; rows clamped at the borders). The window's vertical sums
+/// are running sums (per output row, the row entering the window added and the
 /// one leaving subtracted in one pass), padded by replication, summed horizontally, and the
 /// response taken from those. Memory is a few rows, not images.
 ///
@@ -236,10 +236,11 @@ pub fn harris(src: &[u8], width: usize, height: usize, out: &mut [i32]) {
     let clamp = |y: isize| y.clamp(0, h as isize - 1) as usize;
     let row = |y: usize| &src[y * w..][..w];
     // The products (xx, yy, xy) of source row `y`.
-    let mut g = [vec![0i16; w], vec![0i16; w]];
+    let (mut gx, mut gy) = (vec![0i16; w], vec![0i16; w]);
     let mut products_of = |y: usize, p: &mut [Vec<i32>; 3]| {
+        gradients(row(y.saturating_sub(1)), row(y), row((y + 1).min(h - 1)), &mut gx, &mut gy);
         let [xx, yy, xy] = p;
-        products(row(y.saturating_sub(1)), row(y), row((y + 1).min(h - 1)), &mut g, xx, yy, xy);
+        products(&gx, &gy, xx, yy, xy);
     };
     // ring[slot] holds the products of source row `held[slot]`, slot = row % taps; `fresh`
     // takes a new row's products, swapped into its slot once the row leaving the window (which
@@ -292,14 +293,10 @@ pub fn harris(src: &[u8], width: usize, height: usize, out: &mut [i32]) {
     }
 }
 
-/// Central differences of row `mid` (replicated at the ends) and between rows `down` and
-/// `up`, then their products gx^2, gy^2 and gx gy. (Two passes: in one, LLVM squared the
-/// differences on ARM through widened bytes and half the work stayed scalar.)
+/// Central differences of row `mid` (replicated at the ends) and between rows `down` and `up`.
 #[inline(always)]
-fn products(up: &[u8], mid: &[u8], down: &[u8], g: &mut [Vec<i16>; 2], xx: &mut [i32], yy: &mut [i32], xy: &mut [i32]) {
-    let w = xx.len();
-    let [gx, gy] = g;
-    let (gx, gy) = (&mut gx[..w], &mut gy[..w]);
+fn gradients(up: &[u8], mid: &[u8], down: &[u8], gx: &mut [i16], gy: &mut [i16]) {
+    let w = gx.len();
     if w > 1 {
         gx[0] = mid[1] as i16 - mid[0] as i16;
         gx[w - 1] = mid[w - 1] as i16 - mid[w - 2] as i16;
@@ -312,8 +309,16 @@ fn products(up: &[u8], mid: &[u8], down: &[u8], g: &mut [Vec<i16>; 2], xx: &mut 
     for ((g, &a), &b) in gy.iter_mut().zip(down).zip(up) {
         *g = a as i16 - b as i16;
     }
-    let (yy, xy) = (&mut yy[..w], &mut xy[..w]);
-    for i in 0..w {
+}
+
+/// The gradients' products gx^2, gy^2 and gx gy. (A pass of its own: fused with the
+/// differences, LLVM squared them on ARM through widened bytes and half the work stayed
+/// scalar.)
+#[inline(always)]
+fn products(gx: &[i16], gy: &[i16], xx: &mut [i32], yy: &mut [i32], xy: &mut [i32]) {
+    let n = xx.len();
+    let (gx, gy, yy, xy) = (&gx[..n], &gy[..n], &mut yy[..n], &mut xy[..n]);
+    for i in 0..n {
         let (a, b) = (gx[i] as i32, gy[i] as i32);
         xx[i] = a * a;
         yy[i] = b * b;
@@ -351,9 +356,9 @@ fn window_sum(v: &[i32], out: &mut [i32]) {
 }
 
 /// The response from the window sums. The sums of squares are non-negative, they and `|sxy|`
-/// are below 2^21 and the trace below 2^22, so every product is an unsigned 32 x 32 -> 64-bit multiply (NEON `vmull.u32`;
-/// SSE2 `pmuludq`, where a signed i64 multiply stays scalar) with the same value as the signed
-/// one; the differences are then taken in i64.
+/// are below 2^21 and the trace below 2^22, so every product is an unsigned 32 x 32 -> 64-bit
+/// multiply (NEON `vmull.u32`; SSE2 `pmuludq`, where a signed i64 multiply stays scalar) with
+/// the same value as the signed one; the differences are then taken in i64.
 #[inline(always)]
 fn response(sxx: &[i32], syy: &[i32], sxy: &[i32], out: &mut [i32]) {
     use super::{HARRIS_K_SHIFT, HARRIS_OUT_SHIFT};
