@@ -49,6 +49,18 @@ fn few_frames_reconstructed_score_as_many_averaged() {
     let inside = |i: usize| box_inner[i];
     // Ghosting on the background's interior, whose blur radius is 10 detail pixels.
     let background = interior(&labels, w, 2, 24);
+    // Where the error is (printed, BENCHMARKS.md): off the picture's border (40 px, where only
+    // some frames see), the background's interior and what lies within the front panel's
+    // blur radius (20 px) of it.
+    let off_border = |i: usize| (40..w - 40).contains(&(i % w)) && (40..labels.len() / w - 40).contains(&(i / w));
+    let panel_or_not: Vec<u8> = labels.iter().map(|&l| (l != 0) as u8).collect();
+    let clear_of_panel = interior(&panel_or_not, w, 1, 20);
+    let zone = |f: &dyn Fn(usize) -> bool| (0..labels.len()).map(f).collect::<Vec<bool>>();
+    let zones = [
+        ("background interior", zone(&|i| background[i] && off_border(i))),
+        ("near the panel", zone(&|i| out[i] && labels[i] != 0 && !clear_of_panel[i] && off_border(i))),
+        ("border", zone(&|i| out[i] && !off_border(i))),
+    ];
     let mut table = Vec::new();
     for n in COUNTS {
         scene.offsets = sunflower(n, R);
@@ -62,6 +74,8 @@ fn few_frames_reconstructed_score_as_many_averaged() {
             let (out_db, blend_db, in_db) = (psnr(&r.images[0], &ideal, |i| out[i]), psnr(&blend, &ideal, |i| out[i]), psnr(&r.images[0], &detail, inside));
             let ghosts = ghosting(&blend, Some(&ideal), &background, 10.0);
             eprintln!("{n} frames, {}: out of focus {blend_db:.2} dB vs the ideal (composite {out_db:.2}), ghosting {ghosts:.4}, in focus {in_db:.2} dB vs the detail, {:.2} s", reconstruct.name(), t.elapsed().as_secs_f64());
+            let by_zone: Vec<String> = zones.iter().map(|(name, zone)| format!("{name} {:.2} dB", psnr(&blend, &ideal, |i| zone[i]))).collect();
+            eprintln!("    out of focus by zone: {}", by_zone.join(", "));
             table.push((n, reconstruct, blend_db, in_db, ghosts));
         }
     }
