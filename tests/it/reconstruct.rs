@@ -41,7 +41,7 @@ fn few_frames_reconstructed_score_as_many_averaged() {
     eprintln!("ideal: {} frames, {:.1} s", frames.len(), t.elapsed().as_secs_f64());
     drop(frames);
     let labels = scene.detail_labels();
-    let (w, _) = scene.detail_size;
+    let (w, h) = scene.detail_size;
     // Out of focus: the other planes, away from the box's edges (where the reference view
     // and the aperture see different surfaces).
     let box_inner = interior(&labels, w, k, 2);
@@ -52,14 +52,14 @@ fn few_frames_reconstructed_score_as_many_averaged() {
     // Where the error is (printed, BENCHMARKS.md): off the picture's border (40 px, where only
     // some frames see), the background's interior and what lies within the front panel's
     // blur radius (20 px) of it.
-    let off_border = |i: usize| (40..w - 40).contains(&(i % w)) && (40..labels.len() / w - 40).contains(&(i / w));
+    let off_border = |i: usize| (40..w - 40).contains(&(i % w)) && (40..h - 40).contains(&(i / w));
     let panel_or_not: Vec<u8> = labels.iter().map(|&l| (l != 0) as u8).collect();
     let clear_of_panel = interior(&panel_or_not, w, 1, 20);
-    let zone = |f: &dyn Fn(usize) -> bool| (0..labels.len()).map(f).collect::<Vec<bool>>();
+    let mask = |f: &dyn Fn(usize) -> bool| (0..labels.len()).map(f).collect::<Vec<bool>>();
     let zones = [
-        ("background interior", zone(&|i| background[i] && off_border(i))),
-        ("near the panel", zone(&|i| out[i] && labels[i] != 0 && !clear_of_panel[i] && off_border(i))),
-        ("border", zone(&|i| out[i] && !off_border(i))),
+        ("background interior", mask(&|i| background[i] && off_border(i))),
+        ("near the panel", mask(&|i| out[i] && labels[i] != 0 && !clear_of_panel[i] && off_border(i))),
+        ("border", mask(&|i| out[i] && !off_border(i))),
     ];
     let mut table = Vec::new();
     for n in COUNTS {
