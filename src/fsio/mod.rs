@@ -95,6 +95,19 @@ pub enum FsError {
         /// The input's path.
         inner: PathBuf,
     },
+    /// An output is a name or lies in a folder that an input's owner reads on its own (a
+    /// session's frames folder, whose files a repair takes for frames).
+    #[error("{role} {path}: {place} is {other}: choose another name")]
+    Reserved {
+        /// The output's option.
+        role: String,
+        /// The path given.
+        path: PathBuf,
+        /// What the reserved place is.
+        other: String,
+        /// The reserved path.
+        place: PathBuf,
+    },
     /// An output's folder does not exist or is not a folder.
     #[error("{role} {path}: {folder} is not an existing folder")]
     NoFolder {

@@ -10,7 +10,9 @@
 //! An output file must be a new file, a regular file (replaced atomically), or a device or
 //! FIFO (written straight); its folder must exist and be writable and its name fit the file
 //! system. An output folder (a new session) must be new or an existing folder, and no input
-//! may lie inside it. All of this is known before a long render starts, so it fails then,
+//! may lie inside it. A reserved path (a session's frames folder, its detail image's other
+//! name), existing or not, is what an input's owner reads on its own: no output may be it or
+//! lie inside it. All of this is known before a long render starts, so it fails then,
 //! not after it.
 
 use std::ffi::CString;
@@ -31,6 +33,9 @@ pub enum Access {
     Write,
     /// An output folder, made or filled (a session).
     Folder,
+    /// A file or folder an input's owner reads on its own, whether it exists or not: no
+    /// output may be it or lie inside it.
+    Reserved,
 }
 
 /// A path a command reads or writes, and the name the user knows it by.
@@ -53,6 +58,11 @@ impl PathUse {
     /// An output file.
     pub fn write(role: impl Into<String>, path: impl Into<PathBuf>) -> Self {
         PathUse { role: role.into(), path: path.into(), access: Access::Write }
+    }
+
+    /// A reserved name or folder.
+    pub fn reserved(role: impl Into<String>, path: impl Into<PathBuf>) -> Self {
+        PathUse { role: role.into(), path: path.into(), access: Access::Reserved }
     }
 
     /// An output folder.
@@ -136,19 +146,20 @@ fn check_output(u: &PathUse) -> Result<(), FsError> {
 pub fn check_paths(uses: &[PathUse]) -> Result<(), FsError> {
     let mut seen: Vec<(&PathUse, Option<Identity>)> = Vec::new();
     for u in uses {
-        if u.access != Access::Read {
+        let output = |a: Access| matches!(a, Access::Write | Access::Folder);
+        if output(u.access) {
             check_output(u)?;
         }
-        let id = match (u.access, identify(&u.path)) {
-            (Access::Read, Err(_)) => continue,
+        let id = match (output(u.access), identify(&u.path)) {
+            (false, Err(_)) => continue,
             (_, r) => r?,
         };
         for (v, v_id) in &seen {
             // The error names the output first: the later path, unless that is the input.
-            match (u.access, v.access) {
-                (Access::Read, Access::Read) => {}
-                (Access::Read, _) => conflict(v, v_id, u, &id)?,
-                _ => conflict(u, &id, v, v_id)?,
+            match (output(u.access), output(v.access)) {
+                (false, false) => {}
+                (false, true) => conflict(v, v_id, u, &id)?,
+                (true, _) => conflict(u, &id, v, v_id)?,
             }
         }
         seen.push((u, id));
@@ -173,6 +184,9 @@ fn conflict(out: &PathUse, out_id: &Option<Identity>, other: &PathUse, other_id:
     }
     if other.access == Access::Folder && within(o, i) {
         return Err(FsError::Inside { role: other.role.clone(), path: other.path.clone(), other: out.role.clone(), inner: out.path.clone() });
+    }
+    if other.access == Access::Reserved && (o.same(i) || within(o, i)) {
+        return Err(FsError::Reserved { role: out.role.clone(), path: out.path.clone(), other: other.role.clone(), place: other.path.clone() });
     }
     let shared_device = other.access != Access::Read && o.char_device;
     if o.same(i) && !shared_device {
@@ -209,6 +223,23 @@ mod tests {
         let e = check_paths(&[PathUse::read("an image to import", d.join("in.png")), PathUse::folder("--out", d)]).unwrap_err();
         assert!(matches!(e, FsError::Inside { .. }), "{e}");
         check_paths(&[PathUse::read("an image to import", d.join("in.png")), PathUse::folder("--out", d.join("sub"))]).unwrap();
+    }
+
+    #[test]
+    fn no_output_goes_to_a_reserved_place() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        fs::create_dir(d.join("frames")).unwrap();
+        let reserved = [PathUse::reserved("the frames folder", d.join("frames")), PathUse::reserved("a spare name", d.join("spare.ppm"))];
+        let check = |out: PathBuf| check_paths(&[reserved[0].clone(), PathUse::write("--out", out), reserved[1].clone()]);
+        for inside in [d.join("frames/0099.png"), d.join("frames/../frames/r.json"), d.join("spare.ppm")] {
+            let e = check(inside.clone()).unwrap_err();
+            assert!(matches!(e, FsError::Reserved { .. }) && e.to_string().contains("choose another name"), "{inside:?}: {e}");
+        }
+        check(d.join("frames.png")).unwrap();
+        check(d.join("spare.png")).unwrap();
+        // A reserved place need not exist, and two of them never conflict.
+        check_paths(&[PathUse::reserved("a", d.join("missing/x")), PathUse::reserved("b", d.join("frames")), PathUse::reserved("c", d.join("frames"))]).unwrap();
     }
 
     #[test]

@@ -345,11 +345,14 @@ fn frame_files(dir: &Path) -> BTreeMap<PathBuf, Vec<String>> {
     found
 }
 
+/// The detail image's names: the listed one, or either as its stand-in.
+pub(super) const DETAIL_NAMES: [&str; 2] = ["detail.png", "detail.ppm"];
+
 /// Whether `dir` holds a session's files: a `session.json` (of any kind), and a detail image
 /// beside a frame file in `frames/` (what is left of a session that lost its index).
 fn holds_session_files(dir: &Path) -> (bool, bool) {
     let index = std::fs::symlink_metadata(dir.join(INDEX)).is_ok();
-    let detail = ["detail.png", "detail.ppm"].iter().any(|n| std::fs::symlink_metadata(dir.join(n)).is_ok());
+    let detail = DETAIL_NAMES.iter().any(|n| std::fs::symlink_metadata(dir.join(n)).is_ok());
     (index, detail && !frame_files(dir).is_empty())
 }
 
@@ -393,7 +396,7 @@ fn examine(dir: &Path, how: Lock) -> Result<(Report, File), SessionError> {
 
     // The detail: the listed file, else (or when it is not whole) detail.png or detail.ppm.
     let mut names: Vec<String> = salvaged.detail_file.iter().cloned().collect();
-    for n in ["detail.png", "detail.ppm"] {
+    for n in DETAIL_NAMES {
         if !names.iter().any(|f| f == n) && std::fs::symlink_metadata(dir.join(n)).is_ok() {
             names.push(n.to_owned());
         }

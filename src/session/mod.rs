@@ -309,9 +309,13 @@ impl Session {
     }
 
     /// Every file of the session, as inputs for [`fsio::check_paths`]: no output may be one.
+    /// Nor may an output go where `aperture check --repair` would take it for a frame or the
+    /// detail image.
     pub fn paths(&self) -> Vec<PathUse> {
         let mut v = vec![PathUse::read("the session's index", self.dir.join(INDEX)), PathUse::read("the session's detail image", self.detail_path())];
         v.extend((0..self.len()).map(|i| PathUse::read(format!("frame {} of the session", i + 1), self.frame_path(i))));
+        v.push(PathUse::reserved("the session's frames folder, whose files a repair takes for frames", self.dir.join("frames")));
+        v.extend(check::DETAIL_NAMES.iter().map(|n| PathUse::reserved("a name of the session's detail image, which a repair takes for it", self.dir.join(n))));
         v
     }
 

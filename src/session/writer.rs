@@ -311,7 +311,7 @@ fn adopt(dir: &Path) -> Result<(), SessionError> {
     // A stopped import: only its own names, checked before anything is removed; the index
     // goes last, so a clear that is itself killed still leaves a folder recognisably ours.
     let frames = dir.join("frames");
-    let top = entries(dir, |name, is_dir| if is_dir { name == "frames" } else { name == "detail.png" || name == "detail.ppm" || name == INDEX || fsio::is_temp_name(name.as_ref()) })?;
+    let top = entries(dir, |name, is_dir| if is_dir { name == "frames" } else { super::check::DETAIL_NAMES.contains(&name) || name == INDEX || fsio::is_temp_name(name.as_ref()) })?;
     let inner = if frames.is_dir() { entries(&frames, |name, is_dir| !is_dir && (is_frame_name(name) || fsio::is_temp_name(name.as_ref())))? } else { Vec::new() };
     remove_all(&frames, &inner)?;
     let (last, rest): (Vec<String>, Vec<String>) = top.into_iter().partition(|n| n == INDEX);

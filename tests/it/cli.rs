@@ -469,6 +469,22 @@ fn no_command_overwrites_the_capture() {
         assert_eq!(files(sdir.path()), before, "{args:?}: the session is unchanged");
         assert!(fs::read_dir(out.path()).unwrap().next().is_none(), "{args:?}: nothing written");
     }
+    // New files where a repair would take them for a frame or the detail image.
+    let cases: Vec<Vec<String>> = vec![
+        vec!["render".into(), s.clone(), "--out".into(), j("frames/0099.png")],
+        vec!["render".into(), s.clone(), "--out".into(), o("a.png"), "--blend-out".into(), j("frames/0007.png")],
+        vec!["register".into(), s.clone(), "--json".into(), j("frames/report.json")],
+        vec!["register".into(), s.clone(), "--json".into(), j("detail.ppm")],
+    ];
+    for mut args in cases {
+        args.extend(["--focus".into(), focus.clone()]);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = aperture(&args);
+        let place = if args.iter().any(|a| a.ends_with("detail.ppm")) { "detail image, which a repair takes for it" } else { "frames folder, whose files a repair takes for frames" };
+        assert_error(&o, &[place, "choose another name"]);
+        assert_eq!(files(sdir.path()), before, "{args:?}: the session is unchanged");
+        assert!(fs::read_dir(out.path()).unwrap().next().is_none(), "{args:?}: nothing written");
+    }
 }
 
 #[test]
