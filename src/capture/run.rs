@@ -73,7 +73,7 @@ pub enum RunError {
     /// The camera failed before the session was made: nothing was written.
     #[error(transparent)]
     Camera(#[from] CaptureError),
-    /// The session folder could not be made (nothing was written), or compacted.
+    /// The session folder could not be made (nothing was written).
     #[error(transparent)]
     Session(#[from] SessionError),
     /// The touch log could not be started.
@@ -92,6 +92,22 @@ pub enum RunError {
         cause: String,
         /// Frames on disk.
         kept: usize,
+        /// The session folder.
+        dir: PathBuf,
+    },
+    /// The capture ended, or failed, before its first frame: the folder is as it was.
+    #[error("{cause}; no frame was taken, so nothing is kept in {}", .dir.display())]
+    NothingTaken {
+        /// What ended it, in one line.
+        cause: String,
+        /// The session folder asked for.
+        dir: PathBuf,
+    },
+    /// The capture is complete on disk, but making its frames PNGs failed part way.
+    #[error("{source}; the capture is complete in {} (some frames stay PPM: aperture render reads both)", .dir.display())]
+    Compact {
+        /// What failed (it names the file).
+        source: SessionError,
         /// The session folder.
         dir: PathBuf,
     },
@@ -125,7 +141,7 @@ pub fn capture(mut d: Devices, mode: CaptureMode, out: &Path, reconstruct: Recon
         CaptureMode::Stream { .. } => Mode::Stream,
     };
     let mut writer = SessionWriter::create_stored(out, session_mode, device, &detail, None, Storage::Raw)?;
-    let mut log = TouchLog::create(&out.join("touch.log"))?;
+    let mut log = TouchLog::create(&writer.beside(session::TOUCH_LOG))?;
     let mut take = Take { out, writer: &mut writer, log: &mut log, skew };
     let frame_size = take.stopped(d.camera.start_viewfinder())?;
     let mut preview = PreviewSet::new(&detail, frame_size, (sw, sh), reconstruct);
@@ -138,6 +154,9 @@ pub fn capture(mut d: Devices, mode: CaptureMode, out: &Path, reconstruct: Recon
         CaptureMode::Stream { frames } => Some(stream_loop(&mut d, &mut take, &mut preview, &detail_gray, Stream::new((sw, sh), frames), frame_size)?),
     };
     drop(d.camera); // stops the camera
+    if writer.is_empty() {
+        return Err(RunError::NothingTaken { cause: "the capture ended before its first frame".into(), dir: out.to_owned() });
+    }
     // Complete, and still locked until compacted: a repair never meets the capture.
     let session = writer.complete()?;
 
@@ -146,14 +165,15 @@ pub fn capture(mut d: Devices, mode: CaptureMode, out: &Path, reconstruct: Recon
     let fitted = FittedImage::new(&detail, Fit::screen(detail.width(), detail.height(), sw, sh));
     drop(detail);
     let focus = match d.touch.as_deref_mut() {
-        Some(touch) => pick_and_preview(touch, d.screen.as_mut(), &mut log, &fitted, &preview, default, skew).map_err(after)?,
-        None => show_preview(d.screen.as_mut(), &preview, default).map(|()| default).map_err(|e| after(e.to_string()))?,
+        Some(touch) => pick_and_preview(touch, d.screen.as_mut(), &mut log, &fitted, &preview, default, skew).map_err(after),
+        None => show_preview(d.screen.as_mut(), &preview, default).map(|()| default).map_err(|e| after(e.to_string())),
     };
-    log.finish().map_err(|e| after(e.to_string()))?;
+    let focus = focus.and_then(|f| log.finish().map(|()| f).map_err(|e| after(e.to_string())));
     drop(preview);
-    let session = session::compact(&session)?;
+    // The frames become PNGs also when the pick or the preview failed: the take is whole.
+    let session = session::compact(&session).map_err(|source| RunError::Compact { source, dir: out.to_owned() })?;
     drop(writer);
-    Ok(Captured { session, focus })
+    Ok(Captured { session, focus: focus? })
 }
 
 /// Why a preview is not on the screen.
@@ -215,7 +235,10 @@ struct Take<'a> {
 impl Take<'_> {
     /// A fault: the capture stops, keeping what is on disk.
     fn stopped<T, E: std::fmt::Display>(&self, r: Result<T, E>) -> Result<T, RunError> {
-        r.map_err(|e| RunError::Stopped { cause: e.to_string(), kept: self.writer.len(), dir: self.out.to_owned() })
+        r.map_err(|e| match self.writer.len() {
+            0 => RunError::NothingTaken { cause: e.to_string(), dir: self.out.to_owned() },
+            kept => RunError::Stopped { cause: e.to_string(), kept, dir: self.out.to_owned() },
+        })
     }
 
     /// The touch events up to capture time `now`, on the capture clock, logged.

@@ -15,12 +15,16 @@
 //!
 //! Dropping a `Pending` removes its path (the error and panic paths clean up by themselves);
 //! [`Pending::keep`] is how work says it finished.
+//!
+//! Some steps must not be cut in two: a frame written but not yet listed in the index, an
+//! image renamed into place but the index still naming the old one. [`uninterrupted`] runs
+//! such a step whole: a signal that comes during it is acted on when it ends.
 
 use std::fs::{self, File, OpenOptions};
 use std::io;
 use std::os::unix::fs::OpenOptionsExt;
 use std::path::{Path, PathBuf};
-use std::sync::{Mutex, MutexGuard, OnceLock};
+use std::sync::{Condvar, Mutex, MutexGuard, OnceLock};
 
 /// What a pending path is, which says how it is removed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -130,6 +134,61 @@ impl Drop for Pending {
     }
 }
 
+/// Steps running now, and whether a signal is waiting for them to end.
+struct Steps {
+    running: usize,
+    stopping: bool,
+}
+
+static STEPS: Mutex<Steps> = Mutex::new(Steps { running: 0, stopping: false });
+static STEP_ENDED: Condvar = Condvar::new();
+
+fn steps() -> MutexGuard<'static, Steps> {
+    STEPS.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+std::thread_local! {
+    static DEPTH: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+/// Ends a step, also when it panics.
+struct StepGuard;
+
+impl Drop for StepGuard {
+    fn drop(&mut self) {
+        DEPTH.with(|d| d.set(d.get() - 1));
+        if DEPTH.with(|d| d.get()) == 0 {
+            steps().running -= 1;
+            STEP_ENDED.notify_all();
+        }
+    }
+}
+
+/// Runs `step` whole: a SIGINT or SIGTERM during it takes effect when it returns. A step
+/// that would start after a signal came waits for the exit instead (the process is ending).
+/// Steps may nest.
+pub fn uninterrupted<T>(step: impl FnOnce() -> T) -> T {
+    if DEPTH.with(|d| d.get()) == 0 {
+        let mut s = steps();
+        while s.stopping {
+            s = STEP_ENDED.wait(s).unwrap_or_else(|e| e.into_inner());
+        }
+        s.running += 1;
+    }
+    DEPTH.with(|d| d.set(d.get() + 1));
+    let _end = StepGuard;
+    step()
+}
+
+/// Waits for the running steps to end, and lets no new one start.
+fn stop_steps() {
+    let mut s = steps();
+    s.stopping = true;
+    while s.running > 0 {
+        s = STEP_ENDED.wait(s).unwrap_or_else(|e| e.into_inner());
+    }
+}
+
 /// Starts the thread that cleans up on SIGINT and SIGTERM (once; later calls do nothing).
 /// A program calls it first thing, before it makes any pending path. Without it, pendings
 /// are still removed when dropped, and a signal kills the process the default way.
@@ -141,6 +200,7 @@ pub fn install() -> io::Result<()> {
     let mut signals = signal_hook::iterator::Signals::new([signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM])?;
     std::thread::Builder::new().name("interrupt-cleanup".into()).spawn(move || {
         if let Some(signal) = signals.forever().next() {
+            stop_steps();
             let reg = registry();
             for (_, path, kind) in reg.live.iter().rev() {
                 remove(path, *kind);
@@ -181,6 +241,26 @@ mod tests {
         assert_eq!(Pending::create_file(&dir.path().join("link")).unwrap_err().kind(), io::ErrorKind::AlreadyExists);
         assert_eq!(Pending::create_file(&victim).unwrap_err().kind(), io::ErrorKind::AlreadyExists);
         assert_eq!(fs::read(&victim).unwrap(), b"precious");
+    }
+
+    #[test]
+    fn a_stop_waits_for_the_running_step() {
+        let (started_tx, started) = std::sync::mpsc::channel();
+        let worker = std::thread::spawn(move || {
+            uninterrupted(|| {
+                uninterrupted(|| started_tx.send(()).unwrap());
+                std::thread::sleep(std::time::Duration::from_millis(50));
+                7
+            })
+        });
+        started.recv().unwrap();
+        let stopper = std::thread::spawn(stop_steps);
+        // The stop returns only once the step has ended.
+        stopper.join().unwrap();
+        assert_eq!(steps().running, 0);
+        assert_eq!(worker.join().unwrap(), 7);
+        steps().stopping = false; // for the other tests of this process
+        STEP_ENDED.notify_all();
     }
 
     #[test]

@@ -18,7 +18,7 @@
 pub mod interrupt;
 mod paths;
 
-pub use interrupt::{install, Pending};
+pub use interrupt::{install, uninterrupted, Pending};
 pub use paths::{check_paths, Access, PathUse};
 
 use std::ffi::OsStr;
@@ -246,29 +246,69 @@ pub fn is_temp_name(name: &OsStr) -> bool {
 /// Writes `bytes` to `path`: atomically and durably for a regular or new file, straight to
 /// a device, a FIFO or standard output (`-`).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
-    if path == Path::new("-") {
-        let mut out = io::stdout().lock();
-        out.write_all(bytes)?;
-        return out.flush();
-    }
-    match fs::metadata(path) {
-        Ok(m) if m.is_dir() => return Err(io::Error::new(io::ErrorKind::IsADirectory, "is a folder")),
-        Ok(m) if !m.is_file() => return OpenOptions::new().write(true).open(path)?.write_all(bytes),
-        _ => {}
-    }
-    let name = path.file_name().ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "no file name"))?;
-    let dir = parent_of(path);
-    let (tmp, mut f) = loop {
-        match Pending::create_file(&dir.join(temp_name(name))) {
-            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => continue, // 2^-64: draw again
-            r => break r?,
+    let mut set = OutputSet::default();
+    set.add(path, bytes)?;
+    set.commit().map_err(|(_, e)| e)
+}
+
+/// Outputs that appear together: each is written to a temporary file as it is added, and
+/// [`OutputSet::commit`] puts them all in place in one step a signal does not cut, so an
+/// interrupted render leaves its earlier outputs whole and none of the new ones (never a
+/// focus stack half from one render, half from another). Devices, FIFOs and standard output
+/// cannot wait in a file: their bytes are held and written at the commit.
+#[derive(Debug, Default)]
+pub struct OutputSet {
+    staged: Vec<Staged>,
+}
+
+#[derive(Debug)]
+enum Staged {
+    File { tmp: Pending, to: PathBuf },
+    Straight { to: PathBuf, bytes: Vec<u8> },
+}
+
+impl OutputSet {
+    /// Writes `bytes` for `path` (to its temporary file, or held).
+    pub fn add(&mut self, path: &Path, bytes: &[u8]) -> io::Result<()> {
+        let straight = path == Path::new("-")
+            || match fs::metadata(path) {
+                Ok(m) if m.is_dir() => return Err(io::Error::new(io::ErrorKind::IsADirectory, "is a folder")),
+                Ok(m) => !m.is_file(),
+                Err(_) => false,
+            };
+        if straight {
+            self.staged.push(Staged::Straight { to: path.to_owned(), bytes: bytes.to_vec() });
+            return Ok(());
         }
-    };
-    f.write_all(bytes)?;
-    f.sync_all()?;
-    drop(f);
-    tmp.rename_to(path)?;
-    sync_dir(dir)
+        let name = path.file_name().ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "no file name"))?;
+        let (tmp, mut f) = loop {
+            match Pending::create_file(&parent_of(path).join(temp_name(name))) {
+                Err(e) if e.kind() == io::ErrorKind::AlreadyExists => continue, // 2^-64: draw again
+                r => break r?,
+            }
+        };
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        self.staged.push(Staged::File { tmp, to: path.to_owned() });
+        Ok(())
+    }
+
+    /// Puts every output in place, in the order added; the error names the output it met.
+    pub fn commit(self) -> Result<(), (PathBuf, io::Error)> {
+        uninterrupted(|| {
+            for s in self.staged {
+                match s {
+                    Staged::File { tmp, to } => tmp.rename_to(&to).and_then(|()| sync_dir(parent_of(&to))).map_err(|e| (to, e))?,
+                    Staged::Straight { to, bytes } if to == Path::new("-") => {
+                        let mut out = io::stdout().lock();
+                        out.write_all(&bytes).and_then(|()| out.flush()).map_err(|e| (to.clone(), e))?;
+                    }
+                    Staged::Straight { to, bytes } => OpenOptions::new().write(true).open(&to).and_then(|mut f| f.write_all(&bytes)).map_err(|e| (to, e))?,
+                }
+            }
+            Ok(())
+        })
+    }
 }
 
 /// Writes `bytes` to `path`, a new file: never over anything already there (`AlreadyExists`,
@@ -286,8 +326,12 @@ pub fn write_new(path: &Path, bytes: &[u8]) -> io::Result<()> {
 
 /// Writes `value` as pretty JSON (and a newline) with [`write_atomic`].
 pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), FsError> {
-    let text = serde_json::to_string_pretty(value).expect("reports serialize") + "\n";
-    write_atomic(path, text.as_bytes()).map_err(|source| FsError::Io { path: path.to_owned(), source })
+    write_atomic(path, &json_bytes(value)).map_err(|source| FsError::Io { path: path.to_owned(), source })
+}
+
+/// `value` as pretty JSON and a newline.
+pub fn json_bytes(value: &impl serde::Serialize) -> Vec<u8> {
+    (serde_json::to_string_pretty(value).expect("reports serialize") + "\n").into_bytes()
 }
 
 /// Fsyncs a directory, so renames and new entries in it survive a power cut.

@@ -79,6 +79,63 @@ fn writer_refuses_mixed_sizes_busy_folders_and_existing_sessions() {
     assert!(matches!(e, SessionError::Exists { .. }), "{e}");
 }
 
+#[test]
+fn a_capture_is_kept_from_its_first_frame_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = dir.path().join("s");
+    let create = || SessionWriter::create_stored(&s, Mode::Stream, Map::new(), &frame(0), None, Storage::Raw);
+    // Ended before its first frame: nothing is left, its touch log included.
+    let mut w = create().unwrap();
+    fs::write(w.beside(TOUCH_LOG), b"0 down 1 1\n").unwrap();
+    assert!(matches!(w.complete().unwrap_err(), SessionError::NoFrames { complete: false, .. }));
+    drop(w);
+    assert!(!s.exists());
+    // Killed before its first frame (what it made, copied before the writer cleans up):
+    // the next capture clears it.
+    let killed = |frame_file: bool| {
+        let mut w = create().unwrap();
+        fs::write(w.beside(TOUCH_LOG), b"").unwrap();
+        let copy = dir.path().join("copy");
+        copy_tree(&s, &copy);
+        drop(w);
+        fs::rename(&copy, &s).unwrap();
+        if frame_file {
+            // Written, not yet listed when the power went.
+            fs::write(s.join("frames/0001.ppm"), crate::raster::io::encode_ppm(&frame(1))).unwrap();
+        }
+    };
+    killed(false);
+    assert!(s.join(TOUCH_LOG).exists());
+    let mut w = create().unwrap();
+    assert!(!s.join(TOUCH_LOG).exists(), "cleared");
+    fs::write(w.beside(TOUCH_LOG), b"0 down 1 1\n").unwrap();
+    w.add_frame(&frame(1), FrameEntry::default()).unwrap();
+    drop(w);
+    // From its first frame on, it stays: a kept take.
+    let one = Session::open(&s, true).unwrap();
+    assert_eq!((one.len(), one.is_complete()), (1, false));
+    assert!(s.join(TOUCH_LOG).exists());
+    assert!(matches!(create().unwrap_err(), SessionError::KeptCapture { frames: 1, .. }));
+    // A frame file on disk that the index does not list yet is a take too.
+    fs::remove_dir_all(&s).unwrap();
+    killed(true);
+    assert!(matches!(create().unwrap_err(), SessionError::KeptCapture { frames: 0, .. }));
+    assert!(s.join("frames/0001.ppm").exists());
+}
+
+fn copy_tree(from: &Path, to: &Path) {
+    fs::create_dir(to).unwrap();
+    for e in fs::read_dir(from).unwrap() {
+        let p = e.unwrap().path();
+        let dest = to.join(p.file_name().unwrap());
+        if p.is_dir() {
+            copy_tree(&p, &dest);
+        } else {
+            fs::copy(&p, &dest).unwrap();
+        }
+    }
+}
+
 /// Every file under `dir` with its bytes, sorted.
 fn snapshot(dir: &Path) -> Vec<(std::path::PathBuf, Vec<u8>)> {
     let mut out = Vec::new();

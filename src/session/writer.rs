@@ -15,11 +15,14 @@
 //! - a folder holding files and no session is a user's: refused. A complete session is
 //!   refused. A capture that stopped before the end is refused too and kept: a take cannot
 //!   be made again. An import that stopped (killed, or its machine lost power) is cleared
-//!   and made again: its sources still exist, and it must not block the retry.
+//!   and made again: its sources still exist, and it must not block the retry. So is a
+//!   capture that stopped before it had a frame (listed or on disk): a detail still alone
+//!   renders nothing.
 //!
 //! An import ([`Mode::Import`]) removes everything it wrote when it fails or is interrupted
-//! (every file is [`Pending`] until [`SessionWriter::finish`]); a capture keeps every frame
-//! it finished, whatever stops it.
+//! (every file is [`Pending`] until [`SessionWriter::finish`]); a capture does the same
+//! until its first frame, then keeps every frame it finished, whatever stops it. A frame is
+//! written and listed in one step that a signal does not cut ([`fsio::uninterrupted`]).
 //!
 //! A capture records with [`Storage::Raw`]: binary PPM, a header and the pixels, because a
 //! PNG costs about 45 M ARM instructions for a 640x366 frame (deflate, filters, checksums),
@@ -35,7 +38,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::{Map, Value};
 
-use super::{format, Checker, DetailEntry, FrameEntry, Mode, Session, SessionError, SessionFile, FORMAT_NAME, INDEX, VERSION};
+use super::{format, Checker, DetailEntry, FrameEntry, Mode, Session, SessionError, SessionFile, FORMAT_NAME, INDEX, TOUCH_LOG, VERSION};
 use crate::fsio::{self, Pending};
 use crate::raster::{io as rio, Rgb};
 
@@ -99,7 +102,7 @@ impl SessionWriter {
     /// [`SessionWriter::create`], storing the detail and every frame as `storage` says.
     pub fn create_stored(dir: &Path, mode: Mode, device: Map<String, Value>, detail: &Rgb, detail_source: Option<Source>, storage: Storage) -> Result<Self, SessionError> {
         let mut undo = Vec::new();
-        let lock = claim(dir, mode == Mode::Import, &mut undo)?;
+        let lock = claim(dir, &mut undo)?;
         let file = format!("detail.{}", storage.extension());
         let meta = SessionFile {
             format: FORMAT_NAME.to_owned(),
@@ -122,9 +125,10 @@ impl SessionWriter {
         Ok(w)
     }
 
-    /// An import's writer removes what it made unless finished.
+    /// An import's writer removes what it made unless finished; a capture's, until its first
+    /// frame (a detail still alone renders nothing, and would block the retry's folder).
     fn discards(&self) -> bool {
-        self.meta.mode == Mode::Import
+        self.meta.mode == Mode::Import || self.meta.frames.is_empty()
     }
 
     /// Notes a file about to be written, so an import that stops removes it.
@@ -132,6 +136,13 @@ impl SessionWriter {
         if self.discards() {
             self.undo.push(Pending::file(&self.dir.join(rel)));
         }
+    }
+
+    /// The path of `name`, a file of the session's folder that the caller writes beside the
+    /// writer's own (a capture's touch log): removed with them while the session is not kept.
+    pub fn beside(&mut self, name: &str) -> PathBuf {
+        self.track(name);
+        self.dir.join(name)
     }
 
     /// Adds a frame (its `file` is set here) and rewrites the index; returns its 0-based index.
@@ -146,16 +157,23 @@ impl SessionWriter {
             check.size(&format!("frame {}", i + 1), file, size, want, "the size of frame 1")?;
         }
         self.track(&entry.file);
-        store(img, &self.dir.join(&entry.file), self.storage)?;
-        self.frame_size = Some(size);
-        self.meta.frames.push(entry);
-        if let Err(e) = self.write_index() {
-            // Not listed, so not taken: the count says what a reader finds (the file stays,
-            // for `aperture check --repair` to salvage).
-            self.meta.frames.pop();
-            return Err(e);
-        }
-        Ok(i)
+        // Written and listed, or neither: a signal waits for the index.
+        fsio::uninterrupted(|| {
+            store(img, &self.dir.join(&entry.file), self.storage)?;
+            if self.meta.mode != Mode::Import {
+                // A capture is kept from its first frame on.
+                self.undo.drain(..).for_each(Pending::keep);
+            }
+            self.frame_size = Some(size);
+            self.meta.frames.push(entry);
+            if let Err(e) = self.write_index() {
+                // Not listed, so not taken: the count says what a reader finds (the file
+                // stays, for `aperture check --repair` to salvage).
+                self.meta.frames.pop();
+                return Err(e);
+            }
+            Ok(i)
+        })
     }
 
     /// Number of frames written.
@@ -177,6 +195,10 @@ impl SessionWriter {
     /// dropped, so work that still changes the session (a capture's [`compact`]) cannot meet
     /// a repair.
     pub fn complete(&mut self) -> Result<Session, SessionError> {
+        if self.is_empty() {
+            // Left to the drop, which removes what was made.
+            return Err(SessionError::NoFrames { path: self.dir.join(INDEX), complete: false });
+        }
         self.meta.complete = true;
         self.write_index()?;
         self.undo.drain(..).for_each(Pending::keep);
@@ -203,17 +225,23 @@ pub fn compact(session: &Session) -> Result<Session, SessionError> {
     let dir = session.dir();
     let mut meta = session.meta().clone();
     for which in std::iter::once(None).chain((0..meta.frames.len()).map(Some)) {
-        let file = match which {
-            None => &mut meta.detail.file,
-            Some(i) => &mut meta.frames[i].file,
-        };
-        let Some(stem) = file.strip_suffix(".ppm") else { continue };
-        let png = format!("{stem}.png");
-        let old = dir.join(&*file);
-        rio::save(&rio::load_rgb(&old)?, &dir.join(&png))?;
-        *file = png;
-        write_index(dir, &meta)?;
-        fs::remove_file(&old).map_err(|source| SessionError::Io { path: old, source })?;
+        fn file(m: &mut SessionFile, which: Option<usize>) -> &mut String {
+            match which {
+                None => &mut m.detail.file,
+                Some(i) => &mut m.frames[i].file,
+            }
+        }
+        let Some(stem) = file(&mut meta, which).strip_suffix(".ppm").map(str::to_owned) else { continue };
+        let old = dir.join(&*file(&mut meta, which));
+        let img = rio::load_rgb(&old)?;
+        // The PNG, the index naming it and the PPM gone, whole: a signal waits for the step.
+        fsio::uninterrupted(|| {
+            let png = format!("{stem}.png");
+            rio::save(&img, &dir.join(&png))?;
+            *file(&mut meta, which) = png;
+            write_index(dir, &meta)?;
+            fs::remove_file(&old).map_err(|source| SessionError::Io { path: old, source })
+        })?;
     }
     Session::load(dir)
 }
@@ -228,8 +256,8 @@ impl Drop for SessionWriter {
 }
 
 /// Makes or adopts `dir` and locks it (see the module docs). A folder made here is pushed
-/// onto `undo` when `discard`.
-fn claim(dir: &Path, discard: bool, undo: &mut Vec<Pending>) -> Result<File, SessionError> {
+/// onto `undo`.
+fn claim(dir: &Path, undo: &mut Vec<Pending>) -> Result<File, SessionError> {
     let io = |source| SessionError::Io { path: dir.to_owned(), source };
     let made = match Pending::create_folder(dir) {
         Ok(p) => Some(p),
@@ -245,8 +273,7 @@ fn claim(dir: &Path, discard: bool, undo: &mut Vec<Pending>) -> Result<File, Ses
         return Err(e);
     }
     match made {
-        Some(p) if discard => undo.push(p),
-        Some(p) => p.keep(),
+        Some(p) => undo.push(p),
         None => adopt(dir)?,
     }
     Ok(lock)
@@ -302,16 +329,19 @@ fn adopt(dir: &Path) -> Result<(), SessionError> {
         return remove_all(dir, &ours);
     }
     let bytes = fsio::read_bounded(&index, super::MAX_INDEX, "a session index")?;
-    match format::peek(&bytes) {
-        Some(p) if p.mode == Mode::Import && !p.complete => {}
+    let frames = dir.join("frames");
+    // A capture that took nothing (it was killed before its first frame) is cleared too.
+    let took_nothing = |p: &format::Peek| p.frames.is_empty() && (!frames.exists() || entries(&frames, |name, _| !is_frame_name(name)).is_ok());
+    let capture = match format::peek(&bytes) {
+        Some(p) if p.mode == Mode::Import && !p.complete => false,
+        Some(p) if !p.complete && took_nothing(&p) => true,
         Some(p) if !p.complete => return Err(SessionError::KeptCapture { path: dir.to_owned(), frames: p.frames.len() }),
         Some(_) => return Err(SessionError::Exists { path: dir.to_owned() }),
         None => return Err(SessionError::NotOurs { path: dir.to_owned(), example: INDEX.to_owned() }),
-    }
-    // A stopped import: only its own names, checked before anything is removed; the index
-    // goes last, so a clear that is itself killed still leaves a folder recognisably ours.
-    let frames = dir.join("frames");
-    let top = entries(dir, |name, is_dir| if is_dir { name == "frames" } else { super::check::DETAIL_NAMES.contains(&name) || name == INDEX || fsio::is_temp_name(name.as_ref()) })?;
+    };
+    // Only its own names, checked before anything is removed; the index goes last, so a
+    // clear that is itself killed still leaves a folder recognisably ours.
+    let top = entries(dir, |name, is_dir| if is_dir { name == "frames" } else { super::check::DETAIL_NAMES.contains(&name) || name == INDEX || (capture && name == TOUCH_LOG) || fsio::is_temp_name(name.as_ref()) })?;
     let inner = if frames.is_dir() { entries(&frames, |name, is_dir| !is_dir && (is_frame_name(name) || fsio::is_temp_name(name.as_ref())))? } else { Vec::new() };
     remove_all(&frames, &inner)?;
     let (last, rest): (Vec<String>, Vec<String>) = top.into_iter().partition(|n| n == INDEX);

@@ -197,3 +197,62 @@ fn twenty_kills_at_random_moments_keep_every_finished_frame() {
     eprintln!("killed: {before} before the session, {during} during the capture, {after} after it was complete");
     assert!(during >= 5, "the kills must land mid-capture: {before} before, {during} during, {after} after");
 }
+
+#[test]
+fn interrupts_list_every_frame_written_and_an_empty_take_leaves_nothing() {
+    use painted_aperture::session::{check, Problem};
+    use rand::{Rng, SeedableRng};
+    // SIGINT or SIGTERM at seeded moments over a STREAM capture (16 frames, then the preview
+    // and the frames made PNGs): the signal waits for the frame or the PNG being put in place
+    // and listed, so what is left is nothing (before the first frame), or a session whose
+    // only fault is being incomplete, or a whole one.
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = tmp.path().join("rec");
+    ring_recording(&rec, 16);
+    let start = |out: &Path, screens: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_aperture"))
+            .args(["capture", "--camera", &format!("replay:{}", s(&rec)), "--mode", "stream", "--frames", "16", "--touch", "none"])
+            .args(["--screen", &format!("png:{}:200x120", s(screens)), "--out", s(out)])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    let t0 = Instant::now();
+    assert!(start(&tmp.path().join("whole"), &tmp.path().join("whole-screens")).wait().unwrap().success());
+    let took = t0.elapsed();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+    let (mut nothing, mut during, mut after) = (0, 0, 0);
+    for trial in 0..20 {
+        let (out, screens) = (tmp.path().join(format!("s{trial}")), tmp.path().join(format!("screens{trial}")));
+        let mut child = start(&out, &screens);
+        std::thread::sleep(took.mul_f64(rng.random_range(0.0..1.1)));
+        let sig = if trial % 2 == 0 { libc::SIGINT } else { libc::SIGTERM };
+        // SAFETY: kill has no memory preconditions; the pid is our own unreaped child.
+        assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
+        child.wait().unwrap();
+        if !out.exists() {
+            nothing += 1;
+            continue;
+        }
+        let report = check(&out).unwrap();
+        match report.problems() {
+            [] => after += 1,
+            [Problem::Incomplete { .. }] => during += 1,
+            other => panic!("trial {trial}: {}", other.iter().map(ToString::to_string).collect::<Vec<_>>().join("; ")),
+        }
+    }
+    eprintln!("interrupted: {nothing} before the first frame, {during} during the capture, {after} after it was complete");
+    assert!(during >= 5 && nothing + after >= 1, "the signals must land over the whole capture");
+
+    // DONE before the first frame: one line, and the folder is not left behind to block a retry.
+    let log = tmp.path().join("done.log");
+    std::fs::write(&log, "0 down 700 30\n0 up 702 32\n").unwrap();
+    let out = tmp.path().join("empty");
+    let take = |touch: &str| aperture(&["capture", "--camera", &format!("replay:{}", s(&rec)), "--pace", "fast", "--mode", "stream", "--touch", touch, "--screen", &format!("png:{}", s(&tmp.path().join("empty-screens"))), "--out", s(&out)]);
+    let o = take(&format!("replay:{}", s(&log)));
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("no frame was taken, so nothing is kept") && stderr(&o).lines().count() == 1, "{}", stderr(&o));
+    assert!(!out.exists(), "the empty take was left");
+    assert!(take("none").status.success());
+}
