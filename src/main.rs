@@ -687,6 +687,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         Command::Capture(a) => capture_cmd(a)?,
         Command::Preview { session, focus, screen, allow_incomplete, reconstruct } => {
             let s = open_session(&session, allow_incomplete)?;
+            fsio::check_paths(&[s.paths(), screen_folder(&screen).into_iter().collect()].concat())?;
             focus.check("focus region", s.detail_size(), s.frame_size())?;
             let mut screen = screen::open(&screen)?;
             let mut set = PreviewSet::new(&s.load_detail()?, s.frame_size(), screen.size(), reconstruct.into());
@@ -742,16 +743,27 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
+/// The folder a `png:` screen fills with its pictures, an output like any other.
+fn screen_folder(spec: &screen::ScreenSpec) -> Option<PathUse> {
+    match spec {
+        screen::ScreenSpec::Png { dir, .. } => Some(PathUse::folder("--screen png:", dir)),
+        screen::ScreenSpec::Fbdev(_) => None,
+    }
+}
+
 fn capture_cmd(a: CaptureArgs) -> Result<(), Box<dyn std::error::Error>> {
     // Inputs (a replayed session and touch log) and the new session folder must not meet;
     // everything is opened before anything is written, so a missing device writes nothing.
     let mut uses = vec![PathUse::folder("--out", &a.out)];
     if let capture::CameraSpec::Replay { session } = &a.camera {
-        uses.push(PathUse::read("--camera replay:", session.join(session::INDEX)));
+        // Every file of the replayed session, and the places a repair of it reads.
+        let replayed = session::Session::load(session).map_err(|source| capture::CaptureError::Replay { source })?;
+        uses.extend(replayed.paths());
     }
     if let TouchSpec::Replay(log) = &a.touch {
         uses.push(PathUse::read("--touch replay:", log));
     }
+    uses.extend(screen_folder(&a.screen));
     fsio::check_paths(&uses)?;
     let mode = match a.mode {
         ModeArg::Spots => CaptureMode::Spots { rings: a.rings },
