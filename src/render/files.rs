@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 
 use super::{register_planes, FailedReport, Progress, RenderError, RenderReport, RenderSettings};
 use crate::compose;
-use crate::fsio::{self, PathUse};
-use crate::raster::{io as rio, Rgb};
+use crate::fsio::{self, FsError, PathUse};
+use crate::raster::{io as rio, Raster, RasterError, Rgb};
 use crate::session::Session;
 
 /// Where a render's results go.
@@ -50,8 +50,8 @@ impl Outputs {
 }
 
 /// Renders `session` with `settings` to `outputs`; `inputs` are further files the render
-/// reads (the bokeh mask). `written` hears each image as soon as it is complete. Returns the
-/// report.
+/// reads (the bokeh mask). The outputs appear together ([`fsio::OutputSet`]): an interrupted
+/// render leaves what was there before. `written` then hears each image. Returns the report.
 pub fn render_to_files(session: &Session, settings: &RenderSettings, inputs: &[PathUse], outputs: &Outputs, progress: Progress, written: &mut dyn FnMut(&Path)) -> Result<RenderReport, RenderError> {
     settings.check(session.detail_size(), session.frame_size())?;
     let images = outputs.images(settings.focus_stack);
@@ -76,23 +76,30 @@ pub fn render_to_files(session: &Session, settings: &RenderSettings, inputs: &[P
         fail(e, report)
     })?;
     let reports = registered.reports.clone();
-    let mut save = |k: usize, img: Rgb| -> Result<(), RenderError> {
-        rio::save(&img, &images[k])?;
-        written(&images[k]);
-        Ok(())
-    };
+    // Every output waits in its temporary file until all are made, then all appear at once.
+    let mut set = fsio::OutputSet::default();
+    let mut save = |k: usize, img: Rgb| stage(&mut set, &img, &images[k]);
     let (blend, matte, report) = registered.finish(progress, &mut save).map_err(|e| {
         let report = FailedReport::new(&e, session, &settings.regions(), reports);
         fail(e, report)
     })?;
     if let Some(p) = &outputs.blend {
-        rio::save(&compose::enlarge(&blend, matte.width(), matte.height()), p)?;
+        stage(&mut set, &compose::enlarge(&blend, matte.width(), matte.height()), p)?;
     }
     if let Some(p) = &outputs.matte {
-        rio::save(&matte, p)?;
+        stage(&mut set, &matte, p)?;
     }
     if let Some(p) = &outputs.report {
-        fsio::write_json(p, &report)?;
+        set.add(p, &fsio::json_bytes(&report)).map_err(|source| FsError::Io { path: p.clone(), source })?;
     }
+    set.commit().map_err(|(path, source)| FsError::Io { path, source })?;
+    images.iter().for_each(|p| written(p));
     Ok(report)
+}
+
+/// Encodes `img` for `path` into `set`.
+fn stage<const C: usize>(set: &mut fsio::OutputSet, img: &Raster<C>, path: &Path) -> Result<(), RenderError> {
+    let bytes = rio::encode(img, rio::format_of(path)?, path)?;
+    set.add(path, &bytes).map_err(|source| RasterError::Io { path: path.to_owned(), source })?;
+    Ok(())
 }

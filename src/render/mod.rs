@@ -110,6 +110,9 @@ pub enum RenderError {
     /// A focus stack needs 2 to [`MAX_FOCUS_STACK`] images.
     #[error("--focus-stack {0}: a focus stack has 2 to {MAX_FOCUS_STACK} images")]
     Stack(usize),
+    /// A focus stack's images each focus on one depth of their own: a --plane has no place.
+    #[error("--plane with --focus-stack: each image of a stack is in focus at one depth of its own; use one or the other")]
+    StackWithPlanes,
     /// More planes than [`MAX_PLANES`].
     #[error("{0} --plane regions: at most {MAX_PLANES}")]
     Planes(usize),
@@ -147,6 +150,9 @@ impl RenderSettings {
         }
         if let Some(n) = self.focus_stack.filter(|n| !(2..=MAX_FOCUS_STACK).contains(n)) {
             return Err(RenderError::Stack(n));
+        }
+        if self.focus_stack.is_some() && !self.planes.is_empty() {
+            return Err(RenderError::StackWithPlanes);
         }
         if let Some(r) = self.aperture.radius.filter(|r| !(*r > 0.0 && r.is_finite())) {
             return Err(ApertureError::Radius(r).into());

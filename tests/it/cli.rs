@@ -217,8 +217,12 @@ fn twenty_interrupts_at_random_moments_leave_no_debris_and_no_torn_output() {
     // that takes longer than its reference must still finish now and then.
     for trial in 0..23 {
         let sig = if trial < 20 { libc::SIGINT } else { libc::SIGTERM };
-        // Render.
+        // Render, over an earlier render's outputs.
         let out = tempfile::tempdir().unwrap();
+        for (name, _) in &want {
+            fs::write(out.path().join(name), format!("earlier {name}")).unwrap();
+        }
+        let earlier = files(out.path());
         let mut child = run_render(out.path());
         std::thread::sleep(took.mul_f64(rng.random_range(0.0..2.0)));
         signal(&child, sig);
@@ -230,7 +234,10 @@ fn twenty_interrupts_at_random_moments_leave_no_debris_and_no_torn_output() {
             (Some(0), _) => finished += 1,
             other => panic!("trial {trial}: render ended with {other:?}"),
         }
-        for (name, bytes) in files(out.path()) {
+        // The earlier outputs, every one, or the new ones, every one: never a mix.
+        let got = files(out.path());
+        let kept_earlier = got == earlier;
+        for (name, bytes) in got.into_iter().filter(|_| !kept_earlier) {
             let whole = want.iter().find(|w| w.0 == name).unwrap_or_else(|| panic!("trial {trial}: debris {name}"));
             if name == "r.json" {
                 let v: serde_json::Value = serde_json::from_slice(&bytes).unwrap_or_else(|e| panic!("trial {trial}: torn report: {e}"));
@@ -439,6 +446,7 @@ fn render_refuses_bad_input_and_writes_nothing() {
     assert_error(&render(flat.to_str().unwrap(), &["--focus", "50,20,60,40"]), &["no frame registered", "too little texture", "choose a more detailed area"]);
     assert_error(&render(chess, &["--focus", "970,440,90,160", "--focus-stack", "1"]), &["--focus-stack 1: a focus stack has 2 to 64 images"]);
     assert_error(&render(chess, &["--focus", "970,440,90,160", "--focus-stack", "18446744073709551615"]), &["2 to 64"]);
+    assert_error(&render(chess, &["--focus", "970,440,90,160", "--focus-stack", "3", "--plane", "0,0,50,50"]), &["--plane with --focus-stack", "one or the other"]);
     assert_eq!(render(chess, &["--focus", "970,440,0,160"]).status.code(), Some(2));
     assert!(!out.exists(), "an image was written");
 }
@@ -448,6 +456,9 @@ fn no_command_overwrites_the_capture() {
     let (session, sdir) = super::safety::textured();
     let focus = super::safety::focus().to_string();
     let s = session.dir().to_str().unwrap().to_owned();
+    for kept in ["touch.log", "session.json.bad", "session.json.bad.1"] {
+        fs::write(session.dir().join(kept), b"kept").unwrap();
+    }
     let before = files(sdir.path());
     let out = tempfile::tempdir().unwrap();
     let o = |n: &str| out.path().join(n).to_str().unwrap().to_owned();
@@ -460,6 +471,8 @@ fn no_command_overwrites_the_capture() {
         vec!["render".into(), s.clone(), "--out".into(), o("d.png"), "--focus-stack".into(), "2".into(), "--blend-out".into(), o("d-01.png")],
         vec!["render".into(), s.clone(), "--out".into(), j("detail.png"), "--bokeh".into(), j("detail.png")],
         vec!["register".into(), s.clone(), "--json".into(), j("session.json")],
+        vec!["register".into(), s.clone(), "--json".into(), j("session.json.bad.1")],
+        vec!["render".into(), s.clone(), "--out".into(), o("a.png"), "--report".into(), j("touch.log")],
         vec!["demo".into(), "--session".into(), s.clone(), "--out".into(), j("detail.png")],
     ];
     for mut args in cases {
@@ -475,13 +488,23 @@ fn no_command_overwrites_the_capture() {
         vec!["render".into(), s.clone(), "--out".into(), o("a.png"), "--blend-out".into(), j("frames/0007.png")],
         vec!["register".into(), s.clone(), "--json".into(), j("frames/report.json")],
         vec!["register".into(), s.clone(), "--json".into(), j("detail.ppm")],
+        vec!["preview".into(), s.clone(), "--screen".into(), format!("png:{}", j("frames"))],
+        vec!["preview".into(), s.clone(), "--screen".into(), format!("png:{}", j("frames/screens"))],
+        vec!["capture".into(), "--camera".into(), format!("replay:{s}"), "--mode".into(), "stream".into(), "--touch".into(), "none".into(), "--out".into(), o("c"), "--screen".into(), format!("png:{}", j("frames"))],
     ];
     for mut args in cases {
-        args.extend(["--focus".into(), focus.clone()]);
+        if args[0] != "capture" {
+            args.extend(["--focus".into(), focus.clone()]);
+        }
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
         let o = aperture(&args);
-        let place = if args.iter().any(|a| a.ends_with("detail.ppm")) { "detail image, which a repair takes for it" } else { "frames folder, whose files a repair takes for frames" };
-        assert_error(&o, &[place, "choose another name"]);
+        let place = match () {
+            _ if args.iter().any(|a| a.ends_with("detail.ppm")) => "detail image, which a repair takes for it: choose another name",
+            // A folder of pictures that would hold the frames.
+            _ if args.contains(&format!("png:{}", j("frames")).as_str()) => "holds frame 1 of the session",
+            _ => "frames folder, whose files a repair takes for frames: choose another name",
+        };
+        assert_error(&o, &[place]);
         assert_eq!(files(sdir.path()), before, "{args:?}: the session is unchanged");
         assert!(fs::read_dir(out.path()).unwrap().next().is_none(), "{args:?}: nothing written");
     }
