@@ -99,8 +99,19 @@ impl From<SessionError> for Fault {
             SessionError::NotAFile { kind, .. } => Fault::NotAFile(kind),
             SessionError::PathEscapes { .. } => Fault::Escapes,
             SessionError::Unreadable { source, .. } | SessionError::Io { source, .. } => Fault::Unreadable(source),
-            SessionError::BadImage { source, .. } => Fault::Damaged(source),
+            SessionError::BadImage { source, .. } => Fault::image(source),
             other => Fault::Other(Box::new(other)),
+        }
+    }
+}
+
+impl Fault {
+    /// An image that does not decode, or that cannot be opened or read at all (permission,
+    /// an I/O error): that is no damage, and a repair must not leave it out.
+    fn image(e: RasterError) -> Fault {
+        match e {
+            RasterError::File(FsError::Io { source, .. }) | RasterError::Io { source, .. } => Fault::Unreadable(source),
+            other => Fault::Damaged(other),
         }
     }
 }
@@ -243,6 +254,29 @@ pub fn repair(dir: &Path) -> Result<Repaired, SessionError> {
     Ok(Repaired { session: Session::load(&dir)?, changed, kept_as, left_out, added: report.added, mode_unknown })
 }
 
+impl Problem {
+    /// Whether this is a file that cannot be read (listed or not).
+    fn is_unreadable_file(&self) -> bool {
+        match self {
+            Problem::File { fault: Fault::Unreadable(_), .. } => true,
+            Problem::File { fault: Fault::Unlisted { damage: Some(d), .. }, .. } => matches!(**d, Fault::Unreadable(_)),
+            _ => false,
+        }
+    }
+
+    /// The file that cannot be read, and why.
+    fn into_unreadable(self) -> Option<(PathBuf, std::io::Error)> {
+        match self {
+            Problem::File { path, fault: Fault::Unreadable(e), .. } => Some((path, e)),
+            Problem::File { path, fault: Fault::Unlisted { damage: Some(d), .. }, .. } => match *d {
+                Fault::Unreadable(e) => Some((path, e)),
+                _ => None,
+            },
+            _ => None,
+        }
+    }
+}
+
 impl Report {
     /// What [`repair`] would do: `Some(true)` rewrite `session.json`, `Some(false)` leave it
     /// (what is wrong is in files it does not list, which a repair leaves alone), `None`
@@ -257,7 +291,7 @@ impl Report {
     /// The index a repair writes, or `None` when it refuses ([`Report::refusal`] says why).
     fn rebuilt(&self) -> Option<SessionFile> {
         let newer = self.salvaged.version.is_some_and(|v| v > VERSION as u64);
-        let unreadable = self.problems.iter().any(|p| matches!(p, Problem::Index(SessionError::File(_))));
+        let unreadable = self.problems.iter().any(|p| matches!(p, Problem::Index(SessionError::File(_))) || p.is_unreadable_file());
         if newer || unreadable || self.kept.is_empty() {
             return None;
         }
@@ -274,12 +308,15 @@ impl Report {
 
     /// Why a repair refuses, in the order a user fixes it: a newer version's index, an index
     /// that cannot be read to keep it, no whole detail, no whole frame.
-    fn refusal(self) -> SessionError {
+    fn refusal(mut self) -> SessionError {
         let index = self.dir.join(INDEX);
         if let Some(v) = self.salvaged.version.filter(|&v| v > VERSION as u64) {
             return SessionError::Version { path: index, found: v.to_string() };
         }
         let mut detail_problem = None;
+        if let Some((path, source)) = self.problems.iter().position(Problem::is_unreadable_file).and_then(|i| self.problems.swap_remove(i).into_unreadable()) {
+            return SessionError::RepairUnreadable { path, source };
+        }
         for p in self.problems {
             match p {
                 Problem::Index(e @ SessionError::File(_)) => return e,
@@ -463,7 +500,7 @@ fn examine(dir: &Path, how: Lock) -> Result<(Report, File), SessionError> {
         let found = header?;
         match frame_size {
             Some(want) if found != want => Err(Fault::Size { found, want, why: "the other frames are" }),
-            _ => rio::verify(&dir.join(file)).map(|_| ()).map_err(Fault::Damaged),
+            _ => rio::verify(&dir.join(file)).map(|_| ()).map_err(Fault::image),
         }
     };
     for (c, others) in candidates.into_iter().zip(stand_ins) {
@@ -522,7 +559,7 @@ fn examine(dir: &Path, how: Lock) -> Result<(Report, File), SessionError> {
 /// its size, or what is wrong with it.
 fn whole(check: &Checker<'_>, entry: &str, file: &str) -> Result<(usize, usize), Fault> {
     check.image(entry, file)?;
-    rio::verify(&check.dir.join(file)).map_err(Fault::Damaged)
+    rio::verify(&check.dir.join(file)).map_err(Fault::image)
 }
 
 /// The size most of `headers` have; the earliest on a tie.

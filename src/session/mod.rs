@@ -244,6 +244,15 @@ pub enum SessionError {
         /// What is wrong with the detail.
         problem: Option<Box<Problem>>,
     },
+    /// A repair met a file it cannot read: not damage, so it is not left out either.
+    #[error("{path}: cannot be read: {}; a repair would leave it out, so make it readable, then repair (nothing was changed)", fsio::said(source))]
+    RepairUnreadable {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
     /// A repair found no frame that decodes whole.
     #[error("{path}: no frame decodes whole: nothing to salvage (nothing was changed)")]
     NothingToSalvage {

@@ -353,6 +353,33 @@ fn a_broken_detail_or_no_whole_frame_fails_the_repair_and_changes_nothing() {
 }
 
 #[test]
+fn a_frame_that_cannot_be_read_stops_the_repair_and_changes_nothing() {
+    // Not damage (permission, a link that loops): leaving it out would drop a whole frame.
+    let (tmp, files) = captured(Storage::Png, true);
+    let dir = tmp.path();
+    let cut = dir.join(&files[1]);
+    let bytes = fs::read(&cut).unwrap();
+    fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap(); // something for a repair to do
+    let unreadable = dir.join(&files[2]);
+    let kept = fs::read(&unreadable).unwrap();
+    fs::remove_file(&unreadable).unwrap();
+    let before = contents(dir);
+    // A link to itself: no one, root included, can read it.
+    std::os::unix::fs::symlink(unreadable.file_name().unwrap(), &unreadable).unwrap();
+    let said = lines(check(dir).unwrap().problems());
+    assert!(said.iter().any(|l| l.starts_with(&unreadable.display().to_string()) && l.contains("cannot be read")), "{said:#?}");
+    assert_eq!(check(dir).unwrap().would_repair(), None);
+    let e = repair(dir).unwrap_err();
+    assert!(matches!(e, SessionError::RepairUnreadable { .. }) && e.to_string().contains(&files[2]) && e.to_string().contains("make it readable") && e.to_string().contains("nothing was changed"), "{e}");
+    fs::remove_file(&unreadable).unwrap();
+    assert_eq!(contents(dir), before);
+    // Readable again: the repair leaves out only the cut frame.
+    fs::write(&unreadable, &kept).unwrap();
+    let r = repair(dir).unwrap();
+    assert_eq!(files_of(&r.session), files.iter().filter(|f| **f != files[1]).cloned().collect::<Vec<_>>());
+}
+
+#[test]
 fn a_repair_never_races_a_running_capture() {
     let tmp = tempfile::tempdir().unwrap();
     let (detail, frames) = drawn();
