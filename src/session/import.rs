@@ -5,8 +5,9 @@
 //! Everything that can be known before writing is checked first: which files are images this
 //! build decodes (every other one is reported as skipped, with why; FIFOs and devices are
 //! skipped without being opened, so they never hang the import), that no source lies inside
-//! `--out`, the `--out` folder itself, and every image's header (frames of one size; a
-//! detail of another aspect ratio, or grey among colour frames, is warned about: it is
+//! `--out`, the `--out` folder itself, and every image's header (frames of one size, all
+//! colour or all grey; a detail of another aspect ratio, or grey among colour frames, is
+//! warned about: it is
 //! likely the wrong file). After the first frame, a detail that looks nothing like it (a
 //! thumbnail correlation) is warned about too.
 //!
@@ -120,6 +121,12 @@ pub fn import(dir: &Path, out: &Path, opts: &ImportOptions, mut on: impl FnMut(I
     for (f, &h) in files.iter().zip(&headers).skip(1) {
         if (h.width, h.height) != (first.width, first.height) {
             let reason = format!("is {}x{}, but the first frame ({}) is {}x{}", h.width, h.height, file_name(&files[0]), first.width, first.height);
+            return Err(import_err(f, reason));
+        }
+        if h.grey != first.grey {
+            // Averaged in, a grey frame washes the colours out of the whole picture.
+            let kind = |grey| if grey { "grey" } else { "colour" };
+            let reason = format!("is {}, but the first frame ({}) is {}: the frames must all be colour or all grey (take the odd ones out of the folder)", kind(h.grey), file_name(&files[0]), kind(first.grey));
             return Err(import_err(f, reason));
         }
     }

@@ -80,7 +80,7 @@ fn import_scales_frames_and_records_sources() {
 }
 
 #[test]
-fn import_refuses_mixed_sizes_and_empty_folders() {
+fn import_refuses_mixed_sizes_mixed_colour_and_empty_folders() {
     let src = tempfile::tempdir().unwrap();
     let out = tempfile::tempdir().unwrap();
     let e = import(src.path(), &out.path().join("s"), &ImportOptions::default(), |_| {}).unwrap_err();
@@ -92,6 +92,12 @@ fn import_refuses_mixed_sizes_and_empty_folders() {
     rio::save(&Rgb::new(21, 10), &src.path().join("3.png")).unwrap();
     let e = import(src.path(), &out.path().join("s"), &ImportOptions::default(), |_| {}).unwrap_err();
     assert!(e.to_string().contains("3.png") && e.to_string().contains("21x10"), "{e}");
+    // A grey frame among colour ones would wash the picture's colours out.
+    rio::save(&Rgb::new(20, 10), &src.path().join("3.png")).unwrap();
+    rio::save(&painted_aperture::raster::Gray::new(20, 10), &src.path().join("4.png")).unwrap();
+    let e = import(src.path(), &out.path().join("s"), &ImportOptions::default(), |_| {}).unwrap_err();
+    assert!(e.to_string().contains("4.png: is grey, but the first frame (2.png) is colour"), "{e}");
+    assert!(!out.path().join("s").exists());
 }
 
 /// Every file under `dir` with its bytes, sorted: to show a folder is unchanged.
