@@ -309,6 +309,11 @@ impl Session {
     /// [`Session::incomplete_warning`] is the line to show.
     pub fn open(dir: &Path, allow_incomplete: bool) -> Result<Session, SessionError> {
         let s = Session::load(dir)?;
+        if !s.is_complete() {
+            // Still being written (an import or a capture running) is not "stopped".
+            let folder = writer::open_folder(&s.dir)?;
+            writer::lock_folder(&s.dir, &folder, writer::Lock::Shared)?;
+        }
         if !s.is_complete() && !allow_incomplete {
             return Err(SessionError::Incomplete { path: s.dir.clone(), frames: s.len() });
         }

@@ -65,7 +65,11 @@ fn writer_refuses_mixed_sizes_busy_folders_and_existing_sessions() {
     // While a writer holds the folder, a second one is refused at once.
     let e = create(Mode::Import).unwrap_err();
     assert!(matches!(e, SessionError::Busy { .. }), "{e}");
+    // Nor is it opened to render as if it had stopped.
+    let e = Session::open(dir.path(), true).unwrap_err();
+    assert!(matches!(e, SessionError::Busy { .. }), "{e}");
     drop(w);
+    assert!(Session::open(dir.path(), true).is_ok());
     // A capture that stopped is kept, by every writer.
     let before = snapshot(dir.path());
     for mode in [Mode::Import, Mode::Spots] {
