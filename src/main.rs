@@ -52,7 +52,7 @@ enum Command {
         #[arg(long)]
         detail: Option<PathBuf>,
         /// Scale frames wider than this down to it (never enlarged).
-        #[arg(long, default_value_t = 640, value_parser = clap::value_parser!(u32).range(1..))]
+        #[arg(long, default_value_t = 640)]
         frame_width: u32,
     },
     /// Register every frame of a session on a focus region; write a JSON report.

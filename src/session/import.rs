@@ -89,12 +89,15 @@ fn list(dir: &Path, on: &mut impl FnMut(ImportEvent)) -> Result<Vec<PathBuf>, Se
     Ok(files)
 }
 
+/// The narrowest `--frame-width`: four of the smallest focus regions across.
+pub const MIN_FRAME_WIDTH: usize = 4 * crate::register::MIN_REGION_FRAME_PX;
+
 /// Imports the images of `dir` into a new session at `out`, telling `on` what it skipped,
 /// what looks wrong and each frame written.
 pub fn import(dir: &Path, out: &Path, opts: &ImportOptions, mut on: impl FnMut(ImportEvent)) -> Result<Session, SessionError> {
     let import_err = |path: &Path, reason: String| SessionError::Import { path: path.to_owned(), reason };
-    if opts.frame_width == 0 {
-        return Err(import_err(dir, "--frame-width must be at least 1".into()));
+    if opts.frame_width < MIN_FRAME_WIDTH {
+        return Err(import_err(dir, format!("--frame-width {}: at least {MIN_FRAME_WIDTH}, so that a focus region can have {} frame pixels a side", opts.frame_width, crate::register::MIN_REGION_FRAME_PX)));
     }
     // The folders first (--out the photo folder itself, or a folder inside it is fine; the
     // photo folder inside --out is not), then each source once they are known.

@@ -37,7 +37,10 @@ fn every_subcommand_has_help() {
     }
     let o = aperture(&["import"]);
     assert_eq!(o.status.code(), Some(2), "usage error: {}", stderr(&o));
-    assert_eq!(aperture(&["import", "x", "--out", "y", "--frame-width", "0"]).status.code(), Some(2));
+    assert_eq!(aperture(&["import", "x", "--out", "y", "--frame-width", "-1"]).status.code(), Some(2));
+    for w in ["0", "1", "31"] {
+        assert_error(&aperture(&["import", "x", "--out", "y", "--frame-width", w]), &[&format!("--frame-width {w}: at least 32")]);
+    }
 }
 
 #[test]
