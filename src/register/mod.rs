@@ -58,7 +58,12 @@ impl FromStr for Region {
         let [x, y, w, h] = parts[..] else {
             return Err(format!("{s:?}: expected X,Y,W,H (four whole numbers)"));
         };
-        let num = |v: &str, name: &str| v.parse::<u32>().map_err(|_| format!("{s:?}: {name} {v:?} is not a whole number >= 0"));
+        let num = |v: &str, name: &str| {
+            v.parse::<u32>().map_err(|e| match e.kind() {
+                std::num::IntErrorKind::PosOverflow => format!("{s:?}: {name} {v} is larger than any image ({} at most)", u32::MAX),
+                _ => format!("{s:?}: {name} {v:?} is not a whole number >= 0"),
+            })
+        };
         let r = Region { x: num(x, "X")?, y: num(y, "Y")?, w: num(w, "W")?, h: num(h, "H")? };
         if r.w == 0 || r.h == 0 {
             return Err(format!("{s:?}: the region has zero area"));

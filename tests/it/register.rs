@@ -477,6 +477,8 @@ fn focus_region_outside_the_detail_is_an_error() {
     assert!(e.to_string().contains("outside the 1400x800 detail"), "{e}");
     assert!("10,10,0,5".parse::<Region>().unwrap_err().contains("zero area"));
     assert!("10,10,5".parse::<Region>().is_err() && "a,1,2,3".parse::<Region>().is_err() && "-1,0,4,4".parse::<Region>().is_err());
+    let e = "99999999999,0,4,4".parse::<Region>().unwrap_err();
+    assert!(e.contains("X 99999999999 is larger than any image"), "{e}");
 }
 
 /// An image of one of several kinds (noise, smooth blobs, stripes, flat, a step), from `seed`.
