@@ -132,20 +132,25 @@ fn everything_checkable_is_checked_before_the_work() {
 }
 
 #[test]
-fn a_focus_stack_is_written_image_by_image() {
+fn a_focus_stack_appears_whole() {
     let (s, _dir) = textured();
     let out = tempfile::tempdir().unwrap();
     let outputs = Outputs { image: out.path().join("s.png"), report: Some(out.path().join("r.json")), ..Outputs::default() };
     let settings = RenderSettings { focus_stack: Some(3), ..settings(focus()) };
     let mut seen = Vec::new();
-    render_to_files(&s, &settings, &[], &outputs, &mut |_, _, _| {}, &mut |p| {
-        // When image k is announced it is on disk, and the next is not made yet.
-        seen.push(names(out.path()));
-        assert!(p.exists());
+    let mut made = 0;
+    render_to_files(&s, &settings, &[], &outputs, &mut |stage, _, _| {
+        // While the images are made, none is in place yet (each waits in a temporary file).
+        made += 1;
+        assert!(names(out.path()).iter().all(|n| n.starts_with('.')), "{stage}: {:?}", names(out.path()));
+    }, &mut |p| {
+        // Announced once every output is in place.
+        seen.push(p.file_name().unwrap().to_string_lossy().into_owned());
+        assert_eq!(names(out.path()), ["r.json", "s-01.png", "s-02.png", "s-03.png"]);
     })
     .unwrap();
-    assert_eq!(seen, [&["s-01.png"][..], &["s-01.png", "s-02.png"], &["s-01.png", "s-02.png", "s-03.png"]]);
-    assert_eq!(names(out.path()), ["r.json", "s-01.png", "s-02.png", "s-03.png"]);
+    assert!(made > 0);
+    assert_eq!(seen, ["s-01.png", "s-02.png", "s-03.png"]);
 }
 
 /// The render's error on `s` and the report it wrote.
