@@ -489,7 +489,8 @@ fn render_cmd(a: RenderArgs) -> Result<(), Box<dyn std::error::Error>> {
             bar.set_length(total as u64);
             bar.set_position(done as u64);
         },
-        // Every output is written even when standard output went away after the first.
+        // Every output is in place before the first name is printed; a standard output that
+        // went away stops only the printing.
         &mut |path| {
             if printed.is_ok() {
                 printed = bar.suspend(|| say(json_on_stdout, &path.display().to_string()));
@@ -743,10 +744,10 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// The folder a `png:` screen fills with its pictures, an output like any other.
+/// The folder a `png:` screen adds its pictures to: never where a session keeps its own.
 fn screen_folder(spec: &screen::ScreenSpec) -> Option<PathUse> {
     match spec {
-        screen::ScreenSpec::Png { dir, .. } => Some(PathUse::folder("--screen png:", dir)),
+        screen::ScreenSpec::Png { dir, .. } => Some(PathUse::fill("--screen png:", dir)),
         screen::ScreenSpec::Fbdev(_) => None,
     }
 }

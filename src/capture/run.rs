@@ -158,7 +158,7 @@ pub fn capture(mut d: Devices, mode: CaptureMode, out: &Path, reconstruct: Recon
         return Err(RunError::NothingTaken { cause: "the capture ended before its first frame".into(), dir: out.to_owned() });
     }
     // Complete, and still locked until compacted: a repair never meets the capture.
-    let session = writer.complete()?;
+    let session = writer.complete().map_err(|e| RunError::Stopped { cause: e.to_string(), kept: writer.len(), dir: out.to_owned() })?;
 
     let after = |cause: String| RunError::Preview { cause, dir: out.to_owned() };
     let default = live.unwrap_or_else(|| stream::centre_region(session.detail_size()));

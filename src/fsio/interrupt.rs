@@ -166,7 +166,8 @@ impl Drop for StepGuard {
 
 /// Runs `step` whole: a SIGINT or SIGTERM during it takes effect when it returns. A step
 /// that would start after a signal came waits for the exit instead (the process is ending).
-/// Steps may nest.
+/// Steps may nest on one thread; a step must not wait for another thread's step, nor for
+/// anything that can block for good (a FIFO without a reader): the signal would wait too.
 pub fn uninterrupted<T>(step: impl FnOnce() -> T) -> T {
     if DEPTH.with(|d| d.get()) == 0 {
         let mut s = steps();
@@ -254,13 +255,20 @@ mod tests {
             })
         });
         started.recv().unwrap();
+        // Whatever happens below, the other tests of this process may take steps again.
+        struct Resume;
+        impl Drop for Resume {
+            fn drop(&mut self) {
+                steps().stopping = false;
+                STEP_ENDED.notify_all();
+            }
+        }
+        let _resume = Resume;
         let stopper = std::thread::spawn(stop_steps);
         // The stop returns only once the step has ended.
         stopper.join().unwrap();
         assert_eq!(steps().running, 0);
         assert_eq!(worker.join().unwrap(), 7);
-        steps().stopping = false; // for the other tests of this process
-        STEP_ENDED.notify_all();
     }
 
     #[test]

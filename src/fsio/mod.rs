@@ -258,13 +258,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
 /// cannot wait in a file: their bytes are held and written at the commit.
 #[derive(Debug, Default)]
 pub struct OutputSet {
-    staged: Vec<Staged>,
-}
-
-#[derive(Debug)]
-enum Staged {
-    File { tmp: Pending, to: PathBuf },
-    Straight { to: PathBuf, bytes: Vec<u8> },
+    /// Temporary files and where each goes.
+    files: Vec<(Pending, PathBuf)>,
+    /// Outputs written straight, and their bytes.
+    held: Vec<(PathBuf, Vec<u8>)>,
 }
 
 impl OutputSet {
@@ -277,7 +274,7 @@ impl OutputSet {
                 Err(_) => false,
             };
         if straight {
-            self.staged.push(Staged::Straight { to: path.to_owned(), bytes: bytes.to_vec() });
+            self.held.push((path.to_owned(), bytes.to_vec()));
             return Ok(());
         }
         let name = path.file_name().ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "no file name"))?;
@@ -289,25 +286,30 @@ impl OutputSet {
         };
         f.write_all(bytes)?;
         f.sync_all()?;
-        self.staged.push(Staged::File { tmp, to: path.to_owned() });
+        self.files.push((tmp, path.to_owned()));
         Ok(())
     }
 
-    /// Puts every output in place, in the order added; the error names the output it met.
+    /// Puts every file in place, in the order added, then writes the held outputs (outside
+    /// the step: a FIFO without a reader, or a stalled pipe, must not hold a signal off);
+    /// the error names the output it met.
     pub fn commit(self) -> Result<(), (PathBuf, io::Error)> {
         uninterrupted(|| {
-            for s in self.staged {
-                match s {
-                    Staged::File { tmp, to } => tmp.rename_to(&to).and_then(|()| sync_dir(parent_of(&to))).map_err(|e| (to, e))?,
-                    Staged::Straight { to, bytes } if to == Path::new("-") => {
-                        let mut out = io::stdout().lock();
-                        out.write_all(&bytes).and_then(|()| out.flush()).map_err(|e| (to.clone(), e))?;
-                    }
-                    Staged::Straight { to, bytes } => OpenOptions::new().write(true).open(&to).and_then(|mut f| f.write_all(&bytes)).map_err(|e| (to, e))?,
-                }
+            for (tmp, to) in self.files {
+                tmp.rename_to(&to).and_then(|()| sync_dir(parent_of(&to))).map_err(|e| (to, e))?;
             }
             Ok(())
-        })
+        })?;
+        for (to, bytes) in self.held {
+            let r = if to == Path::new("-") {
+                let mut out = io::stdout().lock();
+                out.write_all(&bytes).and_then(|()| out.flush())
+            } else {
+                OpenOptions::new().write(true).open(&to).and_then(|mut f| f.write_all(&bytes))
+            };
+            r.map_err(|e| (to, e))?;
+        }
+        Ok(())
     }
 }
 

@@ -36,6 +36,10 @@ pub enum Access {
     /// A file or folder an input's owner reads on its own, whether it exists or not: no
     /// output may be it or lie inside it.
     Reserved,
+    /// A folder new files are added to, never over one there (a `png:` screen's numbered
+    /// pictures; made when missing): only a reserved place, or an output folder that would
+    /// hold it, is refused.
+    Fill,
 }
 
 /// A path a command reads or writes, and the name the user knows it by.
@@ -63,6 +67,11 @@ impl PathUse {
     /// A reserved name or folder.
     pub fn reserved(role: impl Into<String>, path: impl Into<PathBuf>) -> Self {
         PathUse { role: role.into(), path: path.into(), access: Access::Reserved }
+    }
+
+    /// A folder that new files are added to.
+    pub fn fill(role: impl Into<String>, path: impl Into<PathBuf>) -> Self {
+        PathUse { role: role.into(), path: path.into(), access: Access::Fill }
     }
 
     /// An output folder.
@@ -107,6 +116,24 @@ fn identify(path: &Path) -> Result<Option<Identity>, FsError> {
     }
 }
 
+/// Where `path` leads once its missing folders are made: its nearest existing ancestor
+/// resolved, and the rest of it.
+fn identify_made(path: &Path) -> Result<Option<Identity>, FsError> {
+    let mut base = path;
+    let mut rest = Vec::new();
+    while fs::symlink_metadata(base).is_err() {
+        let Some(name) = base.file_name() else { break };
+        rest.push(name);
+        base = parent_of(base);
+    }
+    let mut id = identify(base)?;
+    if let Some(id) = id.as_mut().filter(|_| !rest.is_empty()) {
+        id.canonical.extend(rest.iter().rev());
+        (id.inode, id.char_device) = (None, false);
+    }
+    Ok(id)
+}
+
 /// Can this process create files in `dir` (permission, read-only mounts)?
 fn writable(dir: &Path) -> io::Result<()> {
     let c = CString::new(dir.as_os_str().as_bytes()).map_err(|_| io::Error::from(io::ErrorKind::InvalidInput))?;
@@ -146,11 +173,12 @@ fn check_output(u: &PathUse) -> Result<(), FsError> {
 pub fn check_paths(uses: &[PathUse]) -> Result<(), FsError> {
     let mut seen: Vec<(&PathUse, Option<Identity>)> = Vec::new();
     for u in uses {
-        let output = |a: Access| matches!(a, Access::Write | Access::Folder);
-        if output(u.access) {
+        let output = |a: Access| matches!(a, Access::Write | Access::Folder | Access::Fill);
+        if matches!(u.access, Access::Write | Access::Folder) {
             check_output(u)?;
         }
-        let id = match (output(u.access), identify(&u.path)) {
+        let resolved = if u.access == Access::Fill { identify_made(&u.path) } else { identify(&u.path) };
+        let id = match (output(u.access), resolved) {
             (false, Err(_)) => continue,
             (_, r) => r?,
         };
@@ -179,6 +207,10 @@ fn conflict(out: &PathUse, out_id: &Option<Identity>, other: &PathUse, other_id:
         _ => return Ok(()),
     };
     let within = |inner: &Identity, folder: &Identity| inner.canonical.starts_with(&folder.canonical) && inner.canonical != folder.canonical;
+    if out.access == Access::Fill && !matches!(other.access, Access::Reserved | Access::Folder) {
+        // It adds files and replaces none: an input inside it, or the same, is no harm.
+        return Ok(());
+    }
     if out.access == Access::Folder && within(i, o) {
         return Err(FsError::Inside { role: out.role.clone(), path: out.path.clone(), other: other.role.clone(), inner: other.path.clone() });
     }
@@ -238,6 +270,15 @@ mod tests {
         }
         check(d.join("frames.png")).unwrap();
         check(d.join("spare.png")).unwrap();
+        // A folder that is only added to may hold inputs, and its parents may be missing, but
+        // it may not be a reserved place nor lie in a new session's folder.
+        fs::write(d.join("in.png"), b"x").unwrap();
+        let fill = |p: PathBuf| PathUse::fill("--screen png:", p);
+        check_paths(&[PathUse::read("an input", d.join("in.png")), fill(d.to_owned())]).unwrap();
+        check_paths(&[reserved[0].clone(), fill(d.join("missing/screens"))]).unwrap();
+        assert!(matches!(check_paths(&[reserved[0].clone(), fill(d.join("frames"))]).unwrap_err(), FsError::Reserved { .. }));
+        assert!(matches!(check_paths(&[PathUse::folder("--out", d.join("s")), fill(d.join("s/screens"))]).unwrap_err(), FsError::Inside { .. }));
+        assert!(matches!(check_paths(&[PathUse::folder("--out", d.join("s")), fill(d.join("s"))]).unwrap_err(), FsError::Alias { .. }));
         // A reserved place need not exist, and two of them never conflict.
         check_paths(&[PathUse::reserved("a", d.join("missing/x")), PathUse::reserved("b", d.join("frames")), PathUse::reserved("c", d.join("frames"))]).unwrap();
     }

@@ -255,23 +255,15 @@ pub fn repair(dir: &Path) -> Result<Repaired, SessionError> {
 }
 
 impl Problem {
-    /// Whether this is a file that cannot be read (listed or not).
-    fn is_unreadable_file(&self) -> bool {
-        match self {
-            Problem::File { fault: Fault::Unreadable(_), .. } => true,
-            Problem::File { fault: Fault::Unlisted { damage: Some(d), .. }, .. } => matches!(**d, Fault::Unreadable(_)),
-            _ => false,
-        }
-    }
-
-    /// The file that cannot be read, and why.
-    fn into_unreadable(self) -> Option<(PathBuf, std::io::Error)> {
-        match self {
-            Problem::File { path, fault: Fault::Unreadable(e), .. } => Some((path, e)),
-            Problem::File { path, fault: Fault::Unlisted { damage: Some(d), .. }, .. } => match *d {
-                Fault::Unreadable(e) => Some((path, e)),
-                _ => None,
-            },
+    /// The file that cannot be read (listed or not), and why.
+    fn unreadable_file(&self) -> Option<(&Path, &std::io::Error)> {
+        let (path, fault) = match self {
+            Problem::File { path, fault: Fault::Unlisted { damage: Some(d), .. }, .. } => (path, &**d),
+            Problem::File { path, fault, .. } => (path, fault),
+            _ => return None,
+        };
+        match fault {
+            Fault::Unreadable(e) => Some((path, e)),
             _ => None,
         }
     }
@@ -291,7 +283,7 @@ impl Report {
     /// The index a repair writes, or `None` when it refuses ([`Report::refusal`] says why).
     fn rebuilt(&self) -> Option<SessionFile> {
         let newer = self.salvaged.version.is_some_and(|v| v > VERSION as u64);
-        let unreadable = self.problems.iter().any(|p| matches!(p, Problem::Index(SessionError::File(_))) || p.is_unreadable_file());
+        let unreadable = self.problems.iter().any(|p| matches!(p, Problem::Index(SessionError::File(_))) || p.unreadable_file().is_some());
         if newer || unreadable || self.kept.is_empty() {
             return None;
         }
@@ -308,14 +300,16 @@ impl Report {
 
     /// Why a repair refuses, in the order a user fixes it: a newer version's index, an index
     /// that cannot be read to keep it, no whole detail, no whole frame.
-    fn refusal(mut self) -> SessionError {
+    fn refusal(self) -> SessionError {
         let index = self.dir.join(INDEX);
         if let Some(v) = self.salvaged.version.filter(|&v| v > VERSION as u64) {
             return SessionError::Version { path: index, found: v.to_string() };
         }
         let mut detail_problem = None;
-        if let Some((path, source)) = self.problems.iter().position(Problem::is_unreadable_file).and_then(|i| self.problems.swap_remove(i).into_unreadable()) {
-            return SessionError::RepairUnreadable { path, source };
+        if let Some((path, e)) = self.problems.iter().find_map(Problem::unreadable_file) {
+            // The same OS error (an io::Error cannot be cloned).
+            let source = e.raw_os_error().map_or_else(|| std::io::Error::new(e.kind(), e.to_string()), std::io::Error::from_raw_os_error);
+            return SessionError::RepairUnreadable { path: path.to_owned(), source };
         }
         for p in self.problems {
             match p {

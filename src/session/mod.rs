@@ -309,10 +309,13 @@ impl Session {
     /// [`Session::incomplete_warning`] is the line to show.
     pub fn open(dir: &Path, allow_incomplete: bool) -> Result<Session, SessionError> {
         let s = Session::load(dir)?;
-        if !s.is_complete() {
-            // Still being written (an import or a capture running) is not "stopped".
-            let folder = writer::open_folder(&s.dir)?;
-            writer::lock_folder(&s.dir, &folder, writer::Lock::Shared)?;
+        // Still being written (an import, a capture or its compaction running) is not
+        // "stopped", nor settled to read. Only a held lock counts: a file system without
+        // locks reads as free.
+        if let Ok(folder) = writer::open_folder(&s.dir) {
+            if let Err(e @ SessionError::Busy { .. }) = writer::lock_folder(&s.dir, &folder, writer::Lock::Shared) {
+                return Err(e);
+            }
         }
         if !s.is_complete() && !allow_incomplete {
             return Err(SessionError::Incomplete { path: s.dir.clone(), frames: s.len() });

@@ -160,17 +160,18 @@ impl SessionWriter {
         // Written and listed, or neither: a signal waits for the index.
         fsio::uninterrupted(|| {
             store(img, &self.dir.join(&entry.file), self.storage)?;
-            if self.meta.mode != Mode::Import {
-                // A capture is kept from its first frame on.
-                self.undo.drain(..).for_each(Pending::keep);
-            }
             self.frame_size = Some(size);
             self.meta.frames.push(entry);
             if let Err(e) = self.write_index() {
                 // Not listed, so not taken: the count says what a reader finds (the file
-                // stays, for `aperture check --repair` to salvage).
+                // stays, for `aperture check --repair` to salvage; a capture's first frame
+                // goes with the rest of the take, which is then nothing).
                 self.meta.frames.pop();
                 return Err(e);
+            }
+            if self.meta.mode != Mode::Import {
+                // A capture is kept from its first listed frame on.
+                self.undo.drain(..).for_each(Pending::keep);
             }
             Ok(i)
         })

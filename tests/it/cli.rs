@@ -503,8 +503,6 @@ fn no_command_overwrites_the_capture() {
         let o = aperture(&args);
         let place = match () {
             _ if args.iter().any(|a| a.ends_with("detail.ppm")) => "detail image, which a repair takes for it: choose another name",
-            // A folder of pictures that would hold the frames.
-            _ if args.contains(&format!("png:{}", j("frames")).as_str()) => "holds frame 1 of the session",
             _ => "frames folder, whose files a repair takes for frames: choose another name",
         };
         assert_error(&o, &[place]);
@@ -538,6 +536,29 @@ fn devices_fifos_and_stdout_are_written_straight() {
     let v: serde_json::Value = serde_json::from_slice(&reader.join().unwrap()).unwrap();
     assert_eq!(v["status"], "ok");
     assert!(std::os::unix::fs::FileTypeExt::is_fifo(&fs::metadata(&fifo).unwrap().file_type()));
+    // A FIFO nobody reads blocks its writer; Ctrl-C still ends the render, its image in place.
+    let out = dir.path().join("blocked.png");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_aperture")).args(["render", s, "--focus", &focus, "--out", out.to_str().unwrap(), "--report", fifo.to_str().unwrap(), "--quiet"]).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    let t0 = Instant::now();
+    while !out.exists() && t0.elapsed() < Duration::from_secs(120) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(out.exists(), "the image is in place before the report is written");
+    std::thread::sleep(Duration::from_millis(200));
+    signal(&child, libc::SIGINT);
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if t0.elapsed() > Duration::from_secs(30) {
+            child.kill().unwrap();
+            panic!("SIGINT did not end a render blocked on a FIFO");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert_eq!(status.code(), Some(130));
+    assert!(rio::load_rgb(&out).is_ok());
 }
 
 #[test]
