@@ -755,12 +755,17 @@ fn screen_folder(spec: &screen::ScreenSpec) -> Option<PathUse> {
 fn capture_cmd(a: CaptureArgs) -> Result<(), Box<dyn std::error::Error>> {
     // Inputs (a replayed session and touch log) and the new session folder must not meet;
     // everything is opened before anything is written, so a missing device writes nothing.
+    let pace = match a.pace {
+        PaceArg::Recorded => capture::Pace::Recorded,
+        PaceArg::Fast => capture::Pace::Fast,
+    };
+    // A replayed session is opened first: its files, and the places a repair of it reads.
+    let replayed = match &a.camera {
+        capture::CameraSpec::Replay { session } => Some(capture::ReplaySource::open(session, pace)?),
+        _ => None,
+    };
     let mut uses = vec![PathUse::folder("--out", &a.out)];
-    if let capture::CameraSpec::Replay { session } = &a.camera {
-        // Every file of the replayed session, and the places a repair of it reads.
-        let replayed = session::Session::load(session).map_err(|source| capture::CaptureError::Replay { source })?;
-        uses.extend(replayed.paths());
-    }
+    uses.extend(replayed.iter().flat_map(|r| r.session().paths()));
     if let TouchSpec::Replay(log) = &a.touch {
         uses.push(PathUse::read("--touch replay:", log));
     }
@@ -770,11 +775,10 @@ fn capture_cmd(a: CaptureArgs) -> Result<(), Box<dyn std::error::Error>> {
         ModeArg::Spots => CaptureMode::Spots { rings: a.rings },
         ModeArg::Stream => CaptureMode::Stream { frames: a.frames as usize },
     };
-    let pace = match a.pace {
-        PaceArg::Recorded => capture::Pace::Recorded,
-        PaceArg::Fast => capture::Pace::Fast,
+    let camera: Box<dyn capture::FrameSource> = match replayed {
+        Some(r) => Box::new(r),
+        None => capture::open(&a.camera, pace)?,
     };
-    let camera = capture::open(&a.camera, pace)?;
     let screen = screen::open(&a.screen)?;
     let touch_start = std::time::Instant::now();
     let touch = match &a.touch {

@@ -171,9 +171,9 @@ fn check_output(u: &PathUse) -> Result<(), FsError> {
 /// to go, no output is an input or another output, and no input lies inside an output
 /// folder. Inputs that do not exist are left to their loaders to report.
 pub fn check_paths(uses: &[PathUse]) -> Result<(), FsError> {
+    let output = |a: Access| matches!(a, Access::Write | Access::Folder | Access::Fill);
     let mut seen: Vec<(&PathUse, Option<Identity>)> = Vec::new();
     for u in uses {
-        let output = |a: Access| matches!(a, Access::Write | Access::Folder | Access::Fill);
         if matches!(u.access, Access::Write | Access::Folder) {
             check_output(u)?;
         }

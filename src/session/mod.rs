@@ -336,7 +336,8 @@ impl Session {
         v.extend((0..self.len()).map(|i| PathUse::read(format!("frame {} of the session", i + 1), self.frame_path(i))));
         v.push(PathUse::read("the session's touch log", self.dir.join(TOUCH_LOG)));
         // The old indexes a repair kept (session.json.bad, .bad.1, ...), never replaced.
-        let kept = std::fs::read_dir(&self.dir).into_iter().flatten().flatten().map(|e| e.file_name()).filter(|n| n.to_str().is_some_and(|n| n.starts_with(&format!("{INDEX}.bad"))));
+        let bad = format!("{INDEX}.bad");
+        let kept = std::fs::read_dir(&self.dir).into_iter().flatten().flatten().map(|e| e.file_name()).filter(|n| n.to_str().is_some_and(|n| n.starts_with(&bad)));
         v.extend(kept.map(|n| PathUse::read("an old index a repair kept", self.dir.join(n))));
         v.push(PathUse::reserved("the session's frames folder, whose files a repair takes for frames", self.dir.join("frames")));
         v.extend(check::DETAIL_NAMES.iter().map(|n| PathUse::reserved("a name of the session's detail image, which a repair takes for it", self.dir.join(n))));

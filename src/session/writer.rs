@@ -226,25 +226,28 @@ pub fn compact(session: &Session) -> Result<Session, SessionError> {
     let dir = session.dir();
     let mut meta = session.meta().clone();
     for which in std::iter::once(None).chain((0..meta.frames.len()).map(Some)) {
-        fn file(m: &mut SessionFile, which: Option<usize>) -> &mut String {
-            match which {
-                None => &mut m.detail.file,
-                Some(i) => &mut m.frames[i].file,
-            }
-        }
-        let Some(stem) = file(&mut meta, which).strip_suffix(".ppm").map(str::to_owned) else { continue };
-        let old = dir.join(&*file(&mut meta, which));
+        let file = entry_file(&mut meta, which);
+        let Some(stem) = file.strip_suffix(".ppm") else { continue };
+        let png = format!("{stem}.png");
+        let old = dir.join(&*file);
         let img = rio::load_rgb(&old)?;
         // The PNG, the index naming it and the PPM gone, whole: a signal waits for the step.
         fsio::uninterrupted(|| {
-            let png = format!("{stem}.png");
             rio::save(&img, &dir.join(&png))?;
-            *file(&mut meta, which) = png;
+            *entry_file(&mut meta, which) = png;
             write_index(dir, &meta)?;
             fs::remove_file(&old).map_err(|source| SessionError::Io { path: old, source })
         })?;
     }
     Session::load(dir)
+}
+
+/// The file name of the detail (`None`) or of frame `i`.
+fn entry_file(meta: &mut SessionFile, which: Option<usize>) -> &mut String {
+    match which {
+        None => &mut meta.detail.file,
+        Some(i) => &mut meta.frames[i].file,
+    }
 }
 
 impl Drop for SessionWriter {

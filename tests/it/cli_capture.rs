@@ -124,39 +124,63 @@ fn names(dir: &Path) -> (Vec<String>, Vec<String>) {
     all.into_iter().partition(|n| n.rsplit('/').next().unwrap().starts_with('.'))
 }
 
-#[test]
-fn twenty_kills_at_random_moments_keep_every_finished_frame() {
-    use rand::{Rng, SeedableRng};
-    // A STREAM capture replayed at its recorded pace (16 frames 33 ms apart, then the preview
-    // and the frames made PNGs), killed outright (SIGKILL: no handler, no destructor runs) at
-    // seeded moments over its length.
-    let tmp = tempfile::tempdir().unwrap();
-    let rec = tmp.path().join("rec");
-    ring_recording(&rec, 16);
-    let start = |out: &Path, screens: &Path| {
+/// A STREAM capture replayed at its recorded pace (16 frames 33 ms apart, then the preview
+/// and the frames made PNGs), and how long a whole one takes.
+struct Recorded {
+    tmp: tempfile::TempDir,
+    rec: std::path::PathBuf,
+    took: Duration,
+}
+
+impl Recorded {
+    fn new() -> Recorded {
+        let tmp = tempfile::tempdir().unwrap();
+        let rec = tmp.path().join("rec");
+        ring_recording(&rec, 16);
+        let mut r = Recorded { tmp, rec, took: Duration::ZERO };
+        let t0 = Instant::now();
+        assert!(r.start(&r.tmp.path().join("whole"), &r.tmp.path().join("whole-screens")).wait().unwrap().success());
+        r.took = t0.elapsed();
+        r
+    }
+
+    fn start(&self, out: &Path, screens: &Path) -> std::process::Child {
         Command::new(env!("CARGO_BIN_EXE_aperture"))
-            .args(["capture", "--camera", &format!("replay:{}", s(&rec)), "--mode", "stream", "--frames", "16", "--touch", "none"])
+            .args(["capture", "--camera", &format!("replay:{}", s(&self.rec)), "--mode", "stream", "--frames", "16", "--touch", "none"])
             .args(["--screen", &format!("png:{}:200x120", s(screens)), "--out", s(out)])
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::null())
             .spawn()
             .unwrap()
-    };
-    let t0 = Instant::now();
-    assert!(start(&tmp.path().join("whole"), &tmp.path().join("whole-screens")).wait().unwrap().success());
-    let took = t0.elapsed();
+    }
+
+    /// Trial `trial`'s session and screen folders, and its capture, let run for a seeded
+    /// share (up to 1.1) of a whole one's time.
+    fn under_way(&self, trial: usize, rng: &mut impl rand::Rng) -> (std::path::PathBuf, std::path::PathBuf, std::process::Child) {
+        let (out, screens) = (self.tmp.path().join(format!("s{trial}")), self.tmp.path().join(format!("screens{trial}")));
+        let child = self.start(&out, &screens);
+        std::thread::sleep(self.took.mul_f64(rng.random_range(0.0..1.1)));
+        (out, screens, child)
+    }
+}
+
+#[test]
+fn twenty_kills_at_random_moments_keep_every_finished_frame() {
+    use rand::SeedableRng;
+    // Captures killed outright (SIGKILL: no handler, no destructor runs) at seeded moments
+    // over their length.
+    let capture = Recorded::new();
+    let (tmp, rec) = (&capture.tmp, &capture.rec);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
     let (mut before, mut during, mut after) = (0, 0, 0);
     for trial in 0..20 {
-        let (out, screens) = (tmp.path().join(format!("s{trial}")), tmp.path().join(format!("screens{trial}")));
-        let mut child = start(&out, &screens);
-        std::thread::sleep(took.mul_f64(rng.random_range(0.0..1.1)));
+        let (out, screens, mut child) = capture.under_way(trial, &mut rng);
         child.kill().unwrap();
         child.wait().unwrap();
         if !out.join("session.json").exists() {
             // Killed before the session was made: a capture into the same folder goes ahead.
             before += 1;
-            let o = aperture(&["capture", "--camera", &format!("replay:{}", s(&rec)), "--pace", "fast", "--mode", "stream", "--touch", "none", "--screen", &format!("png:{}", s(&screens)), "--out", s(&out)]);
+            let o = aperture(&["capture", "--camera", &format!("replay:{}", s(rec)), "--pace", "fast", "--mode", "stream", "--touch", "none", "--screen", &format!("png:{}", s(&screens)), "--out", s(&out)]);
             assert!(o.status.success(), "trial {trial}: {}", stderr(&o));
             continue;
         }
@@ -185,13 +209,13 @@ fn twenty_kills_at_random_moments_keep_every_finished_frame() {
         } else {
             during += 1;
             // A stopped take is never replaced: the next capture into it is refused, in one line.
-            let o = aperture(&["capture", "--camera", &format!("replay:{}", s(&rec)), "--pace", "fast", "--mode", "stream", "--touch", "none", "--screen", &format!("png:{}", s(&screens)), "--out", s(&out)]);
+            let o = aperture(&["capture", "--camera", &format!("replay:{}", s(rec)), "--pace", "fast", "--mode", "stream", "--touch", "none", "--screen", &format!("png:{}", s(&screens)), "--out", s(&out)]);
             assert_eq!(o.status.code(), Some(1), "trial {trial}");
             assert_eq!(stderr(&o).trim().lines().count(), 1, "trial {trial}: {}", stderr(&o));
         }
         // Nothing a kill leaves trips a new capture.
         let fresh = tmp.path().join(format!("fresh{trial}"));
-        let o = aperture(&["capture", "--camera", &format!("replay:{}", s(&rec)), "--pace", "fast", "--mode", "stream", "--touch", "none", "--screen", &format!("png:{}", s(&screens)), "--out", s(&fresh)]);
+        let o = aperture(&["capture", "--camera", &format!("replay:{}", s(rec)), "--pace", "fast", "--mode", "stream", "--touch", "none", "--screen", &format!("png:{}", s(&screens)), "--out", s(&fresh)]);
         assert!(o.status.success(), "trial {trial}: {}", stderr(&o));
     }
     eprintln!("killed: {before} before the session, {during} during the capture, {after} after it was complete");
@@ -201,32 +225,16 @@ fn twenty_kills_at_random_moments_keep_every_finished_frame() {
 #[test]
 fn interrupts_list_every_frame_written_and_an_empty_take_leaves_nothing() {
     use painted_aperture::session::{check, Problem};
-    use rand::{Rng, SeedableRng};
-    // SIGINT or SIGTERM at seeded moments over a STREAM capture (16 frames, then the preview
-    // and the frames made PNGs): the signal waits for the frame or the PNG being put in place
-    // and listed, so what is left is nothing (before the first frame), or a session whose
-    // only fault is being incomplete, or a whole one.
-    let tmp = tempfile::tempdir().unwrap();
-    let rec = tmp.path().join("rec");
-    ring_recording(&rec, 16);
-    let start = |out: &Path, screens: &Path| {
-        Command::new(env!("CARGO_BIN_EXE_aperture"))
-            .args(["capture", "--camera", &format!("replay:{}", s(&rec)), "--mode", "stream", "--frames", "16", "--touch", "none"])
-            .args(["--screen", &format!("png:{}:200x120", s(screens)), "--out", s(out)])
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
-            .spawn()
-            .unwrap()
-    };
-    let t0 = Instant::now();
-    assert!(start(&tmp.path().join("whole"), &tmp.path().join("whole-screens")).wait().unwrap().success());
-    let took = t0.elapsed();
+    use rand::SeedableRng;
+    // SIGINT or SIGTERM at seeded moments over a capture: the signal waits for the frame or
+    // the PNG being put in place and listed, so what is left is nothing (before the first
+    // frame), or a session whose only fault is being incomplete, or a whole one.
+    let capture = Recorded::new();
+    let (tmp, rec) = (&capture.tmp, &capture.rec);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
     let (mut nothing, mut during, mut after) = (0, 0, 0);
     for trial in 0..20 {
-        let (out, screens) = (tmp.path().join(format!("s{trial}")), tmp.path().join(format!("screens{trial}")));
-        let mut child = start(&out, &screens);
-        std::thread::sleep(took.mul_f64(rng.random_range(0.0..1.1)));
+        let (out, _, mut child) = capture.under_way(trial, &mut rng);
         let sig = if trial % 2 == 0 { libc::SIGINT } else { libc::SIGTERM };
         // SAFETY: kill has no memory preconditions; the pid is our own unreaped child.
         assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
@@ -249,7 +257,7 @@ fn interrupts_list_every_frame_written_and_an_empty_take_leaves_nothing() {
     let log = tmp.path().join("done.log");
     std::fs::write(&log, "0 down 700 30\n0 up 702 32\n").unwrap();
     let out = tmp.path().join("empty");
-    let take = |touch: &str| aperture(&["capture", "--camera", &format!("replay:{}", s(&rec)), "--pace", "fast", "--mode", "stream", "--touch", touch, "--screen", &format!("png:{}", s(&tmp.path().join("empty-screens"))), "--out", s(&out)]);
+    let take = |touch: &str| aperture(&["capture", "--camera", &format!("replay:{}", s(rec)), "--pace", "fast", "--mode", "stream", "--touch", touch, "--screen", &format!("png:{}", s(&tmp.path().join("empty-screens"))), "--out", s(&out)]);
     let o = take(&format!("replay:{}", s(&log)));
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("no frame was taken, so nothing is kept") && stderr(&o).lines().count() == 1, "{}", stderr(&o));
