@@ -470,12 +470,13 @@ fn render_cmd(a: RenderArgs) -> Result<(), Box<dyn std::error::Error>> {
         reconstruct: a.reconstruct.into(),
         fineness: aperture::Fineness::RENDER,
     };
-    // The numbers first (the mask is read only once they are right), then the mask.
-    settings.check(s.detail_size(), s.frame_size())?;
-    settings.aperture.shape = aperture::Shape::parse(&a.bokeh)?;
     let outputs = render::Outputs { image: a.out, blend: a.blend_out, matte: a.matte_out, report: a.report };
     let json_on_stdout = outputs.report.as_deref() == Some(Path::new("-"));
     let inputs: Vec<PathUse> = mask.into_iter().map(|m| PathUse::read("the --bokeh mask", m)).collect();
+    // The numbers first (the mask is read only once they are right), then the mask; either
+    // refusal is in the report too.
+    let shape = settings.check(s.detail_size(), s.frame_size()).and_then(|()| Ok(aperture::Shape::parse(&a.bokeh)?));
+    settings.aperture.shape = shape.map_err(|e| render::refuse(&s, &settings, &inputs, &outputs, e))?;
     let bar = if a.quiet { ProgressBar::hidden() } else { ProgressBar::new(0) };
     bar.set_style(ProgressStyle::with_template("{msg:>9} [{bar:40}] {pos}/{len}").expect("template is valid").progress_chars("=> "));
     let mut printed = Ok(());

@@ -2,10 +2,10 @@
 //!
 //! Order, so that a mistake costs nothing and a failure leaves what it can: the settings and
 //! every path are checked first (no output may be a session file, the bokeh mask or another
-//! output; every folder must be writable and every name fit), before the long part; each
-//! image is written as it is made (a focus stack of 60 holds one at a time, and what was
-//! written survives an interruption); the report is written even when the render fails
-//! after registration, saying why, with every frame's registration.
+//! output; every folder must be writable and every name fit), before the long part; the
+//! outputs appear together once all are made, so an interruption leaves what was there; the
+//! report is written even when the render fails, saying why: its settings refused, or a
+//! failure after registration, with every frame's registration.
 
 use std::path::{Path, PathBuf};
 
@@ -53,7 +53,9 @@ impl Outputs {
 /// reads (the bokeh mask). The outputs appear together ([`fsio::OutputSet`]): an interrupted
 /// render leaves what was there before. `written` then hears each image. Returns the report.
 pub fn render_to_files(session: &Session, settings: &RenderSettings, inputs: &[PathUse], outputs: &Outputs, progress: Progress, written: &mut dyn FnMut(&Path)) -> Result<RenderReport, RenderError> {
-    settings.check(session.detail_size(), session.frame_size())?;
+    if let Err(e) = settings.check(session.detail_size(), session.frame_size()) {
+        return Err(refuse(session, settings, inputs, outputs, e));
+    }
     let images = outputs.images(settings.focus_stack);
     for p in images.iter().chain(&outputs.blend).chain(&outputs.matte) {
         rio::format_of(p)?;
@@ -95,6 +97,21 @@ pub fn render_to_files(session: &Session, settings: &RenderSettings, inputs: &[P
     set.commit().map_err(|(path, source)| FsError::Io { path, source })?;
     images.iter().for_each(|p| written(p));
     Ok(report)
+}
+
+/// A render refused before its work (`error`: its settings, or its bokeh mask) still writes
+/// its report, saying why, where the paths' checks find that safe; returns `error`.
+pub fn refuse(session: &Session, settings: &RenderSettings, inputs: &[PathUse], outputs: &Outputs, error: RenderError) -> RenderError {
+    if let Some(p) = &outputs.report {
+        let mut uses = session.paths();
+        uses.extend_from_slice(inputs);
+        // The stack's names only when its count is one a render would make.
+        uses.extend(outputs.uses(settings.focus_stack.filter(|n| (2..=super::MAX_FOCUS_STACK).contains(n))));
+        if fsio::check_paths(&uses).is_ok() {
+            let _ = fsio::write_json(p, &FailedReport::new(&error, session, &settings.regions(), Vec::new()));
+        }
+    }
+    error
 }
 
 /// Encodes `img` for `path` into `set`.

@@ -24,7 +24,7 @@ use std::time::{Duration, Instant};
 
 use glam::{DMat3, DVec3};
 
-pub use files::{render_to_files, Outputs};
+pub use files::{refuse, render_to_files, Outputs};
 pub use report::{ApertureFrame, ApertureReport, FailedReport, PlaneReport, RenderReport, Timings};
 
 use crate::aperture::{Accumulator, Aperture, ApertureError, Blend, Cells, Fineness, Spread, Sweep, SWEEP, SWEEP_FRAMES};

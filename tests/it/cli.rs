@@ -596,6 +596,19 @@ fn incomplete_sessions_are_refused_unless_allowed_and_failures_still_report() {
     assert_error(&o, &["too little texture"]);
     let v: serde_json::Value = serde_json::from_str(&fs::read_to_string(&report).unwrap()).unwrap();
     assert_eq!((v["status"].as_str(), v["frames"].as_array().map(Vec::len)), (Some("failed"), Some(2)));
+    // Refused before the work (a region outside the picture, a missing bokeh mask): reported
+    // too, but never over a session file.
+    for (extra, says) in [(&["--focus", "190,20,60,40"][..], "outside"), (&["--focus", "50,20,60,40", "--bokeh", "nosuch.png"], "nosuch.png")] {
+        fs::remove_file(&report).unwrap();
+        let o = aperture(&[&["render", flat.to_str().unwrap(), "--out", out.to_str().unwrap(), "--report", report.to_str().unwrap()], extra].concat());
+        assert_error(&o, &[says]);
+        let v: serde_json::Value = serde_json::from_str(&fs::read_to_string(&report).unwrap()).unwrap();
+        assert!(v["status"] == "failed" && v["error"].as_str().unwrap().contains(says), "{v}");
+    }
+    let index = flat.join("session.json");
+    let before = fs::read(&index).unwrap();
+    assert_error(&aperture(&["render", flat.to_str().unwrap(), "--focus", "190,20,60,40", "--out", out.to_str().unwrap(), "--report", index.to_str().unwrap()]), &["outside"]);
+    assert_eq!(fs::read(&index).unwrap(), before);
 }
 
 #[test]
