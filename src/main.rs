@@ -700,8 +700,8 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         }
         Command::Check { session, repair: false } => {
             let r = session::check(&session)?;
-            for p in r.problems() {
-                out!("{p}");
+            for line in r.lines() {
+                out!("{line}");
             }
             if !r.is_ok() {
                 let advice = match r.would_repair() {
@@ -719,8 +719,14 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             for p in &r.left_out {
                 out!("left out: {p}");
             }
-            for f in &r.added {
-                out!("added: {}", r.session.dir().join(f).display());
+            let added: Vec<PathBuf> = r.added.iter().map(|f| r.session.dir().join(f)).collect();
+            match session::in_one_line(&added.iter().map(PathBuf::as_path).collect::<Vec<_>>(), "frame files") {
+                Some(line) => out!("added: {line}"),
+                None => {
+                    for f in &added {
+                        out!("added: {}", f.display());
+                    }
+                }
             }
             if r.changed && r.mode_unknown {
                 out!("the old index does not say how the frames were taken: recorded as \"import\"");

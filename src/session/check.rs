@@ -183,6 +183,24 @@ impl Report {
         &self.problems
     }
 
+    /// The problems as lines for the user, one a problem, but with more than three whole
+    /// frame files the index does not list said in one line: an index lost whole would
+    /// otherwise be a line a frame.
+    pub fn lines(&self) -> Vec<String> {
+        fn plain(p: &Problem) -> Option<&Path> {
+            match p {
+                Problem::File { path, fault: Fault::Unlisted { same_as: None, damage: None }, .. } => Some(path),
+                _ => None,
+            }
+        }
+        let unlisted: Vec<&Path> = self.problems.iter().filter_map(plain).collect();
+        let Some(line) = in_one_line(&unlisted, "whole frame files session.json does not list") else {
+            return self.problems.iter().map(ToString::to_string).collect();
+        };
+        let mut line = Some(line);
+        self.problems.iter().filter_map(|p| if plain(p).is_some() { line.take() } else { Some(p.to_string()) }).collect()
+    }
+
     /// True when nothing is wrong.
     pub fn is_ok(&self) -> bool {
         self.problems.is_empty()
@@ -225,6 +243,16 @@ pub struct Repaired {
 /// error, not a report, when `dir` is missing, is not a session folder, or a writer holds it.
 pub fn check(dir: &Path) -> Result<Report, SessionError> {
     examine(dir, Lock::Shared).map(|(report, _lock)| report)
+}
+
+/// More than three files said in one line, `FOLDER: N WHAT, from FIRST to LAST` (the first's
+/// folder); `None` for three or fewer.
+pub fn in_one_line(files: &[&Path], what: &str) -> Option<String> {
+    let name = |p: &Path| p.file_name().unwrap_or_default().to_string_lossy().into_owned();
+    match files {
+        [first, .., last] if files.len() > 3 => Some(format!("{}: {} {what}, from {} to {}", fsio::parent_of(first).display(), files.len(), name(first), name(last))),
+        _ => None,
+    }
 }
 
 /// Most `session.json.bad.N` names tried before a repair gives up.

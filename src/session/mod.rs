@@ -23,7 +23,7 @@ mod import;
 mod salvage;
 mod writer;
 
-pub use check::{check, repair, Fault, Problem, Repaired, Report};
+pub use check::{check, in_one_line, repair, Fault, Problem, Repaired, Report};
 pub use format::{DetailEntry, FrameEntry, Mode, SessionFile, FORMAT_NAME, MAX_INDEX, VERSION};
 pub use import::{import, ImportEvent, ImportOptions};
 pub use writer::{compact, SessionWriter, Source, Storage};

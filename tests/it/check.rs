@@ -325,6 +325,25 @@ fn several_problems_at_once_each_get_a_line() {
 }
 
 #[test]
+fn a_lost_index_is_said_in_two_lines_not_one_a_frame() {
+    let (tmp, files) = captured(Storage::Png, true);
+    let dir = tmp.path();
+    fs::write(dir.join("session.json"), b"{bad").unwrap();
+    let bytes = fs::read(dir.join(&files[2])).unwrap();
+    fs::write(dir.join(&files[2]), &bytes[..bytes.len() / 2]).unwrap();
+    let said = check(dir).unwrap().lines();
+    let frames = dir.join("frames").display().to_string();
+    assert_eq!(said.len(), 3, "{said:#?}");
+    assert!(said[0].starts_with(&format!("{}: invalid session file", dir.join("session.json").display())), "{said:#?}");
+    assert!(said.contains(&format!("{frames}: 5 whole frame files session.json does not list, from 0001.png to 0006.png")), "{said:#?}");
+    assert!(said.iter().any(|l| l.starts_with(&format!("{}: is a frame file session.json does not list, and does not decode whole", dir.join(&files[2]).display()))), "{said:#?}");
+    // Three or fewer keep a line each.
+    fs::remove_file(dir.join(&files[0])).unwrap();
+    fs::remove_file(dir.join(&files[1])).unwrap();
+    assert_eq!(check(dir).unwrap().lines(), lines(check(dir).unwrap().problems()));
+}
+
+#[test]
 fn a_broken_detail_or_no_whole_frame_fails_the_repair_and_changes_nothing() {
     let (tmp, files) = captured(Storage::Png, false);
     let dir = tmp.path();
