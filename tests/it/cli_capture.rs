@@ -62,10 +62,13 @@ fn a_replayed_capture_renders_and_previews() {
     let (a, b) = (rio::load_rgb(&plain.join("0001.png")).unwrap(), rio::load_rgb(&spread.join("0001.png")).unwrap());
     assert_eq!((a.width(), a.height()), (b.width(), b.height()));
     assert_ne!(a.as_slice(), b.as_slice(), "spread shows the same picture as plain");
-    // The same capture into the same folder is refused: a take is never replaced.
-    let o = aperture(&["capture", "--camera", &format!("replay:{}", s(&f.recording)), "--pace", "fast", "--mode", "stream", "--touch", "none", "--screen", &format!("png:{}", s(&screens)), "--out", s(&out)]);
+    // The same capture into the same folder is refused: a take is never replaced, and its
+    // new screen folder is not left behind empty.
+    let screens2 = tmp.path().join("screens2");
+    let o = aperture(&["capture", "--camera", &format!("replay:{}", s(&f.recording)), "--pace", "fast", "--mode", "stream", "--touch", "none", "--screen", &format!("png:{}", s(&screens2)), "--out", s(&out)]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert_eq!(Session::load(&out).unwrap().meta(), session.meta());
+    assert!(!screens2.exists());
 }
 
 #[test]

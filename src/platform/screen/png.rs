@@ -16,12 +16,16 @@ pub struct PngScreen {
 }
 
 impl PngScreen {
-    /// A `width x height` screen writing into `dir` (created if missing).
+    /// A `width x height` screen writing into `dir`, which is made (with its parents) when
+    /// the first picture is shown: a command refused before that leaves no empty folder.
     pub fn new(dir: &Path, width: usize, height: usize) -> Result<Self, ScreenError> {
         let err = |source| ScreenError::PngDir { path: dir.to_owned(), source };
-        std::fs::create_dir_all(dir).map_err(err)?;
         let mut last = 0;
-        for entry in std::fs::read_dir(dir).map_err(err)? {
+        let entries = match std::fs::read_dir(dir) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+            r => Some(r.map_err(err)?),
+        };
+        for entry in entries.into_iter().flatten() {
             let name = entry.map_err(err)?.file_name();
             let number = name.to_str().and_then(|n| n.strip_suffix(".png")).filter(|n| n.bytes().all(|b| b.is_ascii_digit()));
             if let Some(n) = number.and_then(|n| n.parse::<u32>().ok()) {
@@ -55,6 +59,9 @@ impl Screen for PngScreen {
     /// file).
     fn present(&mut self) -> Result<(), ScreenError> {
         let path = self.next_path();
+        if self.next == 1 {
+            std::fs::create_dir_all(&self.dir).map_err(|source| ScreenError::PngDir { path: self.dir.clone(), source })?;
+        }
         let (w, h) = self.size();
         let plane = [Plane { data: self.canvas.as_slice(), stride: w * 4 }];
         let rgb = format::to_rgb(PixelFormat::Xrgb8888, w, h, &plane).map_err(|source| ScreenError::Png { path: path.clone(), source })?;
