@@ -93,13 +93,18 @@ impl Region {
         if !inside {
             return Err(RegisterError::Region { role, region: *self, width, height });
         }
-        // Detail pixels per frame pixel, rounded up, on each axis.
-        let min = |d: usize, f: usize| (MIN_REGION_FRAME_PX * d).div_ceil(f.max(1));
-        let (min_w, min_h) = (min(width, frame.0), min(height, frame.1));
+        let (min_w, min_h) = Region::min_size(detail, frame);
         if (self.w as usize) < min_w || (self.h as usize) < min_h {
             return Err(RegisterError::TooSmall { role, region: *self, min_w, min_h });
         }
         Ok(())
+    }
+
+    /// The smallest region [`Region::check`] takes, in detail pixels: [`MIN_REGION_FRAME_PX`]
+    /// frame pixels a side (detail pixels per frame pixel, rounded up, on each axis).
+    pub fn min_size(detail: (usize, usize), frame: (usize, usize)) -> (usize, usize) {
+        let min = |d: usize, f: usize| (MIN_REGION_FRAME_PX * d).div_ceil(f.max(1));
+        (min(detail.0, frame.0), min(detail.1, frame.1))
     }
 
     /// Where the region leaves a `width x height` image, and the largest region that fits.

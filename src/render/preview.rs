@@ -67,7 +67,9 @@ impl PreviewSet {
     }
 
     /// `focus` (full detail pixels) in preview detail pixels: scaled by the preview's factor,
-    /// rounded outwards so the region never shrinks below what was asked.
+    /// rounded outwards so the region never shrinks below what was asked, and grown about its
+    /// centre (inside the picture) to the least the preview's smaller frames register: a
+    /// region the render takes is one the preview shows.
     pub fn to_preview(&self, focus: Region) -> Region {
         let detail = self.detail();
         let (sx, sy) = (detail.width() as f64 / self.full_detail.0 as f64, detail.height() as f64 / self.full_detail.1 as f64);
@@ -75,7 +77,14 @@ impl PreviewSet {
         let y0 = (focus.y as f64 * sy).floor();
         let x1 = (((focus.x + focus.w) as f64 * sx).ceil()).min(detail.width() as f64);
         let y1 = (((focus.y + focus.h) as f64 * sy).ceil()).min(detail.height() as f64);
-        Region { x: x0 as u32, y: y0 as u32, w: (x1 - x0).max(1.0) as u32, h: (y1 - y0).max(1.0) as u32 }
+        let (min_w, min_h) = Region::min_size((detail.width(), detail.height()), self.frame_size);
+        let grow = |lo: f64, hi: f64, min: usize, size: usize| {
+            let len = (hi - lo).max(min as f64).min(size as f64);
+            let start = ((lo + hi - len) / 2.0).floor().clamp(0.0, size as f64 - len);
+            (start as u32, len as u32)
+        };
+        let ((x, w), (y, h)) = (grow(x0, x1, min_w, detail.width()), grow(y0, y1, min_h, detail.height()));
+        Region { x, y, w: w.max(1), h: h.max(1) }
     }
 
     /// Renders the preview focused on `focus` (full detail pixels): the `fast` preset, the
@@ -99,9 +108,13 @@ mod tests {
         assert_eq!((p.detail().width(), p.detail().height(), p.frame_size()), (480, 272, (240, 136)));
         let p = PreviewSet::new(&Rgb::new(200, 100), (50, 25), (800, 480), Reconstruct::None);
         assert_eq!(p.frame_size(), (50, 25), "frames smaller than half the preview stay as they are");
-        assert_eq!(p.to_preview(Region { x: 10, y: 10, w: 20, h: 20 }), Region { x: 10, y: 10, w: 20, h: 20 });
+        assert_eq!(p.to_preview(Region { x: 10, y: 10, w: 40, h: 40 }), Region { x: 10, y: 10, w: 40, h: 40 });
         let p = PreviewSet::new(&Rgb::new(2592, 1944), (640, 480), (800, 480), Reconstruct::None);
         assert_eq!(p.to_preview(Region { x: 1001, y: 999, w: 405, h: 405 }), Region { x: 247, y: 246, w: 101, h: 101 });
+        // Under the preview's least (16x16 here: its frames are half its detail), grown about
+        // its centre; at the picture's edge, inside it.
+        assert_eq!(p.to_preview(Region { x: 1200, y: 1000, w: 40, h: 40 }), Region { x: 293, y: 243, w: 16, h: 16 });
+        assert_eq!(p.to_preview(Region { x: 0, y: 1920, w: 20, h: 20 }), Region { x: 0, y: 464, w: 16, h: 16 });
     }
 
     #[test]
