@@ -563,7 +563,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             write_json(&json, &report)?;
             let ok = report.frames.iter().filter(|f| f.status == "ok").count();
             say(json == Path::new("-"), &format!("{}: {ok} of {} frames registered in {:.1} ms", json.display(), report.frames.len(), report.total_ms))?;
-            register::check_registered(&report.frames, focus)?;
+            register::check_registered(&report.frames, "focus region", focus)?;
         }
         Command::Bench { quick, json, session, repeat, render: true, warp_passes, .. } => {
             let scene = render::bench::scene(quick);

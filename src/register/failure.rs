@@ -61,7 +61,7 @@ pub struct Failure {
 
 /// Ok when at least one of `frames` registered; otherwise the error that gives the most
 /// common reason over them (ties go to the earlier [`FailureKind`]) and its remedy.
-pub fn check_registered(frames: &[FrameReport], region: Region) -> Result<(), RegisterError> {
+pub fn check_registered(frames: &[FrameReport], role: &'static str, region: Region) -> Result<(), RegisterError> {
     if frames.is_empty() || frames.iter().any(|f| f.status == "ok") {
         return Ok(());
     }
@@ -74,7 +74,7 @@ pub fn check_registered(frames: &[FrameReport], region: Region) -> Result<(), Re
     // The largest count; among equal counts the smallest kind (max_by_key keeps the last).
     let (kind, count) = counts.iter().rev().max_by_key(|(_, &n)| n).map(|(&k, &n)| (k, n)).unwrap_or((FailureKind::NotAligned, 0));
     let (i, example) = frames.iter().enumerate().find(|(_, f)| f.reason == Some(kind)).map(|(i, f)| (i, f.error.clone().unwrap_or_default())).unwrap_or_default();
-    Err(RegisterError::NoneRegistered { region, frames: frames.len(), kind, count, example_frame: i + 1, example })
+    Err(RegisterError::NoneRegistered { role, region, frames: frames.len(), kind, count, example_frame: i + 1, example })
 }
 
 #[cfg(test)]
@@ -89,15 +89,15 @@ mod tests {
     fn the_most_common_reason_is_told_with_its_remedy() {
         let region = Region { x: 1, y: 2, w: 30, h: 40 };
         let frames = [failed(FailureKind::NoMatch, "a"), failed(FailureKind::LittleTexture, "b"), failed(FailureKind::LittleTexture, "c")];
-        let e = check_registered(&frames, region).unwrap_err();
+        let e = check_registered(&frames, "focus region", region).unwrap_err();
         let m = e.to_string();
         assert!(matches!(e, RegisterError::NoneRegistered { kind: FailureKind::LittleTexture, count: 2, frames: 3, example_frame: 2, .. }), "{m}");
         assert!(m.contains("too little texture") && m.contains("choose a more detailed area") && m.contains("1,2,30,40") && m.contains("frame 2: b"), "{m}");
         // A tie goes to the earlier kind.
-        let e = check_registered(&frames[..2], region).unwrap_err();
-        assert!(matches!(e, RegisterError::NoneRegistered { kind: FailureKind::LittleTexture, count: 1, .. }), "{e}");
+        let e = check_registered(&frames[..2], "--plane region", region).unwrap_err();
+        assert!(matches!(e, RegisterError::NoneRegistered { kind: FailureKind::LittleTexture, count: 1, .. }) && e.to_string().starts_with("no frame registered on the --plane region 1,2,30,40"), "{e}");
         let mut ok = failed(FailureKind::NoMatch, "");
         ok.status = "ok";
-        check_registered(&[frames[0].clone(), ok], region).unwrap();
+        check_registered(&[frames[0].clone(), ok], "focus region", region).unwrap();
     }
 }

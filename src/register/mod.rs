@@ -183,9 +183,11 @@ pub enum RegisterError {
         min_h: usize,
     },
     /// No frame registered on the region: the most common reason, with what to do.
-    #[error("no frame registered on the focus region {region}: {} ({count} of {frames} frames; frame {example_frame}: {example}): {}", .kind.what(), .kind.advice())]
+    #[error("no frame registered on the {role} {region}: {} ({count} of {frames} frames; frame {example_frame}: {example}): {}", .kind.what(), .kind.advice())]
     NoneRegistered {
-        /// The focus region.
+        /// Which region (`focus region`, `--plane region`).
+        role: &'static str,
+        /// The region.
         region: Region,
         /// Frames in the session.
         frames: usize,

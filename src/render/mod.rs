@@ -350,7 +350,11 @@ impl Registered<'_> {
     /// and the report.
     pub fn finish(self, progress: Progress, sink: Sink) -> Result<(Rgb, Gray, RenderReport), RenderError> {
         let Registered { session, settings, regions, mut detail, reference, reference_gray, reports, started, loaded, registered } = self;
-        register::check_registered(&reports[0], settings.focus)?;
+        // Every region: a plane no frame registers on would be the detail itself, and the
+        // matte would keep all of the picture sharp.
+        for (k, (frames, region)) in reports.iter().zip(&regions).enumerate() {
+            register::check_registered(frames, if k == 0 { "focus region" } else { "--plane region" }, *region)?;
+        }
         let (dw, dh) = session.detail_size();
         let (fw, fh) = session.frame_size();
         // Frame pixels to detail pixels, and the plain scaling a frame at the detail's viewpoint has.

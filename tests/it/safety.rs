@@ -186,9 +186,20 @@ fn registration_failures_say_why_and_what_to_do() {
         assert!(matches!(e, RenderError::Register(RegisterError::NoneRegistered { kind: FailureKind::NoMatch | FailureKind::Repeats, .. })), "{m}");
         assert!(m.starts_with("no frame registered on the focus region") && (m.contains("belongs to these frames") || m.contains("distinctive")), "{m}");
     }
+    // A --plane on a plain band, the focus on the box: refused, and said of the plane (it
+    // was rendered as the detail itself, all of the picture in focus).
+    let band = |img: &Rgb, from: usize| Rgb::from_fn(img.width(), img.height(), |x, y| if y >= from { [90; 3] } else { img.pixel(x, y) });
+    let (s, _d) = session_of(&band(d, 140), &frames.iter().map(|f| band(f, 70)).collect::<Vec<_>>());
+    assert!(focus().y + focus().h <= 140);
+    let out = tempfile::tempdir().unwrap();
+    let outputs = Outputs { image: out.path().join("o.png"), ..Outputs::default() };
+    let plane = Region { x: 100, y: 142, w: 40, h: 16 };
+    let e = run(&s, &RenderSettings { planes: vec![plane], ..settings(focus()) }, &[], &outputs).0.unwrap_err();
+    assert!(e.to_string().starts_with("no frame registered on the --plane region 100,142,40,16: the region has too little texture"), "{e}");
+    assert!(!out.path().join("o.png").exists());
     // `register` says the same through check_registered.
     let r = register::register(&flat, Region { x: 50, y: 20, w: 60, h: 40 }, &Settings::preset(Preset::Fast, ModelChoice::Auto, 1), |_, _| {}).unwrap();
-    let e = register::check_registered(&r.frames, r.focus).unwrap_err();
+    let e = register::check_registered(&r.frames, "focus region", r.focus).unwrap_err();
     assert!(e.to_string().contains("too little texture"), "{e}");
 }
 
