@@ -131,6 +131,17 @@ pub enum FsError {
         #[source]
         source: io::Error,
     },
+    /// An output would replace a write-protected file (no write permission for anyone), which
+    /// the rename that writes outputs would otherwise replace even so.
+    #[error("{role} {path}: is write-protected (mode {mode:04o}): make it writable or choose another name")]
+    WriteProtected {
+        /// The option.
+        role: String,
+        /// The path given.
+        path: PathBuf,
+        /// Its permission bits.
+        mode: u32,
+    },
     /// An output file name is longer than its file system allows.
     #[error("{role} {path}: the file name is {len} bytes, more than the {max} its file system allows")]
     NameTooLong {

@@ -151,6 +151,8 @@ fn check_output(u: &PathUse) -> Result<(), FsError> {
         Ok(m) if m.is_dir() && u.access == Access::Write => return Err(FsError::IsAFolder { role: role.clone(), path: path.clone() }),
         Ok(m) if m.is_dir() => return writable(path).map_err(|source| FsError::NotWritable { role: role.clone(), path: path.clone(), folder: path.clone(), source }),
         Ok(m) if !m.is_file() && u.access == Access::Write => return Ok(()), // a device or FIFO: written straight
+        // As `rm` asks before removing one, even for root: the user's own protection.
+        Ok(m) if m.permissions().readonly() && u.access == Access::Write => return Err(FsError::WriteProtected { role: role.clone(), path: path.clone(), mode: m.mode() & 0o7777 }),
         Ok(_) if u.access == Access::Folder => return Err(FsError::NoFolder { role: role.clone(), path: path.clone(), folder: path.clone() }),
         _ => {}
     }
@@ -296,6 +298,14 @@ mod tests {
         fs::write(d.join("file"), b"").unwrap();
         assert!(matches!(out(d.join("file/r.json")).unwrap_err(), FsError::NoFolder { .. }));
         assert!(matches!(check_paths(&[PathUse::folder("--out", d.join("file"))]).unwrap_err(), FsError::NoFolder { .. }));
+        // A write-protected file is refused for everyone, root too; a file writable by
+        // some is replaced.
+        let mode = |m: u32| fs::set_permissions(d.join("file"), std::os::unix::fs::PermissionsExt::from_mode(m)).unwrap();
+        mode(0o444);
+        let e = out(d.join("file")).unwrap_err();
+        assert!(matches!(e, FsError::WriteProtected { mode: 0o444, .. }) && e.to_string().contains("write-protected (mode 0444)"), "{e}");
+        mode(0o640);
+        out(d.join("file")).unwrap();
         // Permission bits do not stop root: only check read-only folders as another user.
         // SAFETY: geteuid has no preconditions.
         if unsafe { libc::geteuid() } != 0 {
