@@ -79,7 +79,7 @@ enum Command {
     #[command(group(clap::ArgGroup::new("per_preset").args(["synthetic", "target"]).multiple(true)))]
     Bench {
         /// Your own session: benchmark its frames on --focus instead of the synthetic capture.
-        #[arg(value_name = "SESSION", requires = "focus", conflicts_with_all = ["render", "session"])]
+        #[arg(value_name = "SESSION", requires = "focus", conflicts_with_all = ["render", "session", "synthetic"])]
         target: Option<PathBuf>,
         /// With SESSION: the focus region X,Y,W,H in detail-image pixels.
         #[arg(long, requires = "target")]
@@ -122,7 +122,8 @@ enum Command {
         /// painted-aperture/bench-session[-quick] in the user's cache folder).
         #[arg(long, requires = "cached")]
         session: Option<PathBuf>,
-        /// Runs per preset (the median is reported; default 3 with --quick, else 7).
+        /// Runs of each configuration or preset, the median reported (default: the sweep 5
+        /// with --quick, else 7; SESSION 3, else 5; --synthetic and --render 3, else 7).
         #[arg(long)]
         repeat: Option<usize>,
         /// Benchmark rendering instead: warp + blend 640x480 frames, compose to 2592x1968.
@@ -586,7 +587,8 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         }
         Command::Bench { target: Some(target), focus: Some(focus), quick, json, preset: presets, repeat, .. } => {
             let presets = bench_presets(presets);
-            let s = open_session(&target, false)?;
+            // Measuring the frames an incomplete capture has harms nothing: warned, not refused.
+            let s = open_session(&target, true)?;
             focus.check("focus region", s.detail_size(), s.frame_size())?;
             let mut uses = s.paths();
             uses.extend(json.iter().map(|j| PathUse::write("--json", j)));
@@ -597,10 +599,14 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             out!("registration of {}, {} frames of {fw}x{fh}, focus {focus}", target.display(), s.len());
             out!("{:<10} {:>10} {:>12}{} {:>24}", "preset", "registered", "ms/frame", bench::insns::head(counter.is_some(), 12), "residual grey (med/max)");
             for r in &results {
-                out!("{:<10} {:>7}/{:<2} {:>12.3}{} {:>14.2} / {:<7.2}", r.preset, r.registered, r.frames, r.ms_per_frame, bench::insns::cell(counter.is_some(), r.insns_per_frame, 12), r.median_residual, r.worst_residual);
+                let residual = if r.registered == 0 { format!("{:>14}", "-") } else { format!("{:>14.2} / {:<7.2}", r.median_residual, r.worst_residual) };
+                out!("{:<10} {:>7}/{:<2} {:>12.3}{} {residual}", r.preset, r.registered, r.frames, r.ms_per_frame, bench::insns::cell(counter.is_some(), r.insns_per_frame, 12));
             }
             if let Some(path) = json {
                 write_json(&path, &results)?;
+            }
+            if results.iter().all(|r| r.registered == 0) {
+                return Err(format!("{}: no frame registered on the focus region {focus} with any preset (`aperture register` says why)", target.display()).into());
             }
         }
         Command::Bench { quick, synthetic: false, json, plot, data, shared, sets: only, no_opencv, insns, repeat, .. } => {

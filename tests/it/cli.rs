@@ -353,6 +353,20 @@ fn bench_on_a_users_session_prints_time_and_residual_per_preset() {
     let detail = format!("{chess}/detail.png");
     assert_error(&aperture(&["bench", chess, "--focus", "970,440,90,160", "--json", &detail]), &["--json"]);
     assert_eq!(aperture(&["bench", chess]).status.code(), Some(2), "SESSION needs --focus");
+    assert_eq!(aperture(&["bench", chess, "--focus", "970,440,90,160", "--synthetic"]).status.code(), Some(2), "SESSION or --synthetic");
+    // A plain wall in a capture that stopped: measured (with the warning), no number made
+    // up for the residual, and the exit says nothing registered.
+    let flat = dir.path().join("flat");
+    let mut w = painted_aperture::session::SessionWriter::create(&flat, painted_aperture::session::Mode::Spots, Default::default(), &Rgb::from_fn(200, 100, |_, _| [90; 3]), None).unwrap();
+    for _ in 0..2 {
+        w.add_frame(&Rgb::from_fn(100, 50, |_, _| [90; 3]), Default::default()).unwrap();
+    }
+    drop(w);
+    let o = aperture(&["bench", flat.to_str().unwrap(), "--focus", "50,20,60,40", "--preset", "fast", "--repeat", "1"]);
+    let err = stderr(&o);
+    assert!(err.starts_with("warning: ") && err.lines().nth(1).is_some_and(|l| l.contains("no frame registered on the focus region 50,20,60,40 with any preset")) && o.status.code() == Some(1), "{err}");
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.lines().any(|l| l.starts_with("fast") && l.contains("0/2") && l.trim_end().ends_with('-')) && !out.contains("NaN"), "{out}");
 }
 
 #[test]
