@@ -52,13 +52,16 @@ fn reader_of(file: File, path: &Path) -> Result<ImageReader<BufReader<File>>, Ra
 
 /// Decodes the whole file, turned upright by its EXIF orientation (phones save pictures as
 /// the sensor read them and say in the tag how to show them).
+/// Refused as [`verify`] refuses a file: one cut short is no picture.
 fn decode(path: &Path) -> Result<DynamicImage, RasterError> {
     let err = |source| RasterError::Decode { path: path.to_owned(), source };
-    let mut decoder = reader(path)?.into_decoder().map_err(err)?;
+    let (r, missing) = whole_reader(path)?;
+    let mut decoder = r.into_decoder().map_err(err)?;
     let turn = orientation(&mut decoder);
     // The allocation limit `ImageReader::decode` checks before it decodes.
     image::Limits::default().reserve(image::ImageDecoder::total_bytes(&decoder)).map_err(err)?;
     let mut img = DynamicImage::from_decoder(decoder).map_err(err)?;
+    cut_short(path, missing)?;
     img.apply_orientation(turn);
     Ok(img)
 }
@@ -100,23 +103,108 @@ pub fn load_gray(path: &Path) -> Result<Gray, RasterError> {
 /// The chunk every PNG ends with: length 0, `IEND`, its CRC.
 const PNG_END: [u8; 12] = [0, 0, 0, 0, b'I', b'E', b'N', b'D', 0xAE, 0x42, 0x60, 0x82];
 
-/// Decodes a whole image file and drops the pixels: the test that a file is whole. Returns
-/// its width and height. The PNG decoder stops once it has the pixels, so a PNG cut inside
-/// its last chunks would pass; it must also end with its `IEND` chunk
-/// ([`RasterError::CutShort`]). A PPM cut short misses pixels, which its decoder refuses.
-/// Bounded as [`load_rgb`] is: a regular file of at most [`MAX_IMAGE_FILE`] bytes, and the
-/// `image` crate's allocation limit.
-pub fn verify(path: &Path) -> Result<(usize, usize), RasterError> {
+/// [`reader`], with what the file lacks of its format's end ([`missing_end`]).
+fn whole_reader(path: &Path) -> Result<(ImageReader<BufReader<File>>, Option<&'static str>), RasterError> {
     let (file, len) = fsio::open_regular(path, MAX_IMAGE_FILE, "an image file")?;
-    let mut tail = [0; PNG_END.len()];
-    let n = PNG_END.len() as u64;
-    let has_end = len >= n && std::os::unix::fs::FileExt::read_exact_at(&file, &mut tail, len - n).is_ok() && tail == PNG_END;
+    let io = |source| RasterError::Io { path: path.to_owned(), source };
+    // A second handle for positional reads, which leave the decoder's offset alone.
+    let probe = file.try_clone().map_err(io)?;
     let r = reader_of(file, path)?;
-    let png = r.format() == Some(ImageFormat::Png);
-    let img = r.decode().map_err(|source| RasterError::Decode { path: path.to_owned(), source })?;
-    if png && !has_end {
-        return Err(RasterError::CutShort { path: path.to_owned() });
+    let missing = missing_end(&probe, len, r.format()).map_err(io)?;
+    Ok((r, missing))
+}
+
+/// The end a whole file of `format` has and this one lacks, in words (`None`: it has it, or
+/// the format's decoder refuses a file cut short by itself). The PNG decoder stops once it
+/// has the pixels, so a PNG must also end with its `IEND` chunk; the JPEG decoder fills the
+/// rows it misses with grey, so a JPEG must reach its end-of-image marker ([`jpeg_ends`]).
+fn missing_end(file: &File, len: u64, format: Option<ImageFormat>) -> std::io::Result<Option<&'static str>> {
+    use std::os::unix::fs::FileExt;
+    match format {
+        Some(ImageFormat::Png) => {
+            let mut tail = [0; PNG_END.len()];
+            let n = PNG_END.len() as u64;
+            let whole = len >= n && file.read_exact_at(&mut tail, len - n).is_ok() && tail == PNG_END;
+            Ok((!whole).then_some("its IEND chunk"))
+        }
+        Some(ImageFormat::Jpeg) => {
+            Ok((!jpeg_ends(ReadAt(file, 0))?).then_some("its end-of-image marker"))
+        }
+        _ => Ok(None),
     }
+}
+
+/// Reads of a file from an offset of its own: positional, so the offset the file shares with
+/// a decoder's handle stays where it is.
+struct ReadAt<'a>(&'a File, u64);
+
+impl std::io::Read for ReadAt<'_> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = std::os::unix::fs::FileExt::read_at(self.0, buf, self.1)?;
+        self.1 += n as u64;
+        Ok(n)
+    }
+}
+
+/// Whether a JPEG's markers run on to its end-of-image marker (`FF D9`). A segment is
+/// skipped by its length, so the markers of an EXIF thumbnail inside one are never read; a
+/// scan's entropy-coded data byte by byte up to the next marker (a `FF` there is followed by
+/// 0 or a restart marker), so every scan of a progressive JPEG is passed. What follows the
+/// marker (a phone's motion-photo video) is not read.
+fn jpeg_ends(r: impl std::io::Read) -> std::io::Result<bool> {
+    use std::io::Read;
+    let mut r = BufReader::new(r);
+    let mut after_ff = false;
+    while let Some(b) = next_byte(&mut r)? {
+        if !after_ff {
+            after_ff = b == 0xFF;
+            continue;
+        }
+        after_ff = b == 0xFF; // a fill byte: the code follows
+        match b {
+            0xD9 => return Ok(true),
+            // No length: a data byte 0xFF, TEM, a restart marker, SOI, a fill byte.
+            0x00 | 0x01 | 0xD0..=0xD8 | 0xFF => {}
+            _ => {
+                let (Some(hi), Some(lo)) = (next_byte(&mut r)?, next_byte(&mut r)?) else { return Ok(false) };
+                // The length counts its own two bytes.
+                let skip = u64::from(u16::from_be_bytes([hi, lo]).saturating_sub(2));
+                if std::io::copy(&mut r.by_ref().take(skip), &mut std::io::sink())? < skip {
+                    return Ok(false);
+                }
+            }
+        }
+    }
+    Ok(false)
+}
+
+/// The next byte, `None` at the end.
+fn next_byte(r: &mut impl std::io::Read) -> std::io::Result<Option<u8>> {
+    let mut b = [0];
+    match r.read_exact(&mut b) {
+        Ok(()) => Ok(Some(b[0])),
+        Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => Ok(None),
+        Err(e) => Err(e),
+    }
+}
+
+/// [`RasterError::CutShort`] when the file lacks its end.
+fn cut_short(path: &Path, missing: Option<&'static str>) -> Result<(), RasterError> {
+    match missing {
+        Some(end) => Err(RasterError::CutShort { path: path.to_owned(), end }),
+        None => Ok(()),
+    }
+}
+
+/// Decodes a whole image file and drops the pixels: the test that a file is whole. Returns
+/// its width and height. A file that decodes but lacks its format's end is cut short
+/// ([`missing_end`], [`RasterError::CutShort`]); a PPM cut short misses pixels, which its
+/// decoder refuses. Bounded as [`load_rgb`] is: a regular file of at most [`MAX_IMAGE_FILE`]
+/// bytes, and the `image` crate's allocation limit.
+pub fn verify(path: &Path) -> Result<(usize, usize), RasterError> {
+    let (r, missing) = whole_reader(path)?;
+    let img = r.decode().map_err(|source| RasterError::Decode { path: path.to_owned(), source })?;
+    cut_short(path, missing)?;
     Ok((img.width() as usize, img.height() as usize))
 }
 
@@ -227,25 +315,58 @@ mod tests {
     }
 
     #[test]
-    fn verify_refuses_every_cut_of_a_png_and_a_ppm() {
+    fn verify_and_load_refuse_every_cut_of_a_png_a_jpeg_and_a_ppm() {
         let dir = tempfile::tempdir().unwrap();
         let img = Rgb::from_fn(23, 11, |x, y| [(x * 11) as u8, (y * 23) as u8, (x ^ y) as u8]);
         let png = encode(&img, ImageFormat::Png, Path::new("a.png")).unwrap();
-        for (name, bytes) in [("a.png", png), ("a.ppm", encode_ppm(&img))] {
+        let jpeg = encode(&img, ImageFormat::Jpeg, Path::new("a.jpg")).unwrap();
+        for (name, bytes) in [("a.png", png), ("a.jpg", jpeg), ("a.ppm", encode_ppm(&img))] {
             let p = dir.path().join(name);
             std::fs::write(&p, &bytes).unwrap();
             assert_eq!(verify(&p).unwrap(), (23, 11), "{name} whole");
-            // Every cut, the last bytes of IEND included (the decoder alone takes those).
+            // Every cut, the last bytes of IEND included (the decoder alone takes those), and
+            // a JPEG's scan (its decoder fills the rows it misses with grey).
             for cut in 0..bytes.len() {
                 std::fs::write(&p, &bytes[..cut]).unwrap();
                 let e = verify(&p).expect_err(&format!("{name} cut to {cut} of {} bytes", bytes.len()));
                 assert!(e.to_string().contains(name), "{e}");
+                load_rgb(&p).expect_err(&format!("{name} loaded cut to {cut} of {} bytes", bytes.len()));
             }
             std::fs::write(&p, &bytes[..bytes.len() - 1]).unwrap();
-            if name == "a.png" {
+            if name != "a.ppm" {
                 assert!(matches!(verify(&p), Err(RasterError::CutShort { .. })));
+                assert!(matches!(load_gray(&p), Err(RasterError::CutShort { .. })));
             }
         }
+        let e = verify(&dir.path().join("a.jpg")).unwrap_err().to_string();
+        assert!(e.ends_with("a.jpg: the file ends before its end-of-image marker (cut short)"), "{e}");
+    }
+
+    #[test]
+    fn a_jpeg_ends_after_its_last_scan() {
+        let seg = |code: u8, body: &[u8]| [&[0xFF, code][..], &((body.len() + 2) as u16).to_be_bytes(), body].concat();
+        // A thumbnail, whole, inside an APP1 segment: its markers are no marker of the file.
+        let thumb = [&[0xFF, 0xD8][..], &seg(0xDA, &[1, 1, 0]), &[0x12, 0xFF, 0xD9]].concat();
+        let scan = |data: &[u8]| [seg(0xDA, &[1, 1, 0x11]), data.to_vec()].concat();
+        // A progressive JPEG's shape: two scans, a table between them; stuffed 0xFF data
+        // bytes, a restart marker and fill bytes in the first.
+        let file = [
+            &[0xFF, 0xD8][..],
+            &seg(0xE1, &thumb),
+            &seg(0xC2, &[8, 0, 1, 0, 1, 1, 1, 0x11, 0]),
+            &scan(&[0x55, 0xFF, 0x00, 0xAA, 0xFF, 0xD0, 0x33, 0xFF, 0xFF]),
+            &seg(0xC4, &[0x10, 0xFF, 0xD9]),
+            &scan(&[0x44, 0xFF, 0x00]),
+            &[0xFF, 0xD9],
+        ]
+        .concat();
+        assert!(jpeg_ends(&file[..]).unwrap());
+        for cut in 0..file.len() {
+            assert!(!jpeg_ends(&file[..cut]).unwrap(), "cut to {cut} of {}", file.len());
+        }
+        // What follows the end (a motion photo's video) is not read.
+        let more = [&file[..], &[0xFF, 0xDA, 0, 9, 1, 2]].concat();
+        assert!(jpeg_ends(&more[..]).unwrap());
     }
 
     #[test]

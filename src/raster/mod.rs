@@ -67,11 +67,14 @@ pub enum RasterError {
         #[source]
         source: image::ImageError,
     },
-    /// A PNG whose pixels decode but which stops before its closing `IEND` chunk: cut short.
-    #[error("{path}: the file ends before its IEND chunk (cut short)")]
+    /// A file whose pixels decode but which stops before its format's end (a PNG's `IEND`
+    /// chunk, a JPEG's end-of-image marker): cut short.
+    #[error("{path}: the file ends before {end} (cut short)")]
     CutShort {
         /// The file.
         path: std::path::PathBuf,
+        /// The end it lacks, in words (`its IEND chunk`).
+        end: &'static str,
     },
     /// An image could not be encoded.
     #[error("{path}: {source}")]

@@ -86,7 +86,7 @@ pub enum Fault {
 fn decoder_said(e: &RasterError) -> String {
     match e {
         RasterError::Decode { source, .. } => source.to_string(),
-        RasterError::CutShort { .. } => "the file ends before its IEND chunk (cut short)".into(),
+        RasterError::CutShort { end, .. } => format!("the file ends before {end} (cut short)"),
         other => other.to_string(),
     }
 }

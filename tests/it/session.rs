@@ -227,6 +227,22 @@ fn import_never_writes_into_a_users_folder_and_a_failure_leaves_nothing() {
 }
 
 #[test]
+fn import_refuses_a_jpeg_cut_short() {
+    // The JPEG decoder fills the rows it misses with grey: the file must reach its end marker.
+    let src = tempfile::tempdir().unwrap();
+    for i in 0..3 {
+        rio::save(&picture(40, 30, i), &src.path().join(format!("{i}.jpg"))).unwrap();
+    }
+    let cut = src.path().join("2.jpg");
+    let bytes = fs::read(&cut).unwrap();
+    fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let e = import(src.path(), &out.path().join("s"), &ImportOptions::default(), |_| {}).unwrap_err();
+    assert!(e.to_string().ends_with("2.jpg: the file ends before its end-of-image marker (cut short)"), "{e}");
+    assert!(!out.path().join("s").exists());
+}
+
+#[test]
 fn two_imports_into_one_new_folder_never_mix() {
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     for i in 0..4 {
