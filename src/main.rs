@@ -41,9 +41,9 @@ enum Command {
         #[arg(long)]
         allow_incomplete: bool,
     },
-    /// Make a session from a folder of images, in name order.
+    /// Make a session from a folder of images, in name order (IMG_9 before IMG_10).
     Import {
-        /// Folder of images (.png, .jpg, .webp, .tif, .bmp).
+        /// Folder of images (.png, .jpg, .webp, .tif, .bmp, .ppm).
         dir: PathBuf,
         /// Session folder to create (new, or an empty folder).
         #[arg(long)]
@@ -476,7 +476,10 @@ fn render_cmd(a: RenderArgs) -> Result<(), Box<dyn std::error::Error>> {
     let inputs: Vec<PathUse> = mask.into_iter().map(|m| PathUse::read("the --bokeh mask", m)).collect();
     // The numbers first (the mask is read only once they are right), then the mask; either
     // refusal is in the report too.
-    let shape = settings.check(s.detail_size(), s.frame_size()).and_then(|()| Ok(aperture::Shape::parse(&a.bokeh)?));
+    let shape = match settings.check(s.detail_size(), s.frame_size()) {
+        Ok(()) => aperture::Shape::parse(&a.bokeh).map_err(render::RenderError::from),
+        Err(e) => Err(e),
+    };
     settings.aperture.shape = shape.map_err(|e| render::refuse(&s, &settings, &inputs, &outputs, e))?;
     let bar = if a.quiet { ProgressBar::hidden() } else { ProgressBar::new(0) };
     bar.set_style(ProgressStyle::with_template("{msg:>9} [{bar:40}] {pos}/{len}").expect("template is valid").progress_chars("=> "));
@@ -706,7 +709,8 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         }
         Command::Check { session, repair: false } => {
             let r = session::check(&session)?;
-            for line in r.lines() {
+            let lines = r.lines();
+            for line in &lines {
                 out!("{line}");
             }
             if !r.is_ok() {
@@ -715,7 +719,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                     Some(false) => " (in files session.json does not list: --repair leaves them alone, remove them if they are not needed)",
                     None => "",
                 };
-                return Err(session::SessionError::CheckFailed { path: session, problems: r.problems().len(), advice }.into());
+                return Err(session::SessionError::CheckFailed { path: session, problems: lines.len(), advice }.into());
             }
             let ((w, h), (dw, dh)) = (r.frame_size().unwrap_or_default(), r.detail_size().unwrap_or_default());
             out!("{}: ok, {} frames of {w}x{h}, detail {dw}x{dh}", session.display(), r.whole_frames());

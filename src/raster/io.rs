@@ -314,6 +314,38 @@ mod tests {
         assert_eq!(load_rgb(&p).unwrap(), img);
     }
 
+    /// The CRC-32 of PNG chunks (ISO 3309), bit by bit.
+    fn crc32(bytes: &[u8]) -> u32 {
+        !bytes.iter().fold(!0u32, |c, &b| (0..8).fold(c ^ u32::from(b), |c, _| if c & 1 == 1 { (c >> 1) ^ 0xEDB8_8320 } else { c >> 1 }))
+    }
+
+    #[test]
+    fn decoder_errors_are_said_in_a_users_words() {
+        let dir = tempfile::tempdir().unwrap();
+        let png = encode(&Rgb::from_fn(16, 8, |x, y| [x as u8, y as u8, 7]), ImageFormat::Png, Path::new("a.png")).unwrap();
+        let said = |name: &str, bytes: &[u8]| {
+            let p = dir.path().join(name);
+            std::fs::write(&p, bytes).unwrap();
+            load_rgb(&p).unwrap_err().to_string()
+        };
+        // IHDR: 8 bytes of signature, length, type, then width and height; its CRC after 13 bytes.
+        assert_eq!(crc32(&png[12..29]), u32::from_be_bytes(png[29..33].try_into().unwrap()), "the test's CRC");
+        let mut damaged = png.clone();
+        damaged[30] ^= 1;
+        let e = said("crc.png", &damaged);
+        assert!(e.contains("crc.png: Format error decoding Png: CRC error: expected 0x") && e.ends_with("(damaged)") && !e.contains("ChunkType"), "{e}");
+        let mut huge = png.clone();
+        huge[16..24].copy_from_slice(&[0, 0, 0xEA, 0x60, 0, 0, 0xEA, 0x60]);
+        let crc = crc32(&huge[12..29]).to_be_bytes();
+        huge[29..33].copy_from_slice(&crc);
+        assert!(said("huge.png", &huge).ends_with("huge.png: too large to decode in the memory limit (512 MiB)"));
+        let mut bmp = std::io::Cursor::new(Vec::new());
+        image::RgbImage::new(16, 8).write_to(&mut bmp, ImageFormat::Bmp).unwrap();
+        let bmp = bmp.into_inner();
+        let e = said("cut.bmp", &bmp[..bmp.len() - 40]);
+        assert!(e.ends_with("cut.bmp: the file ends before its pixels do (cut short)"), "{e}");
+    }
+
     #[test]
     fn verify_and_load_refuse_every_cut_of_a_png_a_jpeg_and_a_ppm() {
         let dir = tempfile::tempdir().unwrap();

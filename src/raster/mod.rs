@@ -59,7 +59,7 @@ pub enum RasterError {
         height: usize,
     },
     /// A file could not be read or decoded as an image.
-    #[error("{path}: {source}")]
+    #[error("{path}: {}", decoder_said(source))]
     Decode {
         /// The file.
         path: std::path::PathBuf,
@@ -103,6 +103,25 @@ pub enum RasterError {
         #[source]
         source: std::io::Error,
     },
+}
+
+/// What a decoder said, in words a user reads: a file too large for the memory limit, one
+/// that ends before its pixels do (the decoder says `failed to fill whole buffer`), and a
+/// PNG chunk's checksum without the chunk type's debug dump.
+pub fn decoder_said(e: &image::ImageError) -> String {
+    use image::error::{ImageError, LimitErrorKind};
+    match e {
+        ImageError::Limits(l) if matches!(l.kind(), LimitErrorKind::InsufficientMemory) => format!("too large to decode in the memory limit ({} MiB)", image::Limits::default().max_alloc.unwrap_or(0) >> 20),
+        ImageError::IoError(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => "the file ends before its pixels do (cut short)".into(),
+        other => {
+            let said = other.to_string();
+            // The png crate ends a chunk's error with its `ChunkType { .. }` debug form.
+            match said.find(" while decoding ChunkType {") {
+                Some(i) => format!("{} (damaged)", &said[..i]),
+                None => said,
+            }
+        }
+    }
 }
 
 /// An 8-bit image with `C` interleaved channels, rows packed (stride = `width * C`).

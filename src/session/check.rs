@@ -85,7 +85,7 @@ pub enum Fault {
 /// What the decoder said, without the path the line already names.
 fn decoder_said(e: &RasterError) -> String {
     match e {
-        RasterError::Decode { source, .. } => source.to_string(),
+        RasterError::Decode { source, .. } => crate::raster::decoder_said(source),
         RasterError::CutShort { end, .. } => format!("the file ends before {end} (cut short)"),
         other => other.to_string(),
     }

@@ -1,6 +1,6 @@
 //! `aperture import`: a session from a folder of images (a light-field grid, frames taken
-//! from a video). Files are taken in name order; each is decoded, scaled and written before
-//! the next is read, so memory holds one image at a time.
+//! from a video). Files are taken in name order (numbers as numbers); each is decoded,
+//! scaled and written before the next is read, so memory holds one image at a time.
 //!
 //! Everything that can be known before writing is checked first: which files are images this
 //! build decodes (every other one is reported as skipped, with why; FIFOs and devices are
@@ -68,14 +68,17 @@ fn file_name(p: &Path) -> String {
     p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
 }
 
-/// The images of `dir` in name order; every other entry goes to `on` as skipped.
+/// The images of `dir` in name order ([`natural_order`]); every other entry, hidden ones (a
+/// leading dot) too, goes to `on` as skipped.
 fn list(dir: &Path, on: &mut impl FnMut(ImportEvent)) -> Result<Vec<PathBuf>, SessionError> {
     let io = |source| SessionError::Io { path: dir.to_owned(), source };
     let mut entries: Vec<PathBuf> = std::fs::read_dir(dir).map_err(io)?.map(|e| e.map(|e| e.path())).collect::<Result<_, _>>().map_err(io)?;
-    entries.sort_by_key(|p| p.file_name().map(|n| n.to_owned()));
+    entries.sort_by(|a, b| natural_order(&file_name(a), &file_name(b)));
     let mut files = Vec::new();
     for p in entries {
         let reason = match std::fs::metadata(&p) {
+            // macOS leaves `._IMG_1.jpg` beside each file it copies (AppleDouble metadata).
+            _ if file_name(&p).starts_with('.') => "hidden (its name starts with a dot)".to_owned(),
             Err(e) => format!("cannot be read: {e}"),
             Ok(m) if !m.is_file() => fsio::kind_name(m.file_type()).to_owned(),
             Ok(_) if !rio::readable(&p) => format!("not an image type import reads ({})", rio::READABLE),
@@ -89,6 +92,34 @@ fn list(dir: &Path, on: &mut impl FnMut(ImportEvent)) -> Result<Vec<PathBuf>, Se
     Ok(files)
 }
 
+/// Name order as a person reads it: runs of digits compare as numbers, so `IMG_9` comes
+/// before `IMG_10` (cameras and video exports number without leading zeros); everything
+/// else by its bytes, which also orders names equal as read (`7`, `07`).
+fn natural_order(a: &str, b: &str) -> std::cmp::Ordering {
+    use std::cmp::Ordering;
+    let digits = |s: &[u8]| s.iter().take_while(|c| c.is_ascii_digit()).count();
+    fn number(d: &[u8]) -> &[u8] {
+        &d[d.iter().take_while(|&&c| c == b'0').count()..]
+    }
+    let (mut x, mut y) = (a.as_bytes(), b.as_bytes());
+    while let (Some(&p), Some(&q)) = (x.first(), y.first()) {
+        let o = if p.is_ascii_digit() && q.is_ascii_digit() {
+            let (n, m) = (digits(x), digits(y));
+            let (u, v) = (number(&x[..n]), number(&y[..m]));
+            let o = u.len().cmp(&v.len()).then_with(|| u.cmp(v));
+            (x, y) = (&x[n..], &y[m..]);
+            o
+        } else {
+            (x, y) = (&x[1..], &y[1..]);
+            p.cmp(&q)
+        };
+        if o != Ordering::Equal {
+            return o;
+        }
+    }
+    x.len().cmp(&y.len()).then_with(|| a.cmp(b))
+}
+
 /// The narrowest `--frame-width`: four of the smallest focus regions across.
 pub const MIN_FRAME_WIDTH: usize = 4 * crate::register::MIN_REGION_FRAME_PX;
 
@@ -96,6 +127,7 @@ pub const MIN_FRAME_WIDTH: usize = 4 * crate::register::MIN_REGION_FRAME_PX;
 /// what looks wrong and each frame written.
 pub fn import(dir: &Path, out: &Path, opts: &ImportOptions, mut on: impl FnMut(ImportEvent)) -> Result<Session, SessionError> {
     let import_err = |path: &Path, reason: String| SessionError::Import { path: path.to_owned(), reason };
+    let same = |a: &Path, b: &Path| matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y);
     if opts.frame_width < MIN_FRAME_WIDTH {
         return Err(import_err(dir, format!("--frame-width {}: at least {MIN_FRAME_WIDTH}, so that a focus region can have {} frame pixels a side", opts.frame_width, crate::register::MIN_REGION_FRAME_PX)));
     }
@@ -105,11 +137,16 @@ pub fn import(dir: &Path, out: &Path, opts: &ImportOptions, mut on: impl FnMut(I
     let mut files = list(dir, &mut on)?;
     let detail = match &opts.detail {
         None => files.first().cloned().ok_or_else(|| import_err(dir, format!("no images import reads ({}) in the folder", rio::READABLE)))?,
-        Some(d) if d.is_file() => d.clone(),
-        Some(d) if dir.join(d).is_file() => dir.join(d),
-        Some(d) => return Err(import_err(d, "--detail: no such image (as a path or inside the folder)".into())),
+        // A name inside the folder first: that is where the pictures are.
+        Some(d) => match (dir.join(d), d.is_file()) {
+            (inside, true) if inside.is_file() && !same(&inside, d) => {
+                return Err(import_err(d, format!("--detail: names both this file and {}: give the path of the one you mean", inside.display())));
+            }
+            (inside, _) if inside.is_file() => inside,
+            (_, true) => d.clone(),
+            _ => return Err(import_err(d, "--detail: no such image (as a path or inside the folder)".into())),
+        },
     };
-    let same = |a: &Path, b: &Path| matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y);
     files.retain(|f| !same(f, &detail));
     if files.is_empty() {
         return Err(import_err(dir, "no images besides the detail image to use as frames".into()));
@@ -132,6 +169,13 @@ pub fn import(dir: &Path, out: &Path, opts: &ImportOptions, mut on: impl FnMut(I
             let reason = format!("is {}, but the first frame ({}) is {}: the frames must all be colour or all grey (take the odd ones out of the folder)", kind(h.grey), file_name(&files[0]), kind(first.grey));
             return Err(import_err(f, reason));
         }
+    }
+    let (fw, fh) = frame_size(first.width, first.height, opts.frame_width);
+    let least = crate::register::MIN_REGION_FRAME_PX;
+    if fw.min(fh) < least {
+        let scaled = if fw < first.width { format!(", {fw}x{fh} as a frame") } else { String::new() };
+        let reason = format!("is {}x{}{scaled}: a frame needs at least {least} pixels a side, the smallest focus region", first.width, first.height);
+        return Err(import_err(&files[0], reason));
     }
     let d = rio::header(&detail)?;
     let (da, fa) = (d.width as f64 / d.height as f64, first.width as f64 / first.height as f64);
@@ -156,17 +200,21 @@ pub fn import(dir: &Path, out: &Path, opts: &ImportOptions, mut on: impl FnMut(I
                 on(ImportEvent::Warning(format!("{}: the detail looks unlike the first frame {} (thumbnail correlation {ncc:.2}): is it from the same scene? (--detail picks another)", detail.display(), file_name(f))));
             }
         }
-        let img = if img.width() > opts.frame_width {
-            // Height by the same factor, rounded to nearest, at least 1.
-            let h = (img.height() as f64 * opts.frame_width as f64 / img.width() as f64).round().max(1.0) as usize;
-            resize(&img, opts.frame_width, h, Filter::Area)
-        } else {
-            img
-        };
+        let (fw, fh) = frame_size(img.width(), img.height(), opts.frame_width);
+        let img = if fw < img.width() { resize(&img, fw, fh, Filter::Area) } else { img };
         w.add_frame(&img, FrameEntry { source: Some(file_name(f)), turned: turned(headers[i]), ..FrameEntry::default() })?;
         on(ImportEvent::Frame { done: i + 1, total: files.len() });
     }
     w.finish()
+}
+
+/// The size a `width` x `height` image is imported at: scaled down to `frame_width` when
+/// wider, the height by the same factor rounded to nearest, at least 1.
+fn frame_size(width: usize, height: usize, frame_width: usize) -> (usize, usize) {
+    if width <= frame_width {
+        return (width, height);
+    }
+    (frame_width, (height as f64 * frame_width as f64 / width as f64).round().max(1.0) as usize)
 }
 
 /// Zero-mean normalised correlation of two images' grey thumbnails, 32 pixels wide (the
@@ -189,4 +237,16 @@ fn thumbnail_correlation(a: &Rgb, b: &Rgb) -> f64 {
         return if aa == bb { 1.0 } else { 0.0 }; // flat pictures: alike only when both are
     }
     ab / (aa * bb).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::natural_order;
+
+    #[test]
+    fn names_are_in_the_order_a_person_reads_them() {
+        let mut names = ["IMG_10.jpg", "IMG_9.jpg", "IMG_010.jpg", "b.png", "IMG_1.jpg", "a10b.png", "a9c.png", "a9b.png", "frame.png", "frame1.png", "é2.png", "é10.png"];
+        names.sort_by(|a, b| natural_order(a, b));
+        assert_eq!(names, ["IMG_1.jpg", "IMG_9.jpg", "IMG_010.jpg", "IMG_10.jpg", "a9b.png", "a9c.png", "a10b.png", "b.png", "frame.png", "frame1.png", "é2.png", "é10.png"]);
+    }
 }

@@ -231,7 +231,7 @@ pub enum SessionError {
     CheckFailed {
         /// The folder.
         path: PathBuf,
-        /// How many.
+        /// How many, as said in lines ([`Report::lines`]: many unlisted files are one).
         problems: usize,
         /// What `--repair` would do, for the user (` (...)`), or nothing.
         advice: &'static str,

@@ -74,6 +74,19 @@ fn import_from_the_command_line() {
     let loaded = Session::load(&s).unwrap();
     assert_eq!(loaded.frames()[0].source.as_deref(), Some("f1.png"));
     assert_error(&aperture(&["import", "/nonexistent-dir", "--out", s.to_str().unwrap()]), &["/nonexistent-dir"]);
+    // `--detail d.png` run from a folder holding another d.png: the folder's is meant
+    // when only it is there, and a name that could mean either is refused, not guessed.
+    let cwd = tempfile::tempdir().unwrap();
+    let in_cwd = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_aperture")).args(args).current_dir(cwd.path()).output().unwrap();
+    let t = out.path().join("t");
+    let o = in_cwd(&["import", src.path().to_str().unwrap(), "--out", t.to_str().unwrap(), "--detail", "d.png"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    rio::save(&Rgb::from_fn(64, 48, |_, y| [0, y as u8, 9]), &cwd.path().join("d.png")).unwrap();
+    assert_error(&in_cwd(&["import", src.path().to_str().unwrap(), "--out", out.path().join("u").to_str().unwrap(), "--detail", "d.png"]), &["d.png: --detail: names both this file and", "give the path of the one you mean"]);
+    assert!(!out.path().join("u").exists());
+    // The help lists what import reads.
+    let help = String::from_utf8_lossy(&aperture(&["import", "--help"]).stdout).into_owned();
+    assert!(help.contains(painted_aperture::raster::io::READABLE), "{help}");
 }
 
 /// Copies the bundled chess session, applies `edit`, and runs `demo` on it.

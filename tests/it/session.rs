@@ -243,6 +243,31 @@ fn import_refuses_a_jpeg_cut_short() {
 }
 
 #[test]
+fn import_takes_names_as_read_skips_hidden_files_and_refuses_frames_too_small() {
+    let src = tempfile::tempdir().unwrap();
+    for (i, name) in ["IMG_9.png", "IMG_10.png", "IMG_8.png"].iter().enumerate() {
+        rio::save(&picture(20, 10, i as u8), &src.path().join(name)).unwrap();
+    }
+    // What macOS leaves beside a copied file: no picture, though named like one.
+    fs::write(src.path().join("._IMG_9.png"), b"\0\x05\x16\x07 AppleDouble").unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let (r, skipped, _) = events(src.path(), &out.path().join("s"), &ImportOptions::default());
+    let s = r.unwrap();
+    assert_eq!(s.meta().detail.source.as_deref(), Some("IMG_8.png"), "the first in reading order is the detail");
+    let sources: Vec<_> = s.frames().iter().map(|f| f.source.clone().unwrap()).collect();
+    assert_eq!(sources, ["IMG_9.png", "IMG_10.png"]);
+    assert_eq!(skipped, ["._IMG_9.png: hidden (its name starts with a dot)"]);
+    // Frames that no focus region fits in: a panorama strip scaled to 640 wide.
+    let strip = tempfile::tempdir().unwrap();
+    for i in 0..3 {
+        rio::save(&picture(2000, 20, i), &strip.path().join(format!("{i}.png"))).unwrap();
+    }
+    let e = import(strip.path(), &out.path().join("t"), &ImportOptions::default(), |_| {}).unwrap_err().to_string();
+    assert!(e.ends_with("1.png: is 2000x20, 640x6 as a frame: a frame needs at least 8 pixels a side, the smallest focus region"), "{e}");
+    assert!(!out.path().join("t").exists());
+}
+
+#[test]
 fn two_imports_into_one_new_folder_never_mix() {
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     for i in 0..4 {
