@@ -98,19 +98,24 @@ impl Parallax {
 
     /// `n` (at least 2) parallax scales for a focus stack, far to near: evenly over the
     /// scene's own depth range (the 2nd to 98th percentile of the textured pixels' scales,
-    /// stretched to take in the focal plane, at least a sweep step a slice), the one nearest
-    /// the focal plane moved onto it, so the chosen plane is always one of them.
+    /// stretched to take in the focal plane, at least a sweep step a slice but never past
+    /// the sweep), the one nearest the focal plane moved onto it, so the chosen plane is
+    /// always one of them.
     pub fn stack(&self, n: usize) -> Vec<f64> {
         let mut v: Vec<f32> = self.scale.iter().zip(&self.textured).filter(|(_, &t)| t).map(|(&a, _)| a).collect();
         v.sort_by(f32::total_cmp);
         let at = |q: f64| v.get(((v.len() as f64 - 1.0) * q).round() as usize).map_or(1.0, |&a| a as f64);
         let (mut lo, mut hi) = (at(0.02).min(1.0), at(0.98).max(1.0));
-        let least = (SWEEP[1] - SWEEP[0]) * (n - 1) as f64;
+        // Beyond the sweep nothing was measured: a long stack slices it finer instead.
+        let (first, last) = (SWEEP[0], SWEEP[SWEEP.len() - 1]);
+        let least = ((SWEEP[1] - first) * (n - 1) as f64).min(last - first);
         if hi - lo < least {
             let grow = (least - (hi - lo)) / 2.0;
             (lo, hi) = (lo - grow, hi + grow);
-            if lo < 0.0 {
-                (lo, hi) = (0.0, hi - lo);
+            if lo < first {
+                (lo, hi) = (first, hi + first - lo);
+            } else if hi > last {
+                (lo, hi) = (lo - (hi - last), last);
             }
         }
         let mut scales: Vec<f64> = (0..n).map(|k| lo + (hi - lo) * k as f64 / (n - 1) as f64).collect();
@@ -521,6 +526,11 @@ mod tests {
         let far = Parallax { scale: vec![0.0; 2], ..one.clone() };
         assert_eq!(far.stack(8).first(), Some(&0.0));
         assert!((far.stack(8)[7] - 1.75).abs() < 1e-12);
+        // A long stack stays inside the sweep, slices finer than its step.
+        for p in [&one, &far, &Parallax { scale: vec![3.0; 2], ..one.clone() }] {
+            let long = p.stack(64);
+            assert!(long[0] == 0.0 && long[63] == 3.0 && long.windows(2).all(|w| w[0] < w[1]), "{long:?}");
+        }
         // Nothing textured: the focal plane's neighbourhood.
         assert_eq!(Parallax { textured: vec![false; 2], ..one }.stack(2), vec![1.0, 1.125]);
     }
