@@ -507,6 +507,10 @@ fn render_cmd(a: RenderArgs) -> Result<(), Box<dyn std::error::Error>> {
     printed?;
     let ok = r.frames.len() - r.left_out.len();
     err_line!("{ok} of {} frames registered, {} in the aperture, {:.0} ms", r.frames.len(), r.aperture.used, r.timings_ms.total);
+    let few = std::iter::once(register::few_registered(&r.frames, "focus region", r.focus)).chain(r.planes.iter().map(|p| register::few_registered(&p.frames, "--plane region", p.region)));
+    for warning in few.flatten() {
+        err_line!("warning: {warning}");
+    }
     Ok(())
 }
 
@@ -568,6 +572,9 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             let ok = report.frames.iter().filter(|f| f.status == "ok").count();
             say(json == Path::new("-"), &format!("{}: {ok} of {} frames registered in {:.1} ms", json.display(), report.frames.len(), report.total_ms))?;
             register::check_registered(&report.frames, "focus region", focus)?;
+            if let Some(warning) = register::few_registered(&report.frames, "focus region", focus) {
+                err_line!("warning: {warning}");
+            }
         }
         Command::Bench { quick, json, session, repeat, render: true, warp_passes, .. } => {
             let scene = render::bench::scene(quick);

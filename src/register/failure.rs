@@ -59,12 +59,9 @@ pub struct Failure {
     pub detail: String,
 }
 
-/// Ok when at least one of `frames` registered; otherwise the error that gives the most
-/// common reason over them (ties go to the earlier [`FailureKind`]) and its remedy.
-pub fn check_registered(frames: &[FrameReport], role: &'static str, region: Region) -> Result<(), RegisterError> {
-    if frames.is_empty() || frames.iter().any(|f| f.status == "ok") {
-        return Ok(());
-    }
+/// The most common reason `frames` failed (ties go to the earlier [`FailureKind`]), how many
+/// failed for it, and the first such frame (0-based) with its own account.
+fn most_common(frames: &[FrameReport]) -> (FailureKind, usize, usize, String) {
     let mut counts = std::collections::BTreeMap::new();
     for f in frames {
         if let Some(k) = f.reason {
@@ -74,7 +71,29 @@ pub fn check_registered(frames: &[FrameReport], role: &'static str, region: Regi
     // The largest count; among equal counts the smallest kind (max_by_key keeps the last).
     let (kind, count) = counts.iter().rev().max_by_key(|(_, &n)| n).map(|(&k, &n)| (k, n)).unwrap_or((FailureKind::NotAligned, 0));
     let (i, example) = frames.iter().enumerate().find(|(_, f)| f.reason == Some(kind)).map(|(i, f)| (i, f.error.clone().unwrap_or_default())).unwrap_or_default();
+    (kind, count, i, example)
+}
+
+/// Ok when at least one of `frames` registered; otherwise the error that gives the most
+/// common reason over them and its remedy.
+pub fn check_registered(frames: &[FrameReport], role: &'static str, region: Region) -> Result<(), RegisterError> {
+    if frames.is_empty() || frames.iter().any(|f| f.status == "ok") {
+        return Ok(());
+    }
+    let (kind, count, i, example) = most_common(frames);
     Err(RegisterError::NoneRegistered { role, region, frames: frames.len(), kind, count, example_frame: i + 1, example })
+}
+
+/// A warning when some but under a quarter of `frames` registered: the picture is then
+/// blurred by those few alone (one frame, not at all), likely not what the user chose the
+/// region for; it says the most common reason and its remedy, as [`check_registered`] does.
+pub fn few_registered(frames: &[FrameReport], role: &'static str, region: Region) -> Option<String> {
+    let ok = frames.iter().filter(|f| f.status == "ok").count();
+    if ok == 0 || ok * 4 >= frames.len() {
+        return None;
+    }
+    let (kind, count, _, _) = most_common(frames);
+    Some(format!("only {ok} of {} frames registered on the {role} {region}, and the blur is made from those alone; most failed as {} ({count} frames): {}", frames.len(), kind.what(), kind.advice()))
 }
 
 #[cfg(test)]
@@ -83,6 +102,19 @@ mod tests {
 
     fn failed(kind: FailureKind, detail: &str) -> FrameReport {
         FrameReport::failed(Failure { kind, detail: detail.into() })
+    }
+
+    #[test]
+    fn a_few_frames_registered_are_warned_about() {
+        let region = Region { x: 1, y: 2, w: 30, h: 40 };
+        let ok = FrameReport { status: "ok", ..failed(FailureKind::NoMatch, "") };
+        let mut frames = vec![ok.clone(), failed(FailureKind::NoMatch, "a"), failed(FailureKind::LittleTexture, "b"), failed(FailureKind::LittleTexture, "c"), failed(FailureKind::NoMatch, "d")];
+        frames[0].reason = None;
+        let w = few_registered(&frames, "focus region", region).unwrap();
+        assert_eq!(w, "only 1 of 5 frames registered on the focus region 1,2,30,40, and the blur is made from those alone; most failed as the region has too little texture (2 frames): choose a more detailed area");
+        frames[1] = frames[0].clone();
+        assert_eq!(few_registered(&frames, "focus region", region), None, "2 of 5 is enough to say nothing");
+        assert_eq!(few_registered(&frames[2..], "focus region", region), None, "none: check_registered refuses");
     }
 
     #[test]

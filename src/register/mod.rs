@@ -17,7 +17,7 @@
 mod failure;
 pub mod joint;
 
-pub use failure::{check_registered, Failure, FailureKind};
+pub use failure::{check_registered, few_registered, Failure, FailureKind};
 
 use std::borrow::Borrow;
 use std::collections::BTreeMap;
