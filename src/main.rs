@@ -841,7 +841,20 @@ fn main() -> ExitCode {
         Err(e) => {
             // One line: error messages carry their context; newlines would split it.
             err_line!("error: {}", e.to_string().replace('\n', " "));
-            ExitCode::FAILURE
+            ExitCode::from(if is_usage(&*e) { 2 } else { 1 })
         }
+    }
+}
+
+/// Whether the command line alone is wrong (exit status 2, as for what clap refuses):
+/// option values no session could make right, checked where the rest of the settings are.
+fn is_usage(e: &(dyn std::error::Error + 'static)) -> bool {
+    use aperture::ApertureError as A;
+    use render::RenderError as R;
+    let shape = |a: &A| matches!(a, A::Radius(_) | A::UnknownShape { .. });
+    match e.downcast_ref::<R>() {
+        Some(R::Stack(_) | R::StackWithPlanes | R::Planes(_)) => true,
+        Some(R::Aperture(a)) => shape(a),
+        _ => e.downcast_ref::<A>().is_some_and(shape) || matches!(e.downcast_ref::<session::SessionError>(), Some(session::SessionError::FrameWidth(_))),
     }
 }

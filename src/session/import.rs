@@ -129,7 +129,7 @@ pub fn import(dir: &Path, out: &Path, opts: &ImportOptions, mut on: impl FnMut(I
     let import_err = |path: &Path, reason: String| SessionError::Import { path: path.to_owned(), reason };
     let same = |a: &Path, b: &Path| matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y);
     if opts.frame_width < MIN_FRAME_WIDTH {
-        return Err(import_err(dir, format!("--frame-width {}: at least {MIN_FRAME_WIDTH}, so that a focus region can have {} frame pixels a side", opts.frame_width, crate::register::MIN_REGION_FRAME_PX)));
+        return Err(SessionError::FrameWidth(opts.frame_width));
     }
     // The folders first (--out the photo folder itself, or a folder inside it is fine; the
     // photo folder inside --out is not), then each source once they are known.

@@ -25,7 +25,7 @@ mod writer;
 
 pub use check::{check, in_one_line, repair, Fault, Problem, Repaired, Report};
 pub use format::{DetailEntry, FrameEntry, Mode, SessionFile, FORMAT_NAME, MAX_INDEX, VERSION};
-pub use import::{import, ImportEvent, ImportOptions};
+pub use import::{import, ImportEvent, ImportOptions, MIN_FRAME_WIDTH};
 pub use writer::{compact, SessionWriter, Source, Storage};
 
 use std::path::{Component, Path, PathBuf};
@@ -267,6 +267,9 @@ pub enum SessionError {
         /// What is wrong.
         reason: String,
     },
+    /// An import's `--frame-width` under [`MIN_FRAME_WIDTH`].
+    #[error("--frame-width {0}: at least {MIN_FRAME_WIDTH}, so that a focus region can have {px} frame pixels a side", px = crate::register::MIN_REGION_FRAME_PX)]
+    FrameWidth(usize),
 }
 
 /// A session on disk, checked.

@@ -29,6 +29,14 @@ fn assert_error(o: &Output, needles: &[&str]) {
     }
 }
 
+/// Exit status 2 (a usage error) and exactly one line, `error: ...`, that contains every `needle`.
+fn assert_usage(o: &Output, needles: &[&str]) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "exit status; stderr: {err}");
+    assert_eq!(err.lines().count(), 1, "one line: {err}");
+    assert!(err.starts_with("error: ") && needles.iter().all(|n| err.contains(n)), "{needles:?} not all in {err}");
+}
+
 #[test]
 fn every_subcommand_has_help() {
     for sub in [&["--help"][..], &["demo", "--help"], &["import", "--help"], &["register", "--help"], &["render", "--help"], &["bench", "--help"], &["check", "--help"], &["cameras", "--help"]] {
@@ -39,7 +47,7 @@ fn every_subcommand_has_help() {
     assert_eq!(o.status.code(), Some(2), "usage error: {}", stderr(&o));
     assert_eq!(aperture(&["import", "x", "--out", "y", "--frame-width", "-1"]).status.code(), Some(2));
     for w in ["0", "1", "31"] {
-        assert_error(&aperture(&["import", "x", "--out", "y", "--frame-width", w]), &[&format!("--frame-width {w}: at least 32")]);
+        assert_usage(&aperture(&["import", "x", "--out", "y", "--frame-width", w]), &[&format!("--frame-width {w}: at least 32")]);
     }
 }
 
@@ -470,13 +478,14 @@ fn render_refuses_bad_input_and_writes_nothing() {
     };
     assert_error(&render(chess, &["--focus", "1350,0,100,100"]), &["focus region", "outside", "1400x800"]);
     assert_error(&render(chess, &["--focus", "970,440,90,160", "--plane", "0,790,10,20"]), &["--plane region 0,790,10,20", "outside", "bottom edge"]);
-    assert_error(&render(chess, &["--focus", "970,440,90,160", "--bokeh", "heart"]), &["bokeh \"heart\"", "disc, hexagon, star"]);
+    assert_usage(&render(chess, &["--focus", "970,440,90,160", "--bokeh", "heart"]), &["bokeh \"heart\"", "disc, hexagon, star"]);
+    assert_usage(&render(chess, &["--focus", "970,440,90,160", "--aperture", "0"]), &["--aperture 0: the radius must be a number of pixels above 0"]);
     assert_error(&render(chess, &["--focus", "970,440,90,160", "--bokeh", garbage.to_str().unwrap()]), &["bokeh mask", "mask.png"]);
     assert_error(&render(chess, &["--focus", "970,440,90,160", "--aperture", "0.01"]), &["no registered frame inside the aperture", "24 registered"]);
     assert_error(&render(flat.to_str().unwrap(), &["--focus", "50,20,60,40"]), &["no frame registered", "too little texture", "choose a more detailed area"]);
-    assert_error(&render(chess, &["--focus", "970,440,90,160", "--focus-stack", "1"]), &["--focus-stack 1: a focus stack has 2 to 64 images"]);
-    assert_error(&render(chess, &["--focus", "970,440,90,160", "--focus-stack", "18446744073709551615"]), &["2 to 64"]);
-    assert_error(&render(chess, &["--focus", "970,440,90,160", "--focus-stack", "3", "--plane", "0,0,50,50"]), &["--plane with --focus-stack", "one or the other"]);
+    assert_usage(&render(chess, &["--focus", "970,440,90,160", "--focus-stack", "1"]), &["--focus-stack 1: a focus stack has 2 to 64 images"]);
+    assert_usage(&render(chess, &["--focus", "970,440,90,160", "--focus-stack", "18446744073709551615"]), &["2 to 64"]);
+    assert_usage(&render(chess, &["--focus", "970,440,90,160", "--focus-stack", "3", "--plane", "0,0,50,50"]), &["--plane with --focus-stack", "one or the other"]);
     assert_eq!(render(chess, &["--focus", "970,440,0,160"]).status.code(), Some(2));
     assert!(!out.exists(), "an image was written");
 }
