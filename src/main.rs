@@ -246,10 +246,11 @@ struct RenderArgs {
     /// Write the JSON report here (`-`: standard output), even when the render fails.
     #[arg(long)]
     report: Option<PathBuf>,
-    /// Write the blend alone (upsampled to the detail size) here.
+    /// Write the blend alone (upsampled to the detail size) here; with --focus-stack, the
+    /// last (nearest) image's.
     #[arg(long)]
     blend_out: Option<PathBuf>,
-    /// Write the matte (white: in focus) here.
+    /// Write the matte (white: in focus) here; with --focus-stack, the last image's.
     #[arg(long)]
     matte_out: Option<PathBuf>,
     /// No progress bar.
@@ -853,7 +854,7 @@ fn is_usage(e: &(dyn std::error::Error + 'static)) -> bool {
     use render::RenderError as R;
     let shape = |a: &A| matches!(a, A::Radius(_) | A::UnknownShape { .. });
     match e.downcast_ref::<R>() {
-        Some(R::Stack(_) | R::StackWithPlanes | R::Planes(_)) => true,
+        Some(R::Stack(_) | R::StackWithPlanes | R::Planes(_) | R::OutputType { .. }) => true,
         Some(R::Aperture(a)) => shape(a),
         _ => e.downcast_ref::<A>().is_some_and(shape) || matches!(e.downcast_ref::<session::SessionError>(), Some(session::SessionError::FrameWidth(_))),
     }

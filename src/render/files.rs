@@ -56,10 +56,14 @@ pub fn render_to_files(session: &Session, settings: &RenderSettings, inputs: &[P
     if let Err(e) = settings.check(session.detail_size(), session.frame_size()) {
         return Err(refuse(session, settings, inputs, outputs, e));
     }
-    let images = outputs.images(settings.focus_stack);
-    for p in images.iter().chain(&outputs.blend).chain(&outputs.matte) {
-        rio::format_of(p)?;
+    // The names as given: a focus stack's are made from --out's.
+    let given = [("--out", Some(&outputs.image)), ("--blend-out", outputs.blend.as_ref()), ("--matte-out", outputs.matte.as_ref())];
+    for (role, p) in given.into_iter().filter_map(|(role, p)| Some((role, p?))) {
+        if rio::format_of(p).is_err() {
+            return Err(RenderError::OutputType { role, path: p.clone() });
+        }
     }
+    let images = outputs.images(settings.focus_stack);
     let mut uses = session.paths();
     uses.extend_from_slice(inputs);
     uses.extend(outputs.uses(settings.focus_stack));

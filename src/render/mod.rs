@@ -116,6 +116,14 @@ pub enum RenderError {
     /// More planes than [`MAX_PLANES`].
     #[error("{0} --plane regions: at most {MAX_PLANES}")]
     Planes(usize),
+    /// An image output's name says no type a render writes.
+    #[error("{role} {}: unknown image type (use .png, .jpg or .jpeg)", .path.display())]
+    OutputType {
+        /// The option (`--out`, `--blend-out`, `--matte-out`).
+        role: &'static str,
+        /// The path given.
+        path: std::path::PathBuf,
+    },
     /// An output path is unusable or collides with an input ([`crate::fsio::check_paths`]),
     /// or the report could not be written.
     #[error(transparent)]

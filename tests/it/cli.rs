@@ -65,7 +65,7 @@ fn demo_prints_the_png_it_wrote() {
     let diff: u64 = img.as_slice().iter().zip(detail.as_slice()).map(|(a, b)| a.abs_diff(*b) as u64).sum();
     let mean_diff = diff as f64 / img.as_slice().len() as f64;
     assert!((1.0..40.0).contains(&mean_diff), "mean difference to the detail {mean_diff}");
-    assert_error(&aperture(&["demo", "--out", dir.path().join("x.gif").to_str().unwrap()]), &["x.gif"]);
+    assert_usage(&aperture(&["demo", "--out", dir.path().join("x.gif").to_str().unwrap()]), &["--out ", "x.gif: unknown image type"]);
 }
 
 #[test]
