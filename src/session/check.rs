@@ -312,7 +312,7 @@ impl Report {
     fn rebuilt(&self) -> Option<SessionFile> {
         let newer = self.salvaged.version.is_some_and(|v| v > VERSION as u64);
         let unreadable = self.problems.iter().any(|p| matches!(p, Problem::Index(SessionError::File(_))) || p.unreadable_file().is_some());
-        if newer || unreadable || self.kept.is_empty() {
+        if newer || unreadable || self.kept.is_empty() || self.reshaped_detail().is_some() {
             return None;
         }
         Some(SessionFile {
@@ -326,14 +326,28 @@ impl Report {
         })
     }
 
+    /// The detail's problem when it is of another shape (aspect ratio, beyond rounding) than
+    /// `session.json` says.
+    fn reshaped_detail(&self) -> Option<&Problem> {
+        self.problems.iter().find(|p| match p {
+            Problem::File { entry: Some(e), fault: Fault::Size { found, want, .. }, .. } if e == "detail" => {
+                let aspect = |(w, h): (usize, usize)| w as f64 / h.max(1) as f64;
+                (aspect(*found) / aspect(*want) - 1.0).abs() > 0.01
+            }
+            _ => false,
+        })
+    }
+
     /// Why a repair refuses, in the order a user fixes it: a newer version's index, an index
-    /// that cannot be read to keep it, no whole detail, no whole frame.
+    /// that cannot be read to keep it, no whole detail, a detail of another shape, no whole
+    /// frame.
     fn refusal(self) -> SessionError {
         let index = self.dir.join(INDEX);
         if let Some(v) = self.salvaged.version.filter(|&v| v > VERSION as u64) {
             return SessionError::Version { path: index, found: v.to_string() };
         }
         let mut detail_problem = None;
+        let reshaped = self.reshaped_detail().is_some();
         if let Some((path, e)) = self.problems.iter().find_map(Problem::unreadable_file) {
             // The same OS error (an io::Error cannot be cloned).
             let source = e.raw_os_error().map_or_else(|| std::io::Error::new(e.kind(), e.to_string()), std::io::Error::from_raw_os_error);
@@ -348,6 +362,9 @@ impl Report {
         }
         if self.detail.is_none() {
             return SessionError::NoDetail { path: self.dir, problem: detail_problem };
+        }
+        if let Some(problem) = detail_problem.filter(|_| reshaped) {
+            return SessionError::DetailReshaped { problem };
         }
         SessionError::NothingToSalvage { path: self.dir }
     }

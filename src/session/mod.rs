@@ -253,6 +253,13 @@ pub enum SessionError {
         #[source]
         source: std::io::Error,
     },
+    /// A repair found a detail of another shape than the index records: a crop or another
+    /// picture, on which the frames' geometry would be wrong (a size alone is adopted).
+    #[error("{}: a repair keeps the detail the frames were taken with, and this one is not of its shape: put it back, then repair (nothing was changed)", .problem)]
+    DetailReshaped {
+        /// What is wrong with the detail.
+        problem: Box<Problem>,
+    },
     /// A repair found no frame that decodes whole.
     #[error("{path}: no frame decodes whole: nothing to salvage (nothing was changed)")]
     NothingToSalvage {

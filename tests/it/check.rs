@@ -480,13 +480,21 @@ fn frames_of_another_size_are_the_odd_ones_out_whichever_comes_first() {
 }
 
 #[test]
-fn a_detail_of_another_size_than_the_index_says_is_reported_and_recorded_as_it_is() {
+fn a_detail_of_another_size_than_the_index_says_is_recorded_as_it_is_and_one_of_another_shape_refused() {
     let (tmp, _) = captured(Storage::Png, true);
     let dir = tmp.path();
+    // A crop: the frames' geometry would be wrong on it, so the repair keeps the index.
     rio::save(&Rgb::from_fn(200, 150, |x, y| [x as u8, y as u8, 0]), &dir.join("detail.png")).unwrap();
     let said = lines(check(dir).unwrap().problems());
     assert_eq!(said, [format!("{} (detail): is 200x150, session.json says 240x160", dir.join("detail.png").display())]);
-    assert_eq!(repair(dir).unwrap().session.detail_size(), (200, 150));
+    assert_eq!(check(dir).unwrap().would_repair(), None);
+    let before = contents(dir);
+    let e = repair(dir).unwrap_err();
+    assert!(matches!(e, SessionError::DetailReshaped { .. }) && e.to_string().ends_with("is 200x150, session.json says 240x160: a repair keeps the detail the frames were taken with, and this one is not of its shape: put it back, then repair (nothing was changed)"), "{e}");
+    assert_eq!(contents(dir), before);
+    // The same picture at half the size: the geometry holds, the size is recorded.
+    rio::save(&Rgb::from_fn(120, 80, |x, y| [x as u8, y as u8, 0]), &dir.join("detail.png")).unwrap();
+    assert_eq!(repair(dir).unwrap().session.detail_size(), (120, 80));
     assert!(check(dir).unwrap().is_ok());
 }
 
