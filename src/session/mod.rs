@@ -95,8 +95,9 @@ pub enum SessionError {
         /// Whether the session was marked complete.
         complete: bool,
     },
-    /// A path in the index is absolute or leaves the session folder.
-    #[error("{path}: {entry}: path {file:?} leaves the session folder")]
+    /// A path in the index is not a plain relative one (absolute, or with `..`): it may leave
+    /// the session folder, so it is not followed.
+    #[error("{path}: {entry}: path {file:?} is not a plain path inside the session folder (absolute, or through ..)")]
     PathEscapes {
         /// The index file.
         path: PathBuf,

@@ -127,7 +127,7 @@ fn bad_sessions_exit_1_with_one_line() {
     assert_error(&demo_on_broken(|s| fs::write(s.join("session.json"), "{\"format\": ").unwrap()), &["session.json", "line 1"]);
     assert_error(&demo_on_broken(|s| edit_json(s, |v| v["version"] = 2.into())), &["version 2"]);
     assert_error(&demo_on_broken(|s| edit_json(s, |v| v["frames"] = serde_json::json!([]))), &["no frames"]);
-    assert_error(&demo_on_broken(|s| edit_json(s, |v| v["frames"][3]["file"] = "../../etc/passwd".into())), &["frame 4", "leaves the session folder"]);
+    assert_error(&demo_on_broken(|s| edit_json(s, |v| v["frames"][3]["file"] = "../../etc/passwd".into())), &["frame 4", "not a plain path inside the session folder"]);
     assert_error(&demo_on_broken(|s| fs::write(s.join("frames/0001.png"), b"\x89PNG truncated").unwrap()), &["frame 1", "0001.png"]);
     let o = aperture(&["demo", "--session", "/nonexistent-session", "--focus", "1,1,40,40"]);
     assert_error(&o, &["/nonexistent-session/session.json"]);
