@@ -828,7 +828,14 @@ fn main() -> ExitCode {
             std::env::set_var(var, value);
         }
     }
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() || e.kind() == clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => e.exit(),
+        Err(e) => {
+            err_line!("{}", usage_line(&e.render().to_string()));
+            return ExitCode::from(2);
+        }
+    };
     // Before any file is made: SIGINT and SIGTERM remove what is unfinished (fsio::interrupt).
     if let Err(e) = fsio::install() {
         err_line!("error: cannot watch for interruptions: {e}");
@@ -845,6 +852,18 @@ fn main() -> ExitCode {
             ExitCode::from(if is_usage(&*e) { 2 } else { 1 })
         }
     }
+}
+
+/// Clap's account of a usage error in the one line every error gets: its paragraphs (the
+/// error with its list, a tip) joined, the usage block left to `--help`, which it names.
+fn usage_line(rendered: &str) -> String {
+    let said: Vec<String> = rendered
+        .split("\n\n")
+        .filter(|p| !p.trim_start().starts_with("Usage:") && !p.trim_start().starts_with("For more information"))
+        .map(|p| p.split_whitespace().collect::<Vec<_>>().join(" "))
+        .filter(|p| !p.is_empty())
+        .collect();
+    format!("{} (--help says more)", said.join("; "))
 }
 
 /// Whether the command line alone is wrong (exit status 2, as for what clap refuses):

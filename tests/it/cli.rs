@@ -43,8 +43,9 @@ fn every_subcommand_has_help() {
         let o = aperture(sub);
         assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("Usage"), "{sub:?}");
     }
-    let o = aperture(&["import"]);
-    assert_eq!(o.status.code(), Some(2), "usage error: {}", stderr(&o));
+    // What clap refuses is said in one line too, the usage left to --help.
+    assert_usage(&aperture(&["import"]), &["required arguments were not provided: --out <OUT> <DIR>", "(--help says more)"]);
+    assert_usage(&aperture(&["rendr"]), &["unrecognized subcommand 'rendr'; tip: a similar subcommand exists: 'render'"]);
     assert_eq!(aperture(&["import", "x", "--out", "y", "--frame-width", "-1"]).status.code(), Some(2));
     for w in ["0", "1", "31"] {
         assert_usage(&aperture(&["import", "x", "--out", "y", "--frame-width", w]), &[&format!("--frame-width {w}: at least 32")]);
