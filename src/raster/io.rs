@@ -88,7 +88,25 @@ fn turned(o: Orientation) -> Option<&'static str> {
 
 /// Reads an image file as RGB (grey and alpha are converted; 16-bit is reduced to 8).
 pub fn load_rgb(path: &Path) -> Result<Rgb, RasterError> {
-    let img = decode(path)?.into_rgb8();
+    rgb(decode(path)?)
+}
+
+/// [`load_rgb`], and whether any pixel is less than opaque: its alpha is dropped, so it
+/// shows the colour stored under it (often black), which a caller may want to say.
+pub fn load_rgb_seeing_alpha(path: &Path) -> Result<(Rgb, bool), RasterError> {
+    let img = decode(path)?;
+    let see_through = match &img {
+        DynamicImage::ImageRgba8(b) => b.pixels().any(|p| p[3] < u8::MAX),
+        DynamicImage::ImageLumaA8(b) => b.pixels().any(|p| p[1] < u8::MAX),
+        // Deeper alpha is rare: a copy is worth its memory there.
+        other if other.color().has_alpha() => other.to_rgba16().pixels().any(|p| p[3] < u16::MAX),
+        _ => false,
+    };
+    Ok((rgb(img)?, see_through))
+}
+
+fn rgb(img: DynamicImage) -> Result<Rgb, RasterError> {
+    let img = img.into_rgb8();
     let (w, h) = img.dimensions();
     Raster::from_vec(w as usize, h as usize, img.into_raw())
 }

@@ -186,14 +186,15 @@ pub fn import(dir: &Path, out: &Path, opts: &ImportOptions, mut on: impl FnMut(I
         on(ImportEvent::Warning(format!("{}: the detail is grey and the frames are colour: is it the right image? (--detail picks another)", detail.display())));
     }
 
-    let detail_img = rio::load_rgb(&detail)?;
+    let mut transparency_said = false;
+    let detail_img = load(&detail, &mut transparency_said, &mut on)?;
     let mut device = Map::new();
     device.insert("importer".into(), Value::from(concat!("aperture import ", env!("CARGO_PKG_VERSION"))));
     device.insert("source_dir".into(), Value::from(dir.to_string_lossy().into_owned()));
     let turned = |h: rio::Header| h.turned.map(str::to_owned);
     let mut w = SessionWriter::create(out, Mode::Import, device, &detail_img, Some(Source { file: file_name(&detail), turned: turned(d) }))?;
     for (i, f) in files.iter().enumerate() {
-        let img = rio::load_rgb(f)?;
+        let img = load(f, &mut transparency_said, &mut on)?;
         if i == 0 {
             let ncc = thumbnail_correlation(&detail_img, &img);
             if ncc < SAME_SCENE_NCC {
@@ -206,6 +207,16 @@ pub fn import(dir: &Path, out: &Path, opts: &ImportOptions, mut on: impl FnMut(I
         on(ImportEvent::Frame { done: i + 1, total: files.len() });
     }
     w.finish()
+}
+
+/// Loads an image to import; the first with transparent pixels is warned about (`said`),
+/// the rest are likely alike.
+fn load(f: &Path, said: &mut bool, on: &mut impl FnMut(ImportEvent)) -> Result<Rgb, SessionError> {
+    let (img, see_through) = rio::load_rgb_seeing_alpha(f)?;
+    if see_through && !std::mem::replace(said, true) {
+        on(ImportEvent::Warning(format!("{}: has transparent pixels; import keeps the colours stored under them (often black), as it does in any other picture here: flatten them first if they should show something else", f.display())));
+    }
+    Ok(img)
 }
 
 /// The size a `width` x `height` image is imported at: scaled down to `frame_width` when

@@ -268,6 +268,21 @@ fn import_takes_names_as_read_skips_hidden_files_and_refuses_frames_too_small() 
 }
 
 #[test]
+fn import_says_once_that_transparent_pixels_keep_the_colours_under_them() {
+    let src = tempfile::tempdir().unwrap();
+    let rgba = |see_through: bool| image::RgbaImage::from_fn(24, 16, |x, y| image::Rgba([(x * 9) as u8, (y * 13) as u8, 40, if see_through && x < 4 { 0 } else { 255 }]));
+    rgba(false).save(src.path().join("0.png")).unwrap(); // an alpha channel, all opaque
+    rgba(true).save(src.path().join("1.png")).unwrap();
+    rgba(true).save(src.path().join("2.png")).unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let (r, _, warnings) = events(src.path(), &out.path().join("s"), &ImportOptions::default());
+    let s = r.unwrap();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(warnings[0].ends_with("1.png: has transparent pixels; import keeps the colours stored under them (often black), as it does in any other picture here: flatten them first if they should show something else"), "{warnings:?}");
+    assert_eq!(s.load_frame(0).unwrap().row(0)[..3], [0, 0, 40], "the colour under alpha 0");
+}
+
+#[test]
 fn two_imports_into_one_new_folder_never_mix() {
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     for i in 0..4 {
