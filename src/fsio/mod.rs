@@ -165,7 +165,7 @@ pub enum FsError {
 }
 
 /// A size for people: bytes up to 10 kB, then MB.
-fn bytes_text(n: u64) -> String {
+pub fn bytes_text(n: u64) -> String {
     if n < 10_000 { format!("{n} bytes") } else { format!("{:.1} MB", n as f64 / 1e6) }
 }
 

@@ -396,16 +396,20 @@ struct Candidate {
     header: Header,
 }
 
-/// The frame file's number (`frames/0003` for `frames/0003.png`), for a writer's frame name.
-fn frame_key(file: &str) -> Option<PathBuf> {
+/// The frame file's place ([`FrameKey`]; `frames/0003` for `frames/0003.png`), for a writer's frame name.
+fn frame_key(file: &str) -> Option<FrameKey> {
     let p: PathBuf = Path::new(file).components().collect();
     let name = p.file_name()?.to_str()?;
-    (p.parent() == Some(Path::new("frames")) && writer::is_frame_name(name)).then(|| p.with_extension(""))
+    (p.parent() == Some(Path::new("frames")) && writer::is_frame_name(name)).then(|| (name.len(), p.with_extension("")))
 }
 
+/// A frame file's place: its name's length, then the name without its extension, so that
+/// frames past 9999 (`10000.png`) come after 9999 as they were taken.
+type FrameKey = (usize, PathBuf);
+
 /// Frame files in `frames/` by frame number, PNG before PPM (a listed file included).
-fn frame_files(dir: &Path) -> BTreeMap<PathBuf, Vec<String>> {
-    let mut found: BTreeMap<PathBuf, Vec<String>> = BTreeMap::new();
+fn frame_files(dir: &Path) -> BTreeMap<FrameKey, Vec<String>> {
+    let mut found: BTreeMap<FrameKey, Vec<String>> = BTreeMap::new();
     // A frames/ that cannot be read shows as the listed frames' own faults.
     let Ok(entries) = std::fs::read_dir(dir.join("frames")) else { return found };
     for e in entries.flatten() {

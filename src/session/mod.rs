@@ -261,6 +261,17 @@ pub enum SessionError {
         /// What is wrong with the detail.
         problem: Box<Problem>,
     },
+    /// The index a writer would write is larger than a loader reads ([`MAX_INDEX`]): the
+    /// session holds as many frames as it can.
+    #[error("{path}: {frames} frames would make the index {}, more than the {} a session index can be: a session holds fewer frames", fsio::bytes_text(*.size), fsio::bytes_text(MAX_INDEX))]
+    IndexFull {
+        /// The index file.
+        path: PathBuf,
+        /// The frames it would list.
+        frames: usize,
+        /// The bytes it would have.
+        size: u64,
+    },
     /// A repair found no frame that decodes whole.
     #[error("{path}: no frame decodes whole: nothing to salvage (nothing was changed)")]
     NothingToSalvage {

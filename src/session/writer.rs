@@ -216,6 +216,10 @@ pub(super) fn write_index(dir: &Path, meta: &SessionFile) -> Result<(), SessionE
     let path = dir.join(INDEX);
     let mut text = serde_json::to_string_pretty(meta).expect("session metadata serializes");
     text.push('\n');
+    // Never one the loader would refuse: the session would be lost with it.
+    if text.len() as u64 > super::MAX_INDEX {
+        return Err(SessionError::IndexFull { path, frames: meta.frames.len(), size: text.len() as u64 });
+    }
     fsio::write_atomic(&path, text.as_bytes()).map_err(|source| SessionError::Io { path, source })
 }
 

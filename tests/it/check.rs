@@ -341,6 +341,18 @@ fn a_lost_index_is_said_in_two_lines_not_one_a_frame() {
     fs::remove_file(dir.join(&files[0])).unwrap();
     fs::remove_file(dir.join(&files[1])).unwrap();
     assert_eq!(check(dir).unwrap().lines(), lines(check(dir).unwrap().problems()));
+    // Past frame 9999 the numbers grow a digit: they still come in the order taken, and so
+    // does the repair's index.
+    let whole = fs::read(dir.join(&files[3])).unwrap();
+    for f in fs::read_dir(dir.join("frames")).unwrap() {
+        fs::remove_file(f.unwrap().path()).unwrap();
+    }
+    for k in 9998..10002 {
+        fs::write(dir.join(format!("frames/{k}.png")), &whole).unwrap();
+    }
+    assert!(check(dir).unwrap().lines().contains(&format!("{frames}: 4 whole frame files session.json does not list, from 9998.png to 10001.png")));
+    let order: Vec<String> = repair(dir).unwrap().session.frames().iter().map(|f| f.file.clone()).collect();
+    assert_eq!(order, ["frames/9998.png", "frames/9999.png", "frames/10000.png", "frames/10001.png"]);
 }
 
 #[test]

@@ -80,6 +80,34 @@ fn import_scales_frames_and_records_sources() {
 }
 
 #[test]
+fn a_writer_never_writes_an_index_the_loader_would_refuse() {
+    // Entries of 1 MB (a source name no camera writes, standing in for tens of thousands of
+    // frames): the fifth would take the index past MAX_INDEX.
+    let long = "n".repeat(1_000_000);
+    for mode in [Mode::Stream, Mode::Import] {
+        let dir = tempfile::tempdir().unwrap();
+        let s = dir.path().join("s");
+        let mut w = SessionWriter::create(&s, mode, Map::new(), &Rgb::new(8, 8), None).unwrap();
+        let mut taken = 0;
+        let e = loop {
+            match w.add_frame(&Rgb::new(8, 8), FrameEntry { source: Some(long.clone()), ..FrameEntry::default() }) {
+                Ok(_) => taken += 1,
+                Err(e) => break e,
+            }
+        };
+        assert_eq!(taken, 4);
+        assert!(matches!(e, SessionError::IndexFull { frames: 5, .. }) && e.to_string().contains("5 frames would make the index 5.0 MB, more than the 4.2 MB a session index can be"), "{e}");
+        drop(w);
+        match mode {
+            // A capture keeps what it listed, loadable.
+            Mode::Stream => assert_eq!(Session::load(&s).unwrap().len(), 4),
+            // A failed import leaves nothing.
+            _ => assert!(!s.exists()),
+        }
+    }
+}
+
+#[test]
 fn import_refuses_mixed_sizes_mixed_colour_and_empty_folders() {
     let src = tempfile::tempdir().unwrap();
     let out = tempfile::tempdir().unwrap();
