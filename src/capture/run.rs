@@ -182,6 +182,28 @@ pub enum PreviewError {
     /// The render failed (no frame registered on the region, say).
     #[error("preview: {0}")]
     Render(#[from] RenderError),
+    /// No frame registered on the region at the preview's size (its frames are the
+    /// screen's, smaller than a render's): said in the user's own region, with what the
+    /// preview can change.
+    #[error("preview: no frame registered on the focus region {focus} at the preview's size (frames of {}x{} for the {}x{} screen): {}: choose another area or a larger screen (`aperture render` registers the full frames)", .frames.0, .frames.1, .screen.0, .screen.1, .kind.what())]
+    NoneRegistered {
+        /// The focus region, detail pixels.
+        focus: Region,
+        /// The preview's frame size.
+        frames: (usize, usize),
+        /// The screen's size.
+        screen: (usize, usize),
+        /// The most common reason.
+        kind: FailureKind,
+    },
+    /// The screen is too small to hold the region at the least size that registers.
+    #[error("preview: the {}x{} screen is too small to preview the focus region {focus}: use a larger screen", .screen.0, .screen.1)]
+    ScreenTooSmall {
+        /// The focus region, detail pixels.
+        focus: Region,
+        /// The screen's size.
+        screen: (usize, usize),
+    },
     /// The screen failed.
     #[error("{0}")]
     Screen(String),
@@ -190,7 +212,11 @@ pub enum PreviewError {
 /// Renders the preview focused on `focus` (detail pixels) and shows it.
 pub fn show_preview(screen: &mut dyn Screen, preview: &PreviewSet, focus: Region) -> Result<(), PreviewError> {
     let (sw, sh) = screen.size();
-    let rendered = preview.render(focus)?;
+    let rendered = preview.render(focus).map_err(|e| match e {
+        RenderError::Register(RegisterError::NoneRegistered { kind, .. }) => PreviewError::NoneRegistered { focus, frames: preview.frame_size(), screen: (sw, sh), kind },
+        RenderError::Register(RegisterError::TooSmall { .. }) => PreviewError::ScreenTooSmall { focus, screen: (sw, sh) },
+        e => PreviewError::Render(e),
+    })?;
     let image = &rendered.images[0];
     let shown = FittedImage::new(image, Fit::screen(image.width(), image.height(), sw, sh));
     views::preview(screen.canvas(), &shown, preview.to_preview(focus));
@@ -208,7 +234,7 @@ fn pick_and_preview(touch: &mut dyn Touch, screen: &mut dyn Screen, log: &mut To
         let focus = picked.unwrap_or(default);
         match show_preview(screen, preview, focus) {
             Ok(()) => return Ok(focus),
-            Err(PreviewError::Render(RenderError::Register(RegisterError::NoneRegistered { kind, .. }))) if picked.is_some() => hint = pick_again(kind),
+            Err(PreviewError::NoneRegistered { kind, .. }) if picked.is_some() => hint = pick_again(kind),
             Err(e) => return Err(e.to_string()),
         }
     }

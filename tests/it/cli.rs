@@ -649,6 +649,19 @@ fn incomplete_sessions_are_refused_unless_allowed_and_failures_still_report() {
 }
 
 #[test]
+fn a_preview_too_small_to_register_says_so_in_the_users_region() {
+    let chess = data("chess");
+    let tmp = tempfile::tempdir().unwrap();
+    let screen = |size: &str| format!("png:{}:{size}", tmp.path().join(size).display());
+    // The pawn, which renders: at 160x120 the preview's frames are 80x46.
+    let o = aperture(&["preview", chess.to_str().unwrap(), "--focus", "970,440,90,160", "--screen", &screen("160x120")]);
+    assert_error(&o, &["preview: no frame registered on the focus region 970,440,90,160 at the preview's size (frames of 80x46 for the 160x120 screen)", "choose another area or a larger screen"]);
+    assert!(!stderr(&o).contains("--preset"), "preview has no --preset");
+    let o = aperture(&["preview", chess.to_str().unwrap(), "--focus", "970,440,90,160", "--screen", &screen("1x8192")]);
+    assert_error(&o, &["preview: the 1x8192 screen is too small to preview the focus region 970,440,90,160"]);
+}
+
+#[test]
 fn import_says_what_it_skipped_and_demo_needs_a_focus_for_another_session() {
     let src = tempfile::tempdir().unwrap();
     for i in 0..3 {
