@@ -243,7 +243,8 @@ struct RenderArgs {
     /// Render a session whose capture or import stopped before the end.
     #[arg(long)]
     allow_incomplete: bool,
-    /// Write the JSON report here (`-`: standard output), even when the render fails.
+    /// Write the JSON report here (`-`: standard output), even when the render fails (not
+    /// when its session cannot be opened: that error says why).
     #[arg(long)]
     report: Option<PathBuf>,
     /// Write the blend alone (upsampled to the detail size) here; with --focus-stack, the

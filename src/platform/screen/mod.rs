@@ -81,9 +81,10 @@ impl FromStr for ScreenSpec {
         let Some(rest) = s.strip_prefix("png:") else {
             return if s.starts_with('/') { Ok(ScreenSpec::Fbdev(s.into())) } else { Err(bad("expected /dev/fbN or png:DIR[:WxH]")) };
         };
-        // A last `:` part made of digits and `x` is the size; anything else belongs to DIR.
+        // A last `:` part that starts as a number does (`640x480`, or a mistyped `640,480`)
+        // is the size, and must be one: a typo is not made part of the folder's name.
         let (dir, size) = match rest.rsplit_once(':') {
-            Some((dir, size)) if !size.is_empty() && size.bytes().all(|b| b.is_ascii_digit() || b == b'x') => (dir, Some(size)),
+            Some((dir, size)) if size.starts_with(|c: char| c.is_ascii_digit() || c == '-' || c == '+') => (dir, Some(size)),
             _ => (rest, None),
         };
         if dir.is_empty() {
@@ -93,7 +94,7 @@ impl FromStr for ScreenSpec {
             None => DEFAULT_PNG_SIZE,
             Some(size) => {
                 let side = |v: &str| v.parse::<usize>().ok().filter(|&v| (1..=MAX_PNG_SIDE).contains(&v));
-                match size.split_once('x') {
+                match size.split_once(['x', 'X']) {
                     Some((w, h)) => side(w).zip(side(h)).ok_or(bad("the size must be WxH, each 1 to 8192"))?,
                     None => return Err(bad("the size must be WxH, each 1 to 8192")),
                 }

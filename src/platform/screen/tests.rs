@@ -293,11 +293,13 @@ fn specs() {
     assert_eq!(ok("png:out"), png("out", 800, 480));
     assert_eq!(ok("png:out:640x360"), png("out", 640, 360));
     assert_eq!(ok("png:/tmp/a:b"), png("/tmp/a:b", 800, 480));
+    assert_eq!(ok("png:out:640X360"), png("out", 640, 360));
     let bad = |s: &str| s.parse::<ScreenSpec>().unwrap_err().to_string();
     assert_eq!(bad("fb0"), "--screen \"fb0\": expected /dev/fbN or png:DIR[:WxH]");
     assert_eq!(bad("png:"), "--screen \"png:\": png: needs a folder (png:DIR or png:DIR:WxH)");
     assert_eq!(bad("png::800x480"), "--screen \"png::800x480\": png: needs a folder (png:DIR or png:DIR:WxH)");
-    for size in ["0x480", "800x", "800", "99999x2", "8x8x8"] {
+    // A size mistyped is refused, not made part of the folder's name.
+    for size in ["0x480", "800x", "800", "99999x2", "8x8x8", "640,480", "640*480", "-5x10", "640x480 "] {
         assert!(bad(&format!("png:out:{size}")).ends_with("the size must be WxH, each 1 to 8192"), "{size}");
     }
 }

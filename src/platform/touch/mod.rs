@@ -323,7 +323,8 @@ fn not_found_detail(dir: &std::path::Path, scanned: usize, denied: &[PathBuf]) -
             names.join(", ")
         );
     }
-    s + "; name a device with --touch DEVICE, or capture without one with --touch none"
+    // SPOTS needs the finger; only STREAM captures without one.
+    s + "; name a device with --touch DEVICE, or capture without one with --mode stream --touch none"
 }
 
 #[cfg(test)]
@@ -367,7 +368,7 @@ mod tests {
         assert_eq!(
             e.to_string(),
             "no touchscreen found: /dev/input has no event devices; name a device with --touch \
-             DEVICE, or capture without one with --touch none"
+             DEVICE, or capture without one with --mode stream --touch none"
         );
         let e = TouchError::NotFound {
             dir: "/dev/input".into(),
