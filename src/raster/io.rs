@@ -170,19 +170,32 @@ impl std::io::Read for ReadAt<'_> {
 /// 0 or a restart marker), so every scan of a progressive JPEG is passed. What follows the
 /// marker (a phone's motion-photo video) is not read.
 fn jpeg_ends(r: impl std::io::Read) -> std::io::Result<bool> {
-    use std::io::Read;
-    let mut r = BufReader::new(r);
-    let mut after_ff = false;
-    while let Some(b) = next_byte(&mut r)? {
-        if !after_ff {
-            after_ff = b == 0xFF;
+    use std::io::{BufRead, Read};
+    let mut r = BufReader::with_capacity(64 << 10, r);
+    loop {
+        // To the next 0xFF a buffer at a time: the entropy-coded data is most of the file.
+        let buf = r.fill_buf()?;
+        let Some(ff) = buf.iter().position(|&b| b == 0xFF) else {
+            if buf.is_empty() {
+                return Ok(false);
+            }
+            let n = buf.len();
+            r.consume(n);
             continue;
-        }
-        after_ff = b == 0xFF; // a fill byte: the code follows
+        };
+        r.consume(ff + 1);
+        // Fill bytes (more 0xFF) come before the code.
+        let b = loop {
+            match next_byte(&mut r)? {
+                Some(0xFF) => {}
+                Some(b) => break b,
+                None => return Ok(false),
+            }
+        };
         match b {
             0xD9 => return Ok(true),
-            // No length: a data byte 0xFF, TEM, a restart marker, SOI, a fill byte.
-            0x00 | 0x01 | 0xD0..=0xD8 | 0xFF => {}
+            // No length: a data byte 0xFF, TEM, a restart marker, SOI.
+            0x00 | 0x01 | 0xD0..=0xD8 => {}
             _ => {
                 let (Some(hi), Some(lo)) = (next_byte(&mut r)?, next_byte(&mut r)?) else { return Ok(false) };
                 // The length counts its own two bytes.
@@ -193,7 +206,6 @@ fn jpeg_ends(r: impl std::io::Read) -> std::io::Result<bool> {
             }
         }
     }
-    Ok(false)
 }
 
 /// The next byte, `None` at the end.
