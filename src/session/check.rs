@@ -330,10 +330,7 @@ impl Report {
     /// `session.json` says.
     fn reshaped_detail(&self) -> Option<&Problem> {
         self.problems.iter().find(|p| match p {
-            Problem::File { entry: Some(e), fault: Fault::Size { found, want, .. }, .. } if e == "detail" => {
-                let aspect = |(w, h): (usize, usize)| w as f64 / h.max(1) as f64;
-                (aspect(*found) / aspect(*want) - 1.0).abs() > 0.01
-            }
+            Problem::File { entry: Some(e), fault: Fault::Size { found, want, .. }, .. } => e == "detail" && !super::same_shape(*found, *want),
             _ => false,
         })
     }

@@ -178,8 +178,7 @@ pub fn import(dir: &Path, out: &Path, opts: &ImportOptions, mut on: impl FnMut(I
         return Err(import_err(&files[0], reason));
     }
     let d = rio::header(&detail)?;
-    let (da, fa) = (d.width as f64 / d.height as f64, first.width as f64 / first.height as f64);
-    if (da / fa - 1.0).abs() > 0.01 {
+    if !super::same_shape((d.width, d.height), (first.width, first.height)) {
         on(ImportEvent::Warning(format!("{}: the detail is {}x{}, of another shape than the frames ({}x{}): is it the right image? (--detail picks another)", detail.display(), d.width, d.height, first.width, first.height)));
     }
     if d.grey && !first.grey {

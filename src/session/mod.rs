@@ -444,6 +444,13 @@ impl Session {
     }
 }
 
+/// Whether two images are of one shape: aspect ratios within 1%, what a scaled copy
+/// rounded to whole pixels keeps.
+fn same_shape(a: (usize, usize), b: (usize, usize)) -> bool {
+    let aspect = |(w, h): (usize, usize)| w as f64 / h.max(1) as f64;
+    (aspect(a) / aspect(b) - 1.0).abs() <= 0.01
+}
+
 /// The session folder `dir` names: `dir` itself, or its folder when it is the index file.
 fn folder_of(dir: &Path) -> PathBuf {
     if dir.file_name().is_some_and(|n| n == INDEX) && dir.is_file() {
