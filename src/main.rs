@@ -145,7 +145,7 @@ enum Command {
         #[arg(long)]
         focus: Region,
         /// Where to show it: an fbdev device, or numbered PNGs in a folder (default size 800x480).
-        #[arg(long, value_name = "/dev/fbN|png:DIR[:WxH]")]
+        #[arg(long, value_name = "/dev/fbN|png:DIR[:WxH]", value_parser = WithPath::<ScreenSpec>::new())]
         screen: ScreenSpec,
         /// Preview a session whose capture or import stopped before the end.
         #[arg(long)]
@@ -307,11 +307,38 @@ the focus region, and a preview of the render appears (where no frame can be ali
 says so: pick another area). The session is complete on disk for
 `aperture render` (on the device or a desktop).";
 
+/// The value parser of an option that names a device or a path after a prefix: it reads the
+/// argument's bytes, so a path that is not UTF-8 (a Linux file name may be any bytes) is
+/// taken as SESSION and --out are, not refused as "invalid UTF-8" naming no option.
+#[derive(Clone)]
+struct WithPath<T>(std::marker::PhantomData<T>);
+
+impl<T> WithPath<T> {
+    fn new() -> Self {
+        WithPath(std::marker::PhantomData)
+    }
+}
+
+impl<T, E> clap::builder::TypedValueParser for WithPath<T>
+where
+    T: for<'a> TryFrom<&'a std::ffi::OsStr, Error = E> + Clone + Send + Sync + 'static,
+    E: std::fmt::Display,
+{
+    type Value = T;
+
+    fn parse_ref(&self, cmd: &clap::Command, arg: Option<&clap::Arg>, value: &std::ffi::OsStr) -> Result<T, clap::Error> {
+        T::try_from(value).map_err(|e| {
+            let arg = arg.map_or_else(|| "...".to_owned(), |a| a.to_string());
+            cmd.clone().error(clap::error::ErrorKind::ValueValidation, format!("invalid value '{}' for '{arg}': {e}", value.to_string_lossy()))
+        })
+    }
+}
+
 #[derive(clap::Args)]
 struct CaptureArgs {
     /// The camera: `libcamera` (the first), `libcamera:N`, or `replay:SESSION` (a recorded
     /// session played as a camera).
-    #[arg(long, default_value = "libcamera", value_name = "libcamera[:N]|replay:SESSION")]
+    #[arg(long, default_value = "libcamera", value_name = "libcamera[:N]|replay:SESSION", value_parser = WithPath::<capture::CameraSpec>::new())]
     camera: capture::CameraSpec,
     /// How frames are taken.
     #[arg(long, value_enum)]
@@ -327,14 +354,14 @@ struct CaptureArgs {
     frames: u32,
     /// The touchscreen: `auto` (the first with touch axes), a device (/dev/input/eventN),
     /// `none` (STREAM only), or `replay:LOG` (a touch.log played back).
-    #[arg(long, default_value = "auto", value_name = "auto|DEVICE|none|replay:LOG")]
+    #[arg(long, default_value = "auto", value_name = "auto|DEVICE|none|replay:LOG", value_parser = WithPath::<TouchSpec>::new())]
     touch: TouchSpec,
     /// The touch panel is mounted turned this many degrees clockwise.
     #[arg(long, default_value = "0", value_name = "0|90|180|270")]
     rotate: Rotation,
     /// Where to show the viewfinder: an fbdev device, or numbered PNGs in a folder (default
     /// size 800x480).
-    #[arg(long, default_value = "/dev/fb0", value_name = "/dev/fbN|png:DIR[:WxH]")]
+    #[arg(long, default_value = "/dev/fb0", value_name = "/dev/fbN|png:DIR[:WxH]", value_parser = WithPath::<ScreenSpec>::new())]
     screen: ScreenSpec,
     /// With `replay:`: frames at their recorded times, or as fast as they can be read.
     #[arg(long, value_enum, default_value_t = PaceArg::Recorded)]

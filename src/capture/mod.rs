@@ -33,6 +33,8 @@ pub use backend::list_cameras;
 pub use backend::{with_manager, LibcameraSource, MANAGER_WAIT};
 pub use replay::ReplaySource;
 
+use std::ffi::OsStr;
+use std::os::unix::ffi::OsStrExt;
 use std::path::PathBuf;
 use std::str::FromStr;
 use std::time::Duration;
@@ -245,6 +247,19 @@ impl FromStr for CameraSpec {
             return Ok(CameraSpec::Replay { session: PathBuf::from(path) });
         }
         Err(bad("unknown camera"))
+    }
+}
+
+impl TryFrom<&OsStr> for CameraSpec {
+    type Error = CaptureError;
+
+    /// As [`FromStr`], keeping a replayed session's path as given (a Linux file name need
+    /// not be UTF-8).
+    fn try_from(s: &OsStr) -> Result<Self, CaptureError> {
+        match s.as_bytes().strip_prefix(b"replay:") {
+            Some(path) if !path.is_empty() => Ok(CameraSpec::Replay { session: OsStr::from_bytes(path).into() }),
+            _ => s.to_string_lossy().parse(),
+        }
     }
 }
 

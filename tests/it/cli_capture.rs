@@ -72,6 +72,43 @@ fn a_replayed_capture_renders_and_previews() {
 }
 
 #[test]
+fn paths_in_device_options_may_be_any_bytes() {
+    use std::ffi::{OsStr, OsString};
+    use std::os::unix::ffi::OsStrExt;
+    // A Linux file name need not be UTF-8 (a Latin-1 "café" here): `replay:`, `png:` and
+    // touch logs take it as SESSION and --out do.
+    let tmp = tempfile::tempdir().unwrap();
+    let base = tmp.path().join(OsStr::from_bytes(b"caf\xe9"));
+    std::fs::create_dir(&base).unwrap();
+    let f = spots_fixture(&base);
+    let (out, screens) = (base.join("s"), base.join("screens"));
+    let prefixed = |prefix: &str, p: &Path, suffix: &str| -> OsString {
+        let mut s = OsString::from(prefix);
+        s.push(p);
+        s.push(suffix);
+        s
+    };
+    let o = Command::new(env!("CARGO_BIN_EXE_aperture"))
+        .args(["capture", "--pace", "fast", "--mode", "spots", "--rings", "1"])
+        .arg("--camera").arg(prefixed("replay:", &f.recording, ""))
+        .arg("--touch").arg(prefixed("replay:", &f.log, ""))
+        .arg("--screen").arg(prefixed("png:", &screens, ":400x240"))
+        .arg("--out").arg(&out)
+        .output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(Session::load(&out).unwrap().is_complete() && screens.join("0001.png").exists());
+    let focus = String::from_utf8_lossy(&o.stdout).trim().rsplit(' ').next().unwrap().to_owned();
+    let shown = base.join("shown");
+    let o = Command::new(env!("CARGO_BIN_EXE_aperture")).arg("preview").arg(&out).args(["--focus", &focus, "--screen"]).arg(prefixed("png:", &shown, "")).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(shown.join("0001.png").exists());
+    // A size after such a folder is still checked.
+    let o = Command::new(env!("CARGO_BIN_EXE_aperture")).arg("preview").arg(&out).args(["--focus", &focus, "--screen"]).arg(prefixed("png:", &shown, ":640,480")).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--screen") && stderr(&o).contains("the size must be WxH"), "{}", stderr(&o));
+}
+
+#[test]
 fn bad_capture_options_are_refused_before_anything_is_made() {
     let tmp = tempfile::tempdir().unwrap();
     let rec = tmp.path().join("rec");

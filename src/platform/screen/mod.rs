@@ -17,6 +17,8 @@ pub mod scalar;
 #[cfg(test)]
 mod tests;
 
+use std::ffi::OsStr;
+use std::os::unix::ffi::OsStrExt;
 use std::path::PathBuf;
 use std::str::FromStr;
 
@@ -77,14 +79,23 @@ impl FromStr for ScreenSpec {
     /// assert!("fb0".parse::<ScreenSpec>().is_err());
     /// ```
     fn from_str(s: &str) -> Result<Self, ScreenError> {
-        let bad = |reason| ScreenError::Spec { spec: s.to_owned(), reason };
-        let Some(rest) = s.strip_prefix("png:") else {
-            return if s.starts_with('/') { Ok(ScreenSpec::Fbdev(s.into())) } else { Err(bad("expected /dev/fbN or png:DIR[:WxH]")) };
+        ScreenSpec::try_from(OsStr::new(s))
+    }
+}
+
+impl TryFrom<&OsStr> for ScreenSpec {
+    type Error = ScreenError;
+
+    /// As [`FromStr`], keeping the path's bytes as given (a Linux file name need not be UTF-8).
+    fn try_from(s: &OsStr) -> Result<Self, ScreenError> {
+        let bad = |reason| ScreenError::Spec { spec: s.to_string_lossy().into_owned(), reason };
+        let Some(rest) = s.as_bytes().strip_prefix(b"png:") else {
+            return if s.as_bytes().starts_with(b"/") { Ok(ScreenSpec::Fbdev(s.into())) } else { Err(bad("expected /dev/fbN or png:DIR[:WxH]")) };
         };
         // A last `:` part that starts as a number does (`640x480`, or a mistyped `640,480`)
         // is the size, and must be one: a typo is not made part of the folder's name.
-        let (dir, size) = match rest.rsplit_once(':') {
-            Some((dir, size)) if size.starts_with(|c: char| c.is_ascii_digit() || c == '-' || c == '+') => (dir, Some(size)),
+        let (dir, size) = match rest.iter().rposition(|&c| c == b':') {
+            Some(i) if rest.get(i + 1).is_some_and(|&c| c.is_ascii_digit() || c == b'-' || c == b'+') => (&rest[..i], Some(&rest[i + 1..])),
             _ => (rest, None),
         };
         if dir.is_empty() {
@@ -94,13 +105,11 @@ impl FromStr for ScreenSpec {
             None => DEFAULT_PNG_SIZE,
             Some(size) => {
                 let side = |v: &str| v.parse::<usize>().ok().filter(|&v| (1..=MAX_PNG_SIDE).contains(&v));
-                match size.split_once(['x', 'X']) {
-                    Some((w, h)) => side(w).zip(side(h)).ok_or(bad("the size must be WxH, each 1 to 8192"))?,
-                    None => return Err(bad("the size must be WxH, each 1 to 8192")),
-                }
+                let wh = std::str::from_utf8(size).ok().and_then(|size| size.split_once(['x', 'X']));
+                wh.and_then(|(w, h)| side(w).zip(side(h))).ok_or(bad("the size must be WxH, each 1 to 8192"))?
             }
         };
-        Ok(ScreenSpec::Png { dir: dir.into(), width, height })
+        Ok(ScreenSpec::Png { dir: OsStr::from_bytes(dir).into(), width, height })
     }
 }
 

@@ -30,6 +30,8 @@ pub use map::{AbsRange, Mapping, Rotation, MAX_SCREEN_SIDE};
 pub use source::{EvdevTouch, EventSource, ScriptedEvents};
 
 use std::fmt;
+use std::ffi::OsStr;
+use std::os::unix::ffi::OsStrExt;
 use std::path::PathBuf;
 use std::str::FromStr;
 use std::time::{Duration, Instant};
@@ -115,6 +117,21 @@ impl FromStr for TouchSpec {
             _ => Ok(match s.strip_prefix("replay:") {
                 Some(file) => TouchSpec::Replay(PathBuf::from(file)),
                 None => TouchSpec::Device(PathBuf::from(s)),
+            }),
+        }
+    }
+}
+
+impl TryFrom<&OsStr> for TouchSpec {
+    type Error = TouchError;
+
+    /// As [`FromStr`], keeping a path's bytes as given (a Linux file name need not be UTF-8).
+    fn try_from(s: &OsStr) -> Result<Self, TouchError> {
+        match s.to_str() {
+            Some(s) => s.parse(),
+            None => Ok(match s.as_bytes().strip_prefix(b"replay:") {
+                Some(file) => TouchSpec::Replay(OsStr::from_bytes(file).into()),
+                None => TouchSpec::Device(s.into()),
             }),
         }
     }
