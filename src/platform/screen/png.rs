@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use super::{Canvas, Screen, ScreenError};
+use crate::fsio;
 use crate::raster::{format, io, PixelFormat, Plane};
 
 /// A screen that writes what it shows as `DIR/0001.png`, `DIR/0002.png`, ...
@@ -13,6 +14,9 @@ pub struct PngScreen {
     dir: PathBuf,
     canvas: Canvas,
     next: u32,
+    /// Temporary files of pictures a killed run was writing: removed when this one shows its
+    /// first picture.
+    stale: Vec<PathBuf>,
 }
 
 impl PngScreen {
@@ -20,19 +24,22 @@ impl PngScreen {
     /// the first picture is shown: a command refused before that leaves no empty folder.
     pub fn new(dir: &Path, width: usize, height: usize) -> Result<Self, ScreenError> {
         let err = |source| ScreenError::PngDir { path: dir.to_owned(), source };
-        let mut last = 0;
+        let (mut last, mut stale) = (0, Vec::new());
         let entries = match std::fs::read_dir(dir) {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
             r => Some(r.map_err(err)?),
         };
+        let number = |name: &str| name.strip_suffix(".png").filter(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit())).and_then(|n| n.parse::<u32>().ok());
         for entry in entries.into_iter().flatten() {
             let name = entry.map_err(err)?.file_name();
-            let number = name.to_str().and_then(|n| n.strip_suffix(".png")).filter(|n| n.bytes().all(|b| b.is_ascii_digit()));
-            if let Some(n) = number.and_then(|n| n.parse::<u32>().ok()) {
+            let Some(name) = name.to_str() else { continue };
+            if let Some(n) = number(name) {
                 last = last.max(n);
+            } else if fsio::is_temp_name(name.as_ref()) && number(&name[1..name.len() - 21]).is_some() {
+                stale.push(dir.join(name));
             }
         }
-        Ok(PngScreen { dir: dir.to_owned(), canvas: Canvas::new(width, height), next: last + 1 })
+        Ok(PngScreen { dir: dir.to_owned(), canvas: Canvas::new(width, height), next: last + 1, stale })
     }
 
     /// The folder the pictures go to.
@@ -61,6 +68,13 @@ impl Screen for PngScreen {
         let path = self.next_path();
         if self.next == 1 {
             std::fs::create_dir_all(&self.dir).map_err(|source| ScreenError::PngDir { path: self.dir.clone(), source })?;
+        }
+        for stale in std::mem::take(&mut self.stale) {
+            // Gone already (another run tidied it) is as good as removed.
+            match std::fs::remove_file(&stale) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(ScreenError::PngDir { path: stale, source: e }),
+                _ => {}
+            }
         }
         let (w, h) = self.size();
         let plane = [Plane { data: self.canvas.as_slice(), stride: w * 4 }];

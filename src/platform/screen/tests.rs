@@ -274,11 +274,17 @@ fn png_screen_numbers_its_pictures() {
     assert_eq!((first.width(), first.height()), (5, 3));
     assert_eq!(first.pixel(4, 0), [200, 0, 4]);
     assert_eq!(second.pixel(2, 2), [200, 1, 12]);
-    // A second screen on the same folder continues after the last picture.
+    // A second screen on the same folder continues after the last picture, and removes the
+    // temporary file of the picture a killed run was writing (only such a file).
+    let (left, kept) = (out.join(".0003.png.0123456789abcdef.tmp"), [".0003.png.tmp", ".notes.0123456789abcdef.tmp", "0002.txt"]);
+    std::fs::write(&left, b"half").unwrap();
+    kept.iter().for_each(|k| std::fs::write(out.join(k), b"mine").unwrap());
     let mut again = PngScreen::new(&out, 5, 3).unwrap();
     assert_eq!(again.next_path(), out.join("0003.png"));
+    assert!(left.exists(), "nothing removed before a picture is shown");
     again.present().unwrap();
-    assert!(out.join("0003.png").exists());
+    assert!(out.join("0003.png").exists() && !left.exists());
+    assert!(kept.iter().all(|k| out.join(k).exists()));
     // A folder that cannot be made.
     let file = dir.path().join("file");
     std::fs::write(&file, b"x").unwrap();
