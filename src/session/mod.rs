@@ -88,7 +88,7 @@ pub enum SessionError {
         problem: String,
     },
     /// The session lists no frames.
-    #[error("{path}: the session has no frames{}", if *.complete { "" } else { " (capture stopped before the first frame)" })]
+    #[error("{path}: the session has no frames{}", if *.complete { "" } else { " (it stopped before its first frame)" })]
     NoFrames {
         /// The index file.
         path: PathBuf,
@@ -192,6 +192,23 @@ pub enum SessionError {
         path: PathBuf,
         /// Frames it lists.
         frames: usize,
+    },
+    /// The output folder holds an import that stopped, and the writer is not an import (which
+    /// would redo it): the import still renders, and is salvaged by `check --repair`.
+    #[error("{path}: holds an import that stopped ({frames} frames), which is kept: import again into it to redo it, or choose another --out")]
+    KeptImport {
+        /// The folder.
+        path: PathBuf,
+        /// Frames it lists.
+        frames: usize,
+    },
+    /// The output folder holds a session that stopped, and files beside it that are not ours.
+    #[error("{path}: holds a session that stopped and other files ({example}), which are kept: choose another --out")]
+    Beside {
+        /// The folder.
+        path: PathBuf,
+        /// One of the other names.
+        example: String,
     },
     /// The output folder holds files that are not a session of ours.
     #[error("{path}: the folder holds other files ({example}) and no session: choose a new folder, which is then made")]

@@ -208,6 +208,16 @@ fn an_import_removes_what_it_made_unless_finished_and_a_stopped_one_is_redone() 
     fs::write(dir.join("frames/.0003.png.0123456789abcdef.tmp"), b"half").unwrap();
     let s = Session::load(&dir).unwrap();
     assert_eq!((s.len(), s.is_complete()), (2, false));
+    // A capture is refused there (the stopped import still renders, and repairs), and so is
+    // an import when a file of the user's is beside it: both keep everything.
+    let before = snapshot(&dir);
+    let e = SessionWriter::create(&dir, Mode::Stream, Map::new(), &frame(5), None).unwrap_err();
+    assert!(matches!(e, SessionError::KeptImport { frames: 2, .. }) && e.to_string().contains("import again"), "{e}");
+    fs::write(dir.join("notes.txt"), b"mine").unwrap();
+    let e = SessionWriter::create(&dir, Mode::Import, Map::new(), &frame(5), None).unwrap_err();
+    assert!(matches!(e, SessionError::Beside { .. }) && e.to_string().contains("holds a session that stopped and other files (notes.txt)"), "{e}");
+    fs::remove_file(dir.join("notes.txt")).unwrap();
+    assert_eq!(snapshot(&dir), before);
     let mut w = SessionWriter::create(&dir, Mode::Import, Map::new(), &frame(5), None).unwrap();
     w.add_frame(&frame(6), FrameEntry::default()).unwrap();
     let s = w.finish().unwrap();

@@ -15,9 +15,10 @@
 //! - a folder holding files and no session is a user's: refused. A complete session is
 //!   refused. A capture that stopped before the end is refused too and kept: a take cannot
 //!   be made again. An import that stopped (killed, or its machine lost power) is cleared
-//!   and made again: its sources still exist, and it must not block the retry. So is a
-//!   capture that stopped before it had a frame (listed or on disk): a detail still alone
-//!   renders nothing.
+//!   and made again by an import: its sources still exist, and it must not block the retry;
+//!   a capture is refused there (the stopped import still renders, and is salvaged by
+//!   `check --repair`). A session that stopped before it had a frame (listed or on disk) is
+//!   cleared for either: a detail still alone renders nothing.
 //!
 //! An import ([`Mode::Import`]) removes everything it wrote when it fails or is interrupted
 //! (every file is [`Pending`] until [`SessionWriter::finish`]); a capture does the same
@@ -102,7 +103,7 @@ impl SessionWriter {
     /// [`SessionWriter::create`], storing the detail and every frame as `storage` says.
     pub fn create_stored(dir: &Path, mode: Mode, device: Map<String, Value>, detail: &Rgb, detail_source: Option<Source>, storage: Storage) -> Result<Self, SessionError> {
         let mut undo = Vec::new();
-        let lock = claim(dir, &mut undo)?;
+        let lock = claim(dir, mode, &mut undo)?;
         let file = format!("detail.{}", storage.extension());
         let meta = SessionFile {
             format: FORMAT_NAME.to_owned(),
@@ -263,9 +264,9 @@ impl Drop for SessionWriter {
     }
 }
 
-/// Makes or adopts `dir` and locks it (see the module docs). A folder made here is pushed
-/// onto `undo`.
-fn claim(dir: &Path, undo: &mut Vec<Pending>) -> Result<File, SessionError> {
+/// Makes or adopts `dir` for a writer of `mode` and locks it (see the module docs). A folder
+/// made here is pushed onto `undo`.
+fn claim(dir: &Path, mode: Mode, undo: &mut Vec<Pending>) -> Result<File, SessionError> {
     let io = |source| SessionError::Io { path: dir.to_owned(), source };
     let made = match Pending::create_folder(dir) {
         Ok(p) => Some(p),
@@ -282,7 +283,7 @@ fn claim(dir: &Path, undo: &mut Vec<Pending>) -> Result<File, SessionError> {
     }
     match made {
         Some(p) => undo.push(p),
-        None => adopt(dir)?,
+        None => adopt(dir, mode)?,
     }
     Ok(lock)
 }
@@ -328,9 +329,10 @@ pub(super) fn lock_folder(dir: &Path, folder: &File, how: Lock) -> Result<(), Se
     Ok(())
 }
 
-/// An existing folder is written into only when it holds nothing but our temporary files,
-/// or an import that stopped (both cleared first).
-fn adopt(dir: &Path) -> Result<(), SessionError> {
+/// An existing folder is written into only when it holds nothing but our temporary files, a
+/// session that stopped before its first frame, or (for an import) an import that stopped
+/// (each cleared first).
+fn adopt(dir: &Path, mode: Mode) -> Result<(), SessionError> {
     let index = dir.join(INDEX);
     if fs::symlink_metadata(&index).is_err() {
         let ours = entries(dir, |name, is_dir| !is_dir && fsio::is_temp_name(name.as_ref()))?;
@@ -338,19 +340,26 @@ fn adopt(dir: &Path) -> Result<(), SessionError> {
     }
     let bytes = fsio::read_bounded(&index, super::MAX_INDEX, "a session index")?;
     let frames = dir.join("frames");
-    // A capture that took nothing (it was killed before its first frame) is cleared too.
+    // A session that took nothing (it was killed before its first frame) is cleared too.
     let took_nothing = |p: &format::Peek| p.frames.is_empty() && (!frames.exists() || entries(&frames, |name, _| !is_frame_name(name)).is_ok());
-    let capture = match format::peek(&bytes) {
-        Some(p) if p.mode == Mode::Import && !p.complete => false,
-        Some(p) if !p.complete && took_nothing(&p) => true,
+    let peek = format::peek(&bytes);
+    let capture = match &peek {
+        Some(p) if !p.complete && took_nothing(p) => p.mode != Mode::Import,
+        Some(p) if p.mode == Mode::Import && !p.complete && mode == Mode::Import => false,
+        Some(p) if p.mode == Mode::Import && !p.complete => return Err(SessionError::KeptImport { path: dir.to_owned(), frames: p.frames.len() }),
         Some(p) if !p.complete => return Err(SessionError::KeptCapture { path: dir.to_owned(), frames: p.frames.len() }),
         Some(_) => return Err(SessionError::Exists { path: dir.to_owned() }),
         None => return Err(SessionError::NotOurs { path: dir.to_owned(), example: INDEX.to_owned() }),
     };
     // Only its own names, checked before anything is removed; the index goes last, so a
-    // clear that is itself killed still leaves a folder recognisably ours.
-    let top = entries(dir, |name, is_dir| if is_dir { name == "frames" } else { super::check::DETAIL_NAMES.contains(&name) || name == INDEX || (capture && name == TOUCH_LOG) || fsio::is_temp_name(name.as_ref()) })?;
-    let inner = if frames.is_dir() { entries(&frames, |name, is_dir| !is_dir && (is_frame_name(name) || fsio::is_temp_name(name.as_ref())))? } else { Vec::new() };
+    // clear that is itself killed still leaves a folder recognisably ours. A name of the
+    // user's beside the session keeps it all (and the refusal says there is a session).
+    let beside = |e| match e {
+        SessionError::NotOurs { example, .. } => SessionError::Beside { path: dir.to_owned(), example },
+        e => e,
+    };
+    let top = entries(dir, |name, is_dir| if is_dir { name == "frames" } else { super::check::DETAIL_NAMES.contains(&name) || name == INDEX || (capture && name == TOUCH_LOG) || fsio::is_temp_name(name.as_ref()) }).map_err(beside)?;
+    let inner = if frames.is_dir() { entries(&frames, |name, is_dir| !is_dir && (is_frame_name(name) || fsio::is_temp_name(name.as_ref()))).map_err(beside)? } else { Vec::new() };
     remove_all(&frames, &inner)?;
     let (last, rest): (Vec<String>, Vec<String>) = top.into_iter().partition(|n| n == INDEX);
     remove_all(dir, &rest)?;

@@ -228,7 +228,7 @@ fn twenty_kills_at_random_moments_keep_every_finished_frame() {
             Ok(s) => s,
             Err(e) => {
                 // Killed between the index and the first frame: said as such.
-                assert!(e.to_string().contains("capture stopped before the first frame"), "trial {trial}: {e}");
+                assert!(e.to_string().contains("stopped before its first frame"), "trial {trial}: {e}");
                 before += 1;
                 continue;
             }
