@@ -44,8 +44,8 @@ pub enum Fault {
     /// A folder, a FIFO or a device where an image should be.
     #[error("is {0}, not an image file")]
     NotAFile(&'static str),
-    /// The path is not a plain relative one: absolute, or through `..`.
-    #[error("is not a plain path inside the session folder (absolute, or through ..)")]
+    /// The path is not a plain relative one: absolute, through `..`, or from `./`.
+    #[error("is not a plain path inside the session folder (absolute, through .., or from ./)")]
     Escapes,
     /// The file cannot be looked at (a folder on its path denies access).
     #[error("cannot be read: {0}")]

@@ -97,7 +97,7 @@ pub enum SessionError {
     },
     /// A path in the index is not a plain relative one (absolute, or with `..`): it may leave
     /// the session folder, so it is not followed.
-    #[error("{path}: {entry}: path {file:?} is not a plain path inside the session folder (absolute, or through ..)")]
+    #[error("{path}: {entry}: path {file:?} is not a plain path inside the session folder (absolute, through .., or from ./)")]
     PathEscapes {
         /// The index file.
         path: PathBuf,
@@ -105,6 +105,18 @@ pub enum SessionError {
         entry: String,
         /// The path as written.
         file: String,
+    },
+    /// The index lists a frame's file a second time: the frame would count twice.
+    #[error("{path}: {entry}: {file:?} is listed again (it is frame {first}): aperture check --repair lists it once")]
+    ListedAgain {
+        /// The index file.
+        path: PathBuf,
+        /// Which entry (`frame 3`).
+        entry: String,
+        /// The path as written.
+        file: String,
+        /// The frame (1-based) that lists it first.
+        first: usize,
     },
     /// A file the index names does not exist.
     #[error("{path}: {entry}: file {file:?} is missing")]
@@ -331,9 +343,14 @@ impl Session {
         let found = check.image("detail", &detail.file)?;
         check.size("detail", &detail.file, found, (detail.width, detail.height), "the size session.json gives")?;
         let mut frame_size = None;
+        // Each file once, however its path is written (`frames//0001.png` is `frames/0001.png`).
+        let mut listed: std::collections::HashMap<PathBuf, usize> = std::collections::HashMap::new();
         for (i, f) in meta.frames.iter().enumerate() {
             let entry = format!("frame {}", i + 1);
             let found = check.image(&entry, &f.file)?;
+            if let Some(first) = listed.insert(Path::new(&f.file).components().collect(), i + 1) {
+                return Err(SessionError::ListedAgain { path: index, entry, file: f.file.clone(), first });
+            }
             match frame_size {
                 None => frame_size = Some(found),
                 Some(want) => check.size(&entry, &f.file, found, want, "the size of frame 1")?,

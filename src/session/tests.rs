@@ -378,3 +378,22 @@ fn raw_sessions_load_and_compact_to_png() {
     // Compacting again changes nothing.
     assert_eq!(compact(&s).unwrap().meta(), s.meta());
 }
+
+#[test]
+fn a_frame_listed_twice_is_refused_however_its_path_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path());
+    let index = dir.path().join(INDEX);
+    for alias in ["frames/0001.png", "frames//0001.png", "frames/./0001.png"] {
+        let mut v: Value = serde_json::from_slice(&fs::read(&index).unwrap()).unwrap();
+        let mut again = v["frames"][0].clone();
+        again["file"] = alias.into();
+        v["frames"].as_array_mut().unwrap().push(again);
+        fs::write(&index, v.to_string()).unwrap();
+        let e = Session::load(dir.path()).unwrap_err();
+        assert!(matches!(e, SessionError::ListedAgain { first: 1, .. }) && e.to_string().contains("frame 4: \"") && e.to_string().contains("check --repair"), "{e}");
+        v["frames"].as_array_mut().unwrap().pop();
+        fs::write(&index, v.to_string()).unwrap();
+        assert_eq!(Session::load(dir.path()).unwrap().len(), 3);
+    }
+}
