@@ -169,6 +169,25 @@ fn check_output(u: &PathUse) -> Result<(), FsError> {
     Ok(())
 }
 
+/// A folder files are added to: it, or its nearest existing ancestor (where the missing ones
+/// are made), must be a folder this process can add to.
+fn check_fill(u: &PathUse) -> Result<(), FsError> {
+    let (role, path) = (&u.role, &u.path);
+    let mut base = path.as_path();
+    // Not there, or under a file (ENOTDIR): look further up.
+    let missing = |e: &io::Error| e.kind() == io::ErrorKind::NotFound || e.raw_os_error() == Some(libc::ENOTDIR);
+    loop {
+        match fs::metadata(base) {
+            Ok(m) if m.is_dir() => return writable(base).map_err(|source| FsError::NotWritable { role: role.clone(), path: path.clone(), folder: base.to_owned(), source }),
+            // A file, or a link to nothing, where a folder is to be made.
+            Ok(_) => return Err(FsError::NoFolder { role: role.clone(), path: path.clone(), folder: base.to_owned() }),
+            Err(e) if missing(&e) && fs::symlink_metadata(base).is_err() && parent_of(base) != base => base = parent_of(base),
+            Err(e) if missing(&e) => return Err(FsError::NoFolder { role: role.clone(), path: path.clone(), folder: base.to_owned() }),
+            Err(source) => return Err(FsError::Io { path: base.to_owned(), source }),
+        }
+    }
+}
+
 /// Checks a command's paths before any work: every output can be written where it is asked
 /// to go, no output is an input or another output, and no input lies inside an output
 /// folder. Inputs that do not exist are left to their loaders to report.
@@ -176,8 +195,10 @@ pub fn check_paths(uses: &[PathUse]) -> Result<(), FsError> {
     let output = |a: Access| matches!(a, Access::Write | Access::Folder | Access::Fill);
     let mut seen: Vec<(&PathUse, Option<Identity>)> = Vec::new();
     for u in uses {
-        if matches!(u.access, Access::Write | Access::Folder) {
-            check_output(u)?;
+        match u.access {
+            Access::Write | Access::Folder => check_output(u)?,
+            Access::Fill => check_fill(u)?,
+            Access::Read | Access::Reserved => {}
         }
         let resolved = if u.access == Access::Fill { identify_made(&u.path) } else { identify(&u.path) };
         let id = match (output(u.access), resolved) {
@@ -313,6 +334,22 @@ mod tests {
             fs::create_dir(&ro).unwrap();
             fs::set_permissions(&ro, std::os::unix::fs::PermissionsExt::from_mode(0o555)).unwrap();
             assert!(matches!(out(ro.join("r.json")).unwrap_err(), FsError::NotWritable { .. }));
+        }
+    }
+
+    #[test]
+    fn a_folder_to_fill_must_be_one_that_can_be_made_or_added_to() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        fs::write(d.join("file"), b"x").unwrap();
+        std::os::unix::fs::symlink(d.join("nowhere"), d.join("dangling")).unwrap();
+        let fill = |p: PathBuf| check_paths(&[PathUse::fill("--screen png:", p)]);
+        for ok in [d.to_owned(), d.join("new"), d.join("new/deeper")] {
+            fill(ok).unwrap();
+        }
+        for (bad, blocker) in [(d.join("file"), "file"), (d.join("file/sub"), "file"), (d.join("dangling/sub"), "dangling"), (d.join("dangling"), "dangling")] {
+            let e = fill(bad.clone()).unwrap_err();
+            assert!(matches!(e, FsError::NoFolder { .. }) && e.to_string().starts_with("--screen png: ") && e.to_string().contains(&format!("{} is not an existing folder", d.join(blocker).display())), "{bad:?}: {e}");
         }
     }
 }

@@ -299,14 +299,23 @@ fn a_touchscreen_that_disappears_stops_the_capture_and_keeps_the_frames() {
 }
 
 /// A small tmpfs mounted on a folder for the life of the value (root only: `None` elsewhere).
-struct Tmpfs(PathBuf);
+pub struct Tmpfs(PathBuf);
 
 impl Tmpfs {
-    fn mount(dir: &Path, bytes: usize) -> Option<Tmpfs> {
+    pub fn mount(dir: &Path, bytes: usize) -> Option<Tmpfs> {
+        Tmpfs::mount_with(dir, bytes, 0)
+    }
+
+    /// An empty tmpfs no file can be written to.
+    pub fn mount_read_only(dir: &Path) -> Option<Tmpfs> {
+        Tmpfs::mount_with(dir, 4096, libc::MS_RDONLY)
+    }
+
+    fn mount_with(dir: &Path, bytes: usize, flags: libc::c_ulong) -> Option<Tmpfs> {
         use std::ffi::CString;
         let (target, opts) = (CString::new(dir.to_str()?).ok()?, CString::new(format!("size={bytes}")).ok()?);
         // SAFETY: every pointer is a NUL-terminated string that outlives the call.
-        let rc = unsafe { libc::mount(c"tmpfs".as_ptr(), target.as_ptr(), c"tmpfs".as_ptr(), 0, opts.as_ptr().cast()) };
+        let rc = unsafe { libc::mount(c"tmpfs".as_ptr(), target.as_ptr(), c"tmpfs".as_ptr(), flags, opts.as_ptr().cast()) };
         (rc == 0).then(|| Tmpfs(dir.to_owned()))
     }
 }

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use painted_aperture::raster::io as rio;
 use painted_aperture::session::Session;
 
-use super::capture::{ring_recording, spots_fixture};
+use super::capture::{ring_recording, spots_fixture, Tmpfs};
 
 fn aperture(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_aperture")).args(args).output().expect("run aperture")
@@ -106,6 +106,29 @@ fn paths_in_device_options_may_be_any_bytes() {
     let o = Command::new(env!("CARGO_BIN_EXE_aperture")).arg("preview").arg(&out).args(["--focus", &focus, "--screen"]).arg(prefixed("png:", &shown, ":640,480")).output().unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--screen") && stderr(&o).contains("the size must be WxH"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_screen_folder_that_cannot_be_written_is_refused_before_the_take() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = tmp.path().join("rec");
+    ring_recording(&rec, 4);
+    let (ro, out) = (tmp.path().join("ro"), tmp.path().join("s"));
+    std::fs::create_dir(&ro).unwrap();
+    std::fs::write(tmp.path().join("file"), b"x").unwrap();
+    let _mounted = Tmpfs::mount_read_only(&ro);
+    let mut screens = vec![(tmp.path().join("file/shots"), "is not an existing folder")];
+    if _mounted.is_some() {
+        screens.push((ro.join("shots"), "Read-only file system"));
+    } else {
+        eprintln!("the read-only case skipped: mounting a tmpfs needs root");
+    }
+    for (screen, why) in screens {
+        let o = aperture(&["capture", "--camera", &format!("replay:{}", s(&rec)), "--pace", "fast", "--mode", "stream", "--touch", "none", "--screen", &format!("png:{}", s(&screen)), "--out", s(&out)]);
+        assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+        assert!(stderr(&o).starts_with("error: --screen png: ") && stderr(&o).contains(why), "{}", stderr(&o));
+        assert!(!out.exists(), "no take begun, so none to block the retry");
+    }
 }
 
 #[test]

@@ -253,7 +253,7 @@ pub enum ScreenError {
         source: std::io::Error,
     },
     /// The folder of a PNG screen could not be created or read.
-    #[error("{}: {source}", path.display())]
+    #[error("--screen png:{}: {}", path.display(), crate::fsio::said(source))]
     PngDir {
         /// The folder.
         path: PathBuf,
