@@ -277,6 +277,9 @@ pub fn format_of(path: &Path) -> Result<ImageFormat, RasterError> {
     }
 }
 
+/// The largest side a JPEG can have (its header's 16-bit sizes).
+pub const JPEG_MAX_SIDE: usize = 65535;
+
 /// Encodes to PNG or JPEG bytes; `path` only names the image in errors.
 pub fn encode<const C: usize>(img: &Raster<C>, format: ImageFormat, path: &Path) -> Result<Vec<u8>, RasterError> {
     let err = |source| RasterError::Encode { path: path.to_owned(), source };

@@ -39,6 +39,20 @@ impl Outputs {
         (0..n).map(|k| self.image.with_file_name(format!("{stem}-{:0digits$}.{ext}", k + 1))).collect()
     }
 
+    /// The image outputs' names say a type a render writes, at a render of `(w, h)`.
+    fn types(&self, (w, h): (usize, usize)) -> Result<(), RenderError> {
+        // The names as given: a focus stack's are made from --out's.
+        let given = [("--out", Some(&self.image)), ("--blend-out", self.blend.as_ref()), ("--matte-out", self.matte.as_ref())];
+        for (role, p) in given.into_iter().filter_map(|(role, p)| Some((role, p?))) {
+            match rio::format_of(p) {
+                Err(_) => return Err(RenderError::OutputType { role, path: p.clone() }),
+                Ok(image::ImageFormat::Jpeg) if w.max(h) > rio::JPEG_MAX_SIDE => return Err(RenderError::JpegTooLarge { role, path: p.clone(), w, h }),
+                Ok(_) => {}
+            }
+        }
+        Ok(())
+    }
+
     /// Every output, for [`fsio::check_paths`].
     fn uses(&self, focus_stack: Option<usize>) -> Vec<PathUse> {
         let mut v: Vec<PathUse> = self.images(focus_stack).into_iter().map(|p| PathUse::write("--out", p)).collect();
@@ -56,12 +70,9 @@ pub fn render_to_files(session: &Session, settings: &RenderSettings, inputs: &[P
     if let Err(e) = settings.check(session.detail_size(), session.frame_size()) {
         return Err(refuse(session, settings, inputs, outputs, e));
     }
-    // The names as given: a focus stack's are made from --out's.
-    let given = [("--out", Some(&outputs.image)), ("--blend-out", outputs.blend.as_ref()), ("--matte-out", outputs.matte.as_ref())];
-    for (role, p) in given.into_iter().filter_map(|(role, p)| Some((role, p?))) {
-        if rio::format_of(p).is_err() {
-            return Err(RenderError::OutputType { role, path: p.clone() });
-        }
+    match outputs.types(session.detail_size()) {
+        Err(e @ RenderError::JpegTooLarge { .. }) => return Err(refuse(session, settings, inputs, outputs, e)),
+        r => r?,
     }
     let images = outputs.images(settings.focus_stack);
     let mut uses = session.paths();
@@ -82,23 +93,27 @@ pub fn render_to_files(session: &Session, settings: &RenderSettings, inputs: &[P
         fail(e, report)
     })?;
     let reports = registered.reports.clone();
+    let failed = |e: RenderError| {
+        let report = FailedReport::new(&e, session, &settings.regions(), reports.clone());
+        fail(e, report)
+    };
     // Every output waits in its temporary file until all are made, then all appear at once.
     let mut set = fsio::OutputSet::default();
     let mut save = |k: usize, img: Rgb| stage(&mut set, &img, &images[k]);
-    let (blend, matte, report) = registered.finish(progress, &mut save).map_err(|e| {
-        let report = FailedReport::new(&e, session, &settings.regions(), reports);
-        fail(e, report)
-    })?;
-    if let Some(p) = &outputs.blend {
-        stage(&mut set, &compose::enlarge(&blend, matte.width(), matte.height()), p)?;
-    }
-    if let Some(p) = &outputs.matte {
-        stage(&mut set, &matte, p)?;
-    }
-    if let Some(p) = &outputs.report {
-        set.add(p, &fsio::json_bytes(&report)).map_err(|source| FsError::Io { path: p.clone(), source })?;
-    }
-    set.commit().map_err(|(path, source)| FsError::Io { path, source })?;
+    let (blend, matte, report) = registered.finish(progress, &mut save).map_err(failed)?;
+    let rest = || -> Result<(), RenderError> {
+        if let Some(p) = &outputs.blend {
+            stage(&mut set, &compose::enlarge(&blend, matte.width(), matte.height()), p)?;
+        }
+        if let Some(p) = &outputs.matte {
+            stage(&mut set, &matte, p)?;
+        }
+        if let Some(p) = &outputs.report {
+            set.add(p, &fsio::json_bytes(&report)).map_err(|source| FsError::Io { path: p.clone(), source })?;
+        }
+        Ok(set.commit().map_err(|(path, source)| FsError::Io { path, source })?)
+    };
+    rest().map_err(failed)?;
     images.iter().for_each(|p| written(p));
     Ok(report)
 }
@@ -123,4 +138,19 @@ fn stage<const C: usize>(set: &mut fsio::OutputSet, img: &Raster<C>, path: &Path
     let bytes = rio::encode(img, rio::format_of(path)?, path)?;
     set.add(path, &bytes).map_err(|source| RasterError::Io { path: path.to_owned(), source })?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_jpeg_too_large_is_refused_by_its_option() {
+        let o = Outputs { image: "o.png".into(), blend: Some("b.jpg".into()), ..Outputs::default() };
+        o.types((65535, 400)).unwrap();
+        let e = o.types((65536, 400)).unwrap_err();
+        assert!(matches!(e, RenderError::JpegTooLarge { role: "--blend-out", .. }), "{e}");
+        assert_eq!(e.to_string(), "--blend-out b.jpg: a JPEG is at most 65535 pixels a side, and the render is 65536x400: write a .png");
+        assert!(matches!(Outputs { image: "o.gif".into(), ..o }.types((10, 10)), Err(RenderError::OutputType { role: "--out", .. })));
+    }
 }

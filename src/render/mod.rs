@@ -124,6 +124,18 @@ pub enum RenderError {
         /// The path given.
         path: std::path::PathBuf,
     },
+    /// A JPEG output of a detail larger than a JPEG can be (found before the work, not after).
+    #[error("{role} {}: a JPEG is at most {max} pixels a side, and the render is {w}x{h}: write a .png", .path.display(), max = crate::raster::io::JPEG_MAX_SIDE)]
+    JpegTooLarge {
+        /// The option (`--out`, `--blend-out`, `--matte-out`).
+        role: &'static str,
+        /// The path given.
+        path: std::path::PathBuf,
+        /// The render's width.
+        w: usize,
+        /// Its height.
+        h: usize,
+    },
     /// An output path is unusable or collides with an input ([`crate::fsio::check_paths`]),
     /// or the report could not be written.
     #[error(transparent)]

@@ -167,6 +167,39 @@ fn failed_render(s: &Session, focus: Region) -> (RenderError, serde_json::Value)
 }
 
 #[test]
+fn a_report_is_written_whichever_output_fails() {
+    // The blend and matte are written after the image: a full disk there failed the render
+    // with no report, though --report promises one whenever the render fails.
+    let (s, _dir) = textured();
+    let out = tempfile::tempdir().unwrap();
+    let full = out.path().join("full");
+    fs::create_dir(&full).unwrap();
+    let Some(_mounted) = super::capture::Tmpfs::mount(&full, 16 << 10) else {
+        eprintln!("skipped: mounting a small tmpfs needs root");
+        return;
+    };
+    // Filled to the last byte (writes of a page, then of a byte, until refused).
+    {
+        use std::io::Write;
+        let mut filler = fs::File::create(full.join(".filler")).unwrap();
+        for chunk in [4096, 1] {
+            while filler.write_all(&vec![0; chunk]).is_ok() {}
+        }
+    }
+    let report = out.path().join("r.json");
+    for (blend, matte) in [(Some(full.join("b.png")), None), (None, Some(full.join("m.png")))] {
+        let _ = fs::remove_file(&report);
+        let outputs = Outputs { image: out.path().join("o.png"), blend, matte, report: Some(report.clone()) };
+        let e = run(&s, &settings(focus()), &[], &outputs).0.unwrap_err().to_string();
+        assert!(e.contains("full/") && e.contains("the disk is full"), "{e}");
+        let v: serde_json::Value = serde_json::from_slice(&fs::read(&report).expect("the report is written")).unwrap();
+        assert!(v["status"] == "failed" && v["error"].as_str().unwrap().contains("the disk is full"), "{v}");
+        assert!(v["frames"].as_array().is_some_and(|f| !f.is_empty()), "the frames' registration is in it: {v}");
+        assert!(!out.path().join("o.png").exists() && names(&full) == [".filler"], "no output appears alone");
+    }
+}
+
+#[test]
 fn registration_failures_say_why_and_what_to_do() {
     // A plain wall: nothing to register on.
     let (flat, _d) = session_of(&Rgb::from_fn(200, 100, |_, _| [90; 3]), &vec![Rgb::from_fn(100, 50, |_, _| [90; 3]); 3]);
