@@ -220,7 +220,8 @@ struct RenderArgs {
     /// smaller is less blur.
     #[arg(long)]
     aperture: Option<f64>,
-    /// Aperture shape: disc, hexagon, star, or a mask image (.png/.jpg, white is open).
+    /// Aperture shape: disc, hexagon, star, or a mask image (.png/.jpg, white is open,
+    /// black or transparent closed; its longer side spans the aperture, the shape as drawn).
     #[arg(long, default_value = "disc")]
     bokeh: String,
     /// Another region to keep in focus at the same time (repeatable).

@@ -28,7 +28,8 @@ pub enum Shape {
     Hexagon,
     /// A five-pointed star, one point up, inner radius 0.4 of the outer.
     Star,
-    /// A mask drawn by the user: grey 0 (closed) to 255 (open), stretched over the square.
+    /// A mask drawn by the user: grey 0 (closed) to 255 (open), a transparent pixel closed;
+    /// its longer side spans the square, centred (a shape keeps its proportions).
     Mask(Gray),
 }
 
@@ -94,7 +95,7 @@ impl Shape {
             "star" => Ok(Shape::Star),
             _ if rio::readable(Path::new(name)) => {
                 let path = Path::new(name);
-                let mask = rio::load_gray(path).map_err(ApertureError::Mask)?;
+                let mask = rio::load_coverage(path).map_err(ApertureError::Mask)?;
                 if mask.as_slice().iter().all(|&v| v == 0) {
                     return Err(ApertureError::ClosedMask { path: path.to_owned() });
                 }
@@ -127,9 +128,17 @@ impl Shape {
             }
             Shape::Star => open(in_star(u, v)),
             Shape::Mask(m) => {
-                let px = ((u + 1.0) / 2.0 * m.width() as f64).floor().clamp(0.0, m.width() as f64 - 1.0) as usize;
-                let py = ((v + 1.0) / 2.0 * m.height() as f64).floor().clamp(0.0, m.height() as f64 - 1.0) as usize;
-                m.pixel(px, py)[0] as f64 / 255.0
+                // The square is the longer side's; the shorter is centred in it, closed
+                // beyond.
+                let side = m.width().max(m.height()) as f64;
+                let at = |c: f64, n: usize| {
+                    let p = ((c + 1.0) / 2.0 * side - (side - n as f64) / 2.0).floor();
+                    (0.0..n as f64).contains(&p).then_some(p as usize)
+                };
+                match (at(u, m.width()), at(v, m.height())) {
+                    (Some(px), Some(py)) => m.pixel(px, py)[0] as f64 / 255.0,
+                    _ => 0.0,
+                }
             }
         }
     }
@@ -385,5 +394,14 @@ mod tests {
         let mask = Gray::from_fn(4, 4, |x, _| [if x < 2 { 0 } else { 255 }]);
         assert_eq!(Shape::Mask(mask.clone()).openness(-0.5, 0.0), 0.0);
         assert_eq!(Shape::Mask(mask).openness(0.5, 0.0), 1.0);
+        // A wide canvas, all open: the band across the middle, as drawn, not the whole square.
+        let wide = Shape::Mask(Gray::from_fn(400, 100, |_, _| [255]));
+        assert_eq!((wide.openness(-0.99, 0.0), wide.openness(0.99, 0.2), wide.openness(0.0, 0.3), wide.openness(0.0, -0.3)), (1.0, 1.0, 0.0, 0.0));
+        // A circle drawn on it keeps its proportions: open at its edge across and down alike.
+        let circle = Shape::Mask(Gray::from_fn(400, 100, |x, y| [if (x as f64 - 199.5).hypot(y as f64 - 49.5) <= 50.0 { 255 } else { 0 }]));
+        for (u, v) in [(0.24, 0.0), (0.0, 0.24), (-0.24, 0.0), (0.0, -0.24)] {
+            assert_eq!(circle.openness(u, v), 1.0, "({u}, {v})");
+        }
+        assert_eq!((circle.openness(0.27, 0.0), circle.openness(0.0, 0.27)), (0.0, 0.0));
     }
 }

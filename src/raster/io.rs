@@ -111,11 +111,30 @@ fn rgb(img: DynamicImage) -> Result<Rgb, RasterError> {
     Raster::from_vec(w as usize, h as usize, img.into_raw())
 }
 
-/// Reads an image file as grey (colour by the `image` crate's Rec. 709 luma).
-pub fn load_gray(path: &Path) -> Result<Gray, RasterError> {
-    let img = decode(path)?.into_luma8();
+/// Reads an image file as grey times its alpha, where it has one: how much of each pixel
+/// is drawn white (a transparent pixel is black whatever colour is stored under it), as a
+/// mask drawn on a transparent canvas means.
+pub fn load_coverage(path: &Path) -> Result<Gray, RasterError> {
+    let img = decode(path)?;
+    if !img.color().has_alpha() {
+        return load_gray_of(img);
+    }
+    let img = img.into_luma_alpha8();
+    let (w, h) = img.dimensions();
+    // Rounded to nearest: 255 * 255 stays 255, any alpha 0 gives 0.
+    let v = img.pixels().map(|p| ((p[0] as u32 * p[1] as u32 + 127) / 255) as u8).collect();
+    Raster::from_vec(w as usize, h as usize, v)
+}
+
+fn load_gray_of(img: DynamicImage) -> Result<Gray, RasterError> {
+    let img = img.into_luma8();
     let (w, h) = img.dimensions();
     Raster::from_vec(w as usize, h as usize, img.into_raw())
+}
+
+/// Reads an image file as grey (colour by the `image` crate's Rec. 709 luma).
+pub fn load_gray(path: &Path) -> Result<Gray, RasterError> {
+    load_gray_of(decode(path)?)
 }
 
 /// The chunk every PNG ends with: length 0, `IEND`, its CRC.
@@ -335,6 +354,18 @@ mod tests {
         let gray = img.to_gray();
         save(&gray, &png).unwrap();
         assert_eq!(load_gray(&png).unwrap(), gray);
+        assert_eq!(load_coverage(&png).unwrap(), gray, "no alpha: the grey");
+    }
+
+    #[test]
+    fn coverage_is_grey_times_alpha() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("m.png");
+        // White everywhere, opaque only in the left half, half-transparent at one pixel.
+        let rgba = image::RgbaImage::from_fn(4, 2, |x, y| image::Rgba([255, 255, 255, if (x, y) == (1, 1) { 128 } else if x < 2 { 255 } else { 0 }]));
+        rgba.save(&p).unwrap();
+        assert_eq!(load_coverage(&p).unwrap().as_slice(), [255, 255, 0, 0, 255, 128, 0, 0]);
+        assert!(load_gray(&p).unwrap().as_slice().iter().all(|&v| v == 255), "grey alone ignores alpha");
     }
 
     #[test]
