@@ -595,7 +595,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             let s = open_session(&session, true)?;
             focus.check("focus region", s.detail_size(), s.frame_size())?;
             let mut uses = s.paths();
-            uses.push(PathUse::write("--json", &json));
+            uses.push(PathUse::report("--json", &json));
             fsio::check_paths(&uses)?;
             let report = register::register(&s, focus, &fit.settings(), |_, _| {})?;
             write_json(&json, &report)?;
@@ -631,7 +631,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             let s = open_session(&target, true)?;
             focus.check("focus region", s.detail_size(), s.frame_size())?;
             let mut uses = s.paths();
-            uses.extend(json.iter().map(|j| PathUse::write("--json", j)));
+            uses.extend(json.iter().map(|j| PathUse::report("--json", j)));
             fsio::check_paths(&uses)?;
             let counter = bench::insns::Counter::from_env()?;
             let results = bench::run_session(&s, focus, &presets, repeat.unwrap_or(if quick { 3 } else { 5 }), counter.as_ref())?;
@@ -655,7 +655,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 shared: shared.unwrap_or_else(|| "../shared/data".into()),
                 cache: bench::default_cache(""),
             };
-            let uses: Vec<PathUse> = json.iter().map(|j| PathUse::write("--json", j)).chain(plot.iter().map(|p| PathUse::write("--plot", p))).collect();
+            let uses: Vec<PathUse> = json.iter().map(|j| PathUse::report("--json", j)).chain(plot.iter().map(|p| PathUse::write("--plot", p))).collect();
             fsio::check_paths(&uses)?;
             let counter = bench::insns::Counter::from_env()?;
             let counted = insns.map(|path| read_json(&path, "--insns").map(|v| (path, v))).transpose()?;

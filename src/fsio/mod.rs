@@ -154,6 +154,16 @@ pub enum FsError {
         /// The file system's limit.
         max: usize,
     },
+    /// A report's path holds a file that is not a JSON document: a report never replaces it.
+    #[error("{role} {path}: holds something other than a JSON report (it starts \"{start}\"), which a report would replace: choose another name")]
+    NotJson {
+        /// The option.
+        role: String,
+        /// The path.
+        path: PathBuf,
+        /// Its first bytes, printable.
+        start: String,
+    },
     /// An output file is an existing folder, or has no file name (`..`).
     #[error("{role} {path}: is a folder, not a file name")]
     IsAFolder {

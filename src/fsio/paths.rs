@@ -51,32 +51,40 @@ pub struct PathUse {
     pub path: PathBuf,
     /// Read, write or fill.
     pub access: Access,
+    /// An output that replaces only a JSON document (a report: an earlier one), never a
+    /// file of other content, such as a photo named by mistake.
+    pub json: bool,
 }
 
 impl PathUse {
     /// An input file.
     pub fn read(role: impl Into<String>, path: impl Into<PathBuf>) -> Self {
-        PathUse { role: role.into(), path: path.into(), access: Access::Read }
+        PathUse { role: role.into(), path: path.into(), access: Access::Read, json: false }
     }
 
     /// An output file.
     pub fn write(role: impl Into<String>, path: impl Into<PathBuf>) -> Self {
-        PathUse { role: role.into(), path: path.into(), access: Access::Write }
+        PathUse { role: role.into(), path: path.into(), access: Access::Write, json: false }
+    }
+
+    /// A JSON report: an output file that replaces only a JSON document.
+    pub fn report(role: impl Into<String>, path: impl Into<PathBuf>) -> Self {
+        PathUse { json: true, ..PathUse::write(role, path) }
     }
 
     /// A reserved name or folder.
     pub fn reserved(role: impl Into<String>, path: impl Into<PathBuf>) -> Self {
-        PathUse { role: role.into(), path: path.into(), access: Access::Reserved }
+        PathUse { role: role.into(), path: path.into(), access: Access::Reserved, json: false }
     }
 
     /// A folder that new files are added to.
     pub fn fill(role: impl Into<String>, path: impl Into<PathBuf>) -> Self {
-        PathUse { role: role.into(), path: path.into(), access: Access::Fill }
+        PathUse { role: role.into(), path: path.into(), access: Access::Fill, json: false }
     }
 
     /// An output folder.
     pub fn folder(role: impl Into<String>, path: impl Into<PathBuf>) -> Self {
-        PathUse { role: role.into(), path: path.into(), access: Access::Folder }
+        PathUse { role: role.into(), path: path.into(), access: Access::Folder, json: false }
     }
 }
 
@@ -141,6 +149,19 @@ fn writable(dir: &Path) -> io::Result<()> {
     if unsafe { libc::access(c.as_ptr(), libc::W_OK | libc::X_OK) } == 0 { Ok(()) } else { Err(io::Error::last_os_error()) }
 }
 
+/// How the existing file at `path` starts, when that is not as a JSON document does (`{`
+/// or `[` after any white space; an empty file may become one): `None` when it may be one.
+fn not_json(path: &Path) -> Option<String> {
+    use std::io::Read;
+    let mut head = [0u8; 64];
+    let n = fs::File::open(path).and_then(|mut f| f.read(&mut head)).ok()?;
+    let start = head[..n].iter().position(|b| !b.is_ascii_whitespace())?;
+    if matches!(head[start], b'{' | b'[') {
+        return None;
+    }
+    Some(head[start..n].iter().take(8).map(|&b| if b.is_ascii_graphic() || b == b' ' { b as char } else { '.' }).collect())
+}
+
 /// An output file or folder's own checks: its folder, its name, what is there now.
 fn check_output(u: &PathUse) -> Result<(), FsError> {
     let (role, path) = (&u.role, &u.path);
@@ -154,6 +175,11 @@ fn check_output(u: &PathUse) -> Result<(), FsError> {
         // As `rm` asks before removing one, even for root: the user's own protection.
         Ok(m) if m.permissions().readonly() && u.access == Access::Write => return Err(FsError::WriteProtected { role: role.clone(), path: path.clone(), mode: m.mode() & 0o7777 }),
         Ok(_) if u.access == Access::Folder => return Err(FsError::NoFolder { role: role.clone(), path: path.clone(), folder: path.clone() }),
+        Ok(_) if u.json => {
+            if let Some(start) = not_json(path) {
+                return Err(FsError::NotJson { role: role.clone(), path: path.clone(), start });
+            }
+        }
         _ => {}
     }
     let Some(name) = path.file_name() else { return Err(FsError::IsAFolder { role: role.clone(), path: path.clone() }) };
@@ -351,5 +377,25 @@ mod tests {
             let e = fill(bad.clone()).unwrap_err();
             assert!(matches!(e, FsError::NoFolder { .. }) && e.to_string().starts_with("--screen png: ") && e.to_string().contains(&format!("{} is not an existing folder", d.join(blocker).display())), "{bad:?}: {e}");
         }
+    }
+
+    #[test]
+    fn a_report_replaces_only_a_json_document() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let report = |name: &str, bytes: &[u8]| {
+            fs::write(d.join(name), bytes).unwrap();
+            check_paths(&[PathUse::report("--json", d.join(name))])
+        };
+        for (name, bytes) in [("old.json", &b"{\"version\": 1}"[..]), ("list.json", b"\n [1]"), ("empty.json", b"")] {
+            report(name, bytes).unwrap();
+        }
+        check_paths(&[PathUse::report("--json", d.join("new.json"))]).unwrap();
+        let e = report("photo.png", b"\x89PNG\r\n\x1a\n....").unwrap_err();
+        assert!(matches!(e, FsError::NotJson { .. }), "{e}");
+        assert!(e.to_string().ends_with("photo.png: holds something other than a JSON report (it starts \".PNG....\"), which a report would replace: choose another name"), "{e}");
+        assert!(report("notes.txt", b"my notes").unwrap_err().to_string().contains("\"my notes\""));
+        // Other outputs are not read.
+        check_paths(&[PathUse::write("--out", d.join("photo.png"))]).unwrap();
     }
 }

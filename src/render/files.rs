@@ -58,7 +58,7 @@ impl Outputs {
         let mut v: Vec<PathUse> = self.images(focus_stack).into_iter().map(|p| PathUse::write("--out", p)).collect();
         v.extend(self.blend.iter().map(|p| PathUse::write("--blend-out", p)));
         v.extend(self.matte.iter().map(|p| PathUse::write("--matte-out", p)));
-        v.extend(self.report.iter().map(|p| PathUse::write("--report", p)));
+        v.extend(self.report.iter().map(|p| PathUse::report("--report", p)));
         v
     }
 }
