@@ -175,11 +175,6 @@ fn check_output(u: &PathUse) -> Result<(), FsError> {
         // As `rm` asks before removing one, even for root: the user's own protection.
         Ok(m) if m.permissions().readonly() && u.access == Access::Write => return Err(FsError::WriteProtected { role: role.clone(), path: path.clone(), mode: m.mode() & 0o7777 }),
         Ok(_) if u.access == Access::Folder => return Err(FsError::NoFolder { role: role.clone(), path: path.clone(), folder: path.clone() }),
-        Ok(_) if u.json => {
-            if let Some(start) = not_json(path) {
-                return Err(FsError::NotJson { role: role.clone(), path: path.clone(), start });
-            }
-        }
         _ => {}
     }
     let Some(name) = path.file_name() else { return Err(FsError::IsAFolder { role: role.clone(), path: path.clone() }) };
@@ -240,6 +235,12 @@ pub fn check_paths(uses: &[PathUse]) -> Result<(), FsError> {
             }
         }
         seen.push((u, id));
+    }
+    // Last, so that a report on an input or another output is said to be that.
+    for u in uses.iter().filter(|u| u.json && fs::metadata(&u.path).is_ok_and(|m| m.is_file())) {
+        if let Some(start) = not_json(&u.path) {
+            return Err(FsError::NotJson { role: u.role.clone(), path: u.path.clone(), start });
+        }
     }
     Ok(())
 }

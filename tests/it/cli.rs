@@ -245,7 +245,9 @@ fn twenty_interrupts_at_random_moments_leave_no_debris_and_no_torn_output() {
         // Render, over an earlier render's outputs.
         let out = tempfile::tempdir().unwrap();
         for (name, _) in &want {
-            fs::write(out.path().join(name), format!("earlier {name}")).unwrap();
+            // An earlier report is a JSON document (a report replaces no other file).
+            let earlier = if name.ends_with(".json") { format!("{{\"earlier\": \"{name}\"}}") } else { format!("earlier {name}") };
+            fs::write(out.path().join(name), earlier).unwrap();
         }
         let earlier = files(out.path());
         let mut child = run_render(out.path());
