@@ -185,7 +185,7 @@ pub enum PreviewError {
     /// No frame registered on the region at the preview's size (its frames are the
     /// screen's, smaller than a render's): said in the user's own region, with what the
     /// preview can change.
-    #[error("preview: no frame registered on the focus region {focus} at the preview's size (frames of {}x{} for the {}x{} screen): {}: choose another area or a larger screen (`aperture render` registers the full frames)", .frames.0, .frames.1, .screen.0, .screen.1, .kind.what())]
+    #[error("preview: no frame registered on the focus region {focus}{}: {}: {}", if *.reduced { format!(" at the preview's size (frames of {}x{} for the {}x{} screen)", .frames.0, .frames.1, .screen.0, .screen.1) } else { String::new() }, .kind.what(), advice(*.reduced, *.screen_helps))]
     NoneRegistered {
         /// The focus region, detail pixels.
         focus: Region,
@@ -195,6 +195,21 @@ pub enum PreviewError {
         screen: (usize, usize),
         /// The most common reason.
         kind: FailureKind,
+        /// Whether the preview's frames are smaller than the capture's.
+        reduced: bool,
+        /// Whether a larger screen would keep them larger.
+        screen_helps: bool,
+    },
+    /// The preview's frames are too small for the region to register, and no screen makes
+    /// them larger (the detail is shown whole).
+    #[error("preview: the focus region {focus} cannot register at the preview's size (frames of {}x{}): {}", .frames.0, .frames.1, if *.reduced { "`aperture render` registers the full frames" } else { "the frames are too small for any region to register" })]
+    FramesTooSmall {
+        /// The focus region, detail pixels.
+        focus: Region,
+        /// The preview's frame size.
+        frames: (usize, usize),
+        /// Whether they are smaller than the capture's.
+        reduced: bool,
     },
     /// The screen is too small to hold the region at the least size that registers.
     #[error("preview: the {}x{} screen is too small to preview the focus region {focus}: use a larger screen", .screen.0, .screen.1)]
@@ -209,12 +224,24 @@ pub enum PreviewError {
     Screen(String),
 }
 
+/// What a user can do about a region the preview does not register on.
+fn advice(reduced: bool, screen_helps: bool) -> &'static str {
+    match (screen_helps, reduced) {
+        (true, _) => "choose another area or a larger screen (`aperture render` registers the full frames)",
+        (false, true) => "choose another area (`aperture render` registers the full frames)",
+        (false, false) => "choose another area",
+    }
+}
+
 /// Renders the preview focused on `focus` (detail pixels) and shows it.
 pub fn show_preview(screen: &mut dyn Screen, preview: &PreviewSet, focus: Region) -> Result<(), PreviewError> {
     let (sw, sh) = screen.size();
+    // A larger screen keeps larger frames only where the screen is what made them smaller.
+    let (reduced, screen_helps) = (preview.reduces_frames(), preview.reduces_frames() && preview.screen_limits());
     let rendered = preview.render(focus).map_err(|e| match e {
-        RenderError::Register(RegisterError::NoneRegistered { kind, .. }) => PreviewError::NoneRegistered { focus, frames: preview.frame_size(), screen: (sw, sh), kind },
-        RenderError::Register(RegisterError::TooSmall { .. }) => PreviewError::ScreenTooSmall { focus, screen: (sw, sh) },
+        RenderError::Register(RegisterError::NoneRegistered { kind, .. }) => PreviewError::NoneRegistered { focus, frames: preview.frame_size(), screen: (sw, sh), kind, reduced, screen_helps },
+        RenderError::Register(RegisterError::TooSmall { .. }) if screen_helps => PreviewError::ScreenTooSmall { focus, screen: (sw, sh) },
+        RenderError::Register(RegisterError::TooSmall { .. }) => PreviewError::FramesTooSmall { focus, frames: preview.frame_size(), reduced },
         e => PreviewError::Render(e),
     })?;
     let image = &rendered.images[0];

@@ -18,6 +18,7 @@ pub struct PreviewSet {
     /// The detail at preview size and the frames kept.
     set: InMemory,
     full_detail: (usize, usize),
+    full_frames: (usize, usize),
     frame_size: (usize, usize),
     reconstruct: Reconstruct,
 }
@@ -37,12 +38,23 @@ impl PreviewSet {
         let shown = scaled(full, fit);
         let small = if shown == full { detail.clone() } else { resize(detail, shown.0, shown.1, Filter::Area) };
         let half = (shown.0 as f64 / 2.0 / frame_size.0 as f64).min(shown.1 as f64 / 2.0 / frame_size.1 as f64);
-        PreviewSet { set: InMemory::new(small, Vec::new(), Vec::new()), full_detail: full, frame_size: scaled(frame_size, half), reconstruct }
+        PreviewSet { set: InMemory::new(small, Vec::new(), Vec::new()), full_detail: full, full_frames: frame_size, frame_size: scaled(frame_size, half), reconstruct }
     }
 
     /// The size frames are kept at.
     pub fn frame_size(&self) -> (usize, usize) {
         self.frame_size
+    }
+
+    /// Whether frames are kept smaller than they are.
+    pub fn reduces_frames(&self) -> bool {
+        self.frame_size != self.full_frames
+    }
+
+    /// Whether the screen makes the preview smaller: the detail is shown reduced to fit it,
+    /// and frames are kept at most half the size shown (a larger screen keeps both larger).
+    pub fn screen_limits(&self) -> bool {
+        (self.detail().width(), self.detail().height()) != self.full_detail
     }
 
     /// The detail at preview size.

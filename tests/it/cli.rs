@@ -661,6 +661,22 @@ fn a_preview_too_small_to_register_says_so_in_the_users_region() {
     assert!(!stderr(&o).contains("--preset"), "preview has no --preset");
     let o = aperture(&["preview", chess.to_str().unwrap(), "--focus", "970,440,90,160", "--screen", &screen("1x8192")]);
     assert_error(&o, &["preview: the 1x8192 screen is too small to preview the focus region 970,440,90,160"]);
+    // Where the preview keeps the frames whole, neither a larger screen nor a render helps:
+    // only another area is advised.
+    let o = aperture(&["preview", chess.to_str().unwrap(), "--focus", "1300,0,100,100", "--screen", &screen("800x480")]);
+    assert_error(&o, &["preview: no frame registered on the focus region 1300,0,100,100: the region has too little texture: choose another area"]);
+    assert!(!stderr(&o).contains("screen") && !stderr(&o).contains("aperture render"), "{}", stderr(&o));
+    // A picture shown whole keeps its frames at half its size on any screen: the render is
+    // the way, not the largest screen there is.
+    let tiny = tmp.path().join("tiny");
+    let noise = |k: usize| Rgb::from_fn(8, 8, |x, y| [((x * 37 + y * 91 + k * 13) % 251) as u8; 3]);
+    let mut w = painted_aperture::session::SessionWriter::create(&tiny, painted_aperture::session::Mode::Import, Default::default(), &noise(0), None).unwrap();
+    for k in 1..4 {
+        w.add_frame(&noise(k), Default::default()).unwrap();
+    }
+    w.finish().unwrap();
+    let o = aperture(&["preview", tiny.to_str().unwrap(), "--focus", "0,0,8,8", "--screen", &screen("8192x8192")]);
+    assert_error(&o, &["preview: the focus region 0,0,8,8 cannot register at the preview's size (frames of 4x4): `aperture render` registers the full frames"]);
 }
 
 #[test]
