@@ -90,10 +90,10 @@ impl Region {
     pub fn check(&self, role: &'static str, detail: (usize, usize), frame: (usize, usize)) -> Result<(), RegisterError> {
         let (width, height) = detail;
         let inside = self.x as u64 + self.w as u64 <= width as u64 && self.y as u64 + self.h as u64 <= height as u64;
-        if !inside {
-            return Err(RegisterError::Region { role, region: *self, width, height });
-        }
         let (min_w, min_h) = Region::min_size(detail, frame);
+        if !inside {
+            return Err(RegisterError::Region { role, region: *self, width, height, least: (min_w, min_h) });
+        }
         if (self.w as usize) < min_w || (self.h as usize) < min_h {
             return Err(RegisterError::TooSmall { role, region: *self, min_w, min_h });
         }
@@ -107,10 +107,12 @@ impl Region {
         (min(detail.0, frame.0), min(detail.1, frame.1))
     }
 
-    /// Where the region leaves a `width x height` image, and the largest region that fits.
-    fn outside(&self, width: usize, height: usize) -> String {
+    /// Where the region leaves a `width x height` image, and the largest region that fits
+    /// there, or the nearest that fits: either at least `least` (what registers).
+    fn outside(&self, width: usize, height: usize, least: (usize, usize)) -> String {
         let (w, h) = (width as u64, height as u64);
         let (x, y, rw, rh) = (self.x as u64, self.y as u64, self.w as u64, self.h as u64);
+        let (lw, lh) = (least.0 as u64, least.1 as u64);
         let mut edges = Vec::new();
         if x + rw > w {
             edges.push(format!("right edge (x + w = {} > {width})", x + rw));
@@ -119,11 +121,12 @@ impl Region {
             edges.push(format!("bottom edge (y + h = {} > {height})", y + rh));
         }
         let region = |x: u64, y: u64, w: u64, h: u64| Region { x: x as u32, y: y as u32, w: w as u32, h: h as u32 };
-        let fit = if x < w && y < h {
+        let fit = if x < w && y < h && rw.min(w - x) >= lw && rh.min(h - y) >= lh {
             format!("the largest region there that fits is {}", region(x, y, rw.min(w - x), rh.min(h - y)))
         } else {
-            let (fw, fh) = (rw.min(w), rh.min(h));
-            format!("the nearest region of that size that fits is {}", region(x.min(w - fw), y.min(h - fh), fw, fh))
+            let (fw, fh) = (rw.max(lw).min(w), rh.max(lh).min(h));
+            let what = if fw > rw.min(w) || fh > rh.min(h) { "that fits and is large enough to register" } else { "of that size that fits" };
+            format!("the nearest region {what} is {}", region(x.min(w - fw), y.min(h - fh), fw, fh))
         };
         format!("past its {}: {fit}", edges.join(" and its "))
     }
@@ -159,7 +162,7 @@ pub enum Preset {
 #[non_exhaustive]
 pub enum RegisterError {
     /// A region leaves the detail image.
-    #[error("{role} {region} is outside the {width}x{height} detail image, {}", .region.outside(*.width, *.height))]
+    #[error("{role} {region} is outside the {width}x{height} detail image, {}", .region.outside(*.width, *.height, *.least))]
     Region {
         /// Which region (`focus region`, `--plane region`).
         role: &'static str,
@@ -169,6 +172,8 @@ pub enum RegisterError {
         width: usize,
         /// Detail height.
         height: usize,
+        /// The least size that registers, detail pixels.
+        least: (usize, usize),
     },
     /// A region is too small to register.
     #[error("{role} {region} is too small to register: at least {min_w}x{min_h} detail pixels here ({MIN_REGION_FRAME_PX} frame pixels a side)")]

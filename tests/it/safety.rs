@@ -119,8 +119,13 @@ fn everything_checkable_is_checked_before_the_work() {
         (RenderSettings { planes: vec![focus(); 9], ..settings(focus()) }, image(o("o.png")), "9 --plane regions: at most 8"),
         (RenderSettings { aperture: painted_aperture::aperture::Aperture { radius: Some(0.0), ..Default::default() }, ..settings(focus()) }, image(o("o.png")), "--aperture 0: the radius must be"),
         (RenderSettings { aperture: painted_aperture::aperture::Aperture { radius: Some(f64::NAN), ..Default::default() }, ..settings(focus()) }, image(o("o.png")), "--aperture NaN"),
-        (settings(Region { x: 200, y: 150, w: 60, h: 20 }), image(o("o.png")), "focus region 200,150,60,20 is outside the 240x160 detail image, past its right edge (x + w = 260 > 240) and its bottom edge (y + h = 170 > 160): the largest region there that fits is 200,150,40,10"),
+        (settings(Region { x: 200, y: 150, w: 60, h: 20 }), image(o("o.png")), "focus region 200,150,60,20 is outside the 240x160 detail image, past its right edge (x + w = 260 > 240) and its bottom edge (y + h = 170 > 160): the nearest region of that size that fits is 180,140,60,20"),
+        // (The part inside, 40x10, is too small to register: not suggested.)
+        (settings(Region { x: 200, y: 100, w: 60, h: 40 }), image(o("o.png")), "the largest region there that fits is 200,100,40,40"),
         (settings(Region { x: 300, y: 10, w: 60, h: 20 }), image(o("o.png")), "the nearest region of that size that fits is 180,10,60,20"),
+        // Outside and too small: what is suggested registers.
+        (settings(Region { x: 300, y: 10, w: 4, h: 4 }), image(o("o.png")), "the nearest region that fits and is large enough to register is 224,10,16,16"),
+        (settings(Region { x: 236, y: 10, w: 8, h: 4 }), image(o("o.png")), "the nearest region that fits and is large enough to register is 224,10,16,16"),
         (RenderSettings { planes: vec![Region { x: 0, y: 150, w: 20, h: 20 }], ..settings(focus()) }, image(o("o.png")), "--plane region 0,150,20,20 is outside"),
         (settings(Region { x: 10, y: 10, w: 2, h: 2 }), image(o("o.png")), "focus region 10,10,2,2 is too small to register: at least 16x16 detail pixels"),
     ];
