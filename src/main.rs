@@ -124,7 +124,7 @@ enum Command {
         session: Option<PathBuf>,
         /// Runs of each configuration or preset, the median reported (default: the sweep 5
         /// with --quick, else 7; SESSION 3, else 5; --synthetic and --render 3, else 7).
-        #[arg(long)]
+        #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=1000))]
         repeat: Option<usize>,
         /// Benchmark rendering instead: warp + blend 640x480 frames, compose to 2592x1968.
         #[arg(long)]

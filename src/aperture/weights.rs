@@ -63,7 +63,7 @@ pub enum ApertureError {
         nearest: Option<f64>,
     },
     /// The aperture radius is not a positive number.
-    #[error("--aperture {}: the radius must be a number of pixels above 0", number_text(*.0))]
+    #[error("--aperture {}: the radius must be a number of pixels above 0{}", number_text(*.0), if .0.is_infinite() { " and finite (the number given is too large for one)" } else { "" })]
     Radius(f64),
 }
 
@@ -381,6 +381,8 @@ mod tests {
         assert_eq!((number_text(2.5), number_text(1400.0), number_text(0.0125)), ("2.5".into(), "1400".into(), "0.013".into()));
         assert!(matches!(Aperture::default().weights(&[None]), Err(ApertureError::Empty { registered: 0, .. })));
         assert!(matches!(Aperture { radius: Some(-1.0), shape: Shape::Disc }.weights(&pts), Err(ApertureError::Radius(_))));
+        let e = Aperture { radius: Some(f64::INFINITY), shape: Shape::Disc }.weights(&pts).unwrap_err().to_string();
+        assert_eq!(e, "--aperture inf: the radius must be a number of pixels above 0 and finite (the number given is too large for one)");
         assert!(matches!(Shape::parse("heart"), Err(ApertureError::UnknownShape { .. })));
         assert!(matches!(Shape::parse("/nonexistent/mask.png"), Err(ApertureError::Mask(_))));
         // One frame alone is a valid (pinhole) aperture.

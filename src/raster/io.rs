@@ -33,8 +33,17 @@ pub fn readable(path: &Path) -> bool {
 /// A reader of a regular file of bounded size, its format sniffed from the contents (the
 /// name's extension where the contents do not say).
 fn reader(path: &Path) -> Result<ImageReader<BufReader<File>>, RasterError> {
-    let (file, _) = fsio::open_regular(path, MAX_IMAGE_FILE, "an image file")?;
-    reader_of(file, path)
+    reader_of(open_image(path)?.0, path)
+}
+
+/// An image file opened, and its length: a regular file of at most [`MAX_IMAGE_FILE`]
+/// bytes, and not empty (which a decoder calls a lack of bytes in its own terms).
+fn open_image(path: &Path) -> Result<(File, u64), RasterError> {
+    let (file, len) = fsio::open_regular(path, MAX_IMAGE_FILE, "an image file")?;
+    if len == 0 {
+        return Err(RasterError::EmptyFile { path: path.to_owned() });
+    }
+    Ok((file, len))
 }
 
 /// [`reader`] of a file already opened.
@@ -142,7 +151,7 @@ const PNG_END: [u8; 12] = [0, 0, 0, 0, b'I', b'E', b'N', b'D', 0xAE, 0x42, 0x60,
 
 /// [`reader`], with what the file lacks of its format's end ([`missing_end`]).
 fn whole_reader(path: &Path) -> Result<(ImageReader<BufReader<File>>, Option<&'static str>), RasterError> {
-    let (file, len) = fsio::open_regular(path, MAX_IMAGE_FILE, "an image file")?;
+    let (file, len) = open_image(path)?;
     let io = |source| RasterError::Io { path: path.to_owned(), source };
     // A second handle for positional reads, which leave the decoder's offset alone.
     let probe = file.try_clone().map_err(io)?;
@@ -355,6 +364,17 @@ mod tests {
         save(&gray, &png).unwrap();
         assert_eq!(load_gray(&png).unwrap(), gray);
         assert_eq!(load_coverage(&png).unwrap(), gray, "no alpha: the grey");
+    }
+
+    #[test]
+    fn an_empty_file_is_said_to_be_empty() {
+        let dir = tempfile::tempdir().unwrap();
+        for name in ["e.jpg", "e.png"] {
+            let p = dir.path().join(name);
+            std::fs::write(&p, b"").unwrap();
+            let said = [header(&p).map(|_| ()), verify(&p).map(|_| ()), load_rgb(&p).map(|_| ())].map(|r| r.unwrap_err().to_string());
+            assert!(said.iter().all(|e| e.ends_with(&format!("{name}: the file is empty (0 bytes), not an image"))), "{said:?}");
+        }
     }
 
     #[test]

@@ -76,6 +76,12 @@ pub enum RasterError {
         /// The end it lacks, in words (`its IEND chunk`).
         end: &'static str,
     },
+    /// An image file of no bytes (a copy that failed, a name made in advance).
+    #[error("{path}: the file is empty (0 bytes), not an image")]
+    EmptyFile {
+        /// The file.
+        path: std::path::PathBuf,
+    },
     /// An image could not be encoded.
     #[error("{path}: {source}")]
     Encode {

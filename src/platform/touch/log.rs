@@ -118,6 +118,12 @@ pub enum LogFault {
     },
 }
 
+/// Digits alone (after a sign, when `signed`): a whole number, whatever its size.
+fn whole(text: &str, signed: bool) -> bool {
+    let digits = if signed { text.strip_prefix(['-', '+']).unwrap_or(text) } else { text };
+    !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit())
+}
+
 impl fmt::Display for LogFault {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -125,10 +131,12 @@ impl fmt::Display for LogFault {
             LogFault::Fields { found } => {
                 write!(f, "expected 4 fields `<t_ms> <down|move|up> <x> <y>`, found {found}")
             }
+            LogFault::Time { text } if whole(text, false) => write!(f, "time `{text}` is past the largest a log holds ({} ms)", u64::MAX),
             LogFault::Time { text } => {
                 write!(f, "time `{text}` is not a whole number of milliseconds")
             }
             LogFault::Kind { text } => write!(f, "kind `{text}` is not down, move or up"),
+            LogFault::Coord { text } if whole(text, true) => write!(f, "coordinate `{text}` is past any screen's (at most {})", i32::MAX),
             LogFault::Coord { text } => write!(f, "coordinate `{text}` is not a whole number"),
             LogFault::Backwards { t_ms, prev_ms } => {
                 write!(f, "time {t_ms} is before the previous line's {prev_ms}")
@@ -309,7 +317,7 @@ mod tests {
 
     #[test]
     fn bad_lines_are_one_line_errors_naming_file_and_line() {
-        let cases: [(&[u8], &str); 11] = [
+        let cases: [(&[u8], &str); 12] = [
             (b"0 down 1 1\n5 tap 1 1\n", "line 2: kind `tap` is not down, move or up"),
             (b"0 down 1\n", "line 1: expected 4 fields `<t_ms> <down|move|up> <x> <y>`, found 3"),
             (b"0 down 1 1 9\n", "line 1: expected 4 fields `<t_ms> <down|move|up> <x> <y>`, found 5"),
@@ -317,7 +325,8 @@ mod tests {
             (b"-1 down 1 1\n", "line 1: time `-1` is not a whole number of milliseconds"),
             (b"1.5 down 1 1\n", "line 1: time `1.5` is not a whole number of milliseconds"),
             (b"0 down 1 y\n", "line 1: coordinate `y` is not a whole number"),
-            (b"0 down 99999999999 1\n", "line 1: coordinate `99999999999` is not a whole number"),
+            (b"0 down 99999999999 1\n", "line 1: coordinate `99999999999` is past any screen's (at most 2147483647)"),
+            (b"18446744073709551616 down 1 1\n", "line 1: time `18446744073709551616` is past the largest a log holds (18446744073709551615 ms)"),
             (b"9 down 1 1\n8 up 1 1\n", "line 2: time 8 is before the previous line's 9"),
             (b"0 down 800 0\n", "line 1: point (800, 0) is off the 800x480 screen"),
             (b"0 down 3 -1\n", "line 1: point (3, -1) is off the 800x480 screen"),
