@@ -190,6 +190,15 @@ pub enum SessionError {
     /// A file of the session could not be read ([`crate::fsio::read_bounded`]).
     #[error(transparent)]
     File(#[from] crate::fsio::FsError),
+    /// The output folder could not be made.
+    #[error("--out {path}: cannot make the folder: {}", fsio::said(source))]
+    MakeFolder {
+        /// The folder.
+        path: PathBuf,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
     /// The output folder already holds a session.
     #[error("{path}: a session already exists there (remove it or choose another --out)")]
     Exists {
@@ -512,7 +521,8 @@ impl Checker<'_> {
         match std::fs::metadata(&full) {
             Ok(m) if m.is_file() => {}
             Ok(m) => return Err(SessionError::NotAFile { path: self.index.clone(), entry: entry.to_owned(), file: file.to_owned(), kind: fsio::kind_name(m.file_type()) }),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(SessionError::Missing { path: self.index.clone(), entry: entry.to_owned(), file: file.to_owned() }),
+            // Under a file where a folder should be (`frames` replaced by a file): missing too.
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound || e.raw_os_error() == Some(libc::ENOTDIR) => return Err(SessionError::Missing { path: self.index.clone(), entry: entry.to_owned(), file: file.to_owned() }),
             Err(source) => return Err(SessionError::Unreadable { path: self.index.clone(), entry: entry.to_owned(), file: file.to_owned(), source }),
         }
         // A symbolic link may still point outside: compare the resolved paths.

@@ -397,3 +397,16 @@ fn a_frame_listed_twice_is_refused_however_its_path_is_written() {
         assert_eq!(Session::load(dir.path()).unwrap().len(), 3);
     }
 }
+
+#[test]
+fn frames_under_a_file_are_missing_and_an_unmakeable_folder_names_out() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path());
+    fs::remove_dir_all(dir.path().join("frames")).unwrap();
+    fs::write(dir.path().join("frames"), b"x").unwrap();
+    let e = Session::load(dir.path()).unwrap_err();
+    assert!(matches!(e, SessionError::Missing { .. }) && e.to_string().ends_with("frame 1: file \"frames/0001.png\" is missing"), "{e}");
+    // A folder under a file cannot be made: said as --out's.
+    let e = SessionWriter::create(&dir.path().join("frames/s"), Mode::Import, Map::new(), &frame(0), None).unwrap_err();
+    assert!(matches!(e, SessionError::MakeFolder { .. }) && e.to_string().starts_with("--out ") && e.to_string().contains("cannot make the folder"), "{e}");
+}

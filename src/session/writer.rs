@@ -267,11 +267,10 @@ impl Drop for SessionWriter {
 /// Makes or adopts `dir` for a writer of `mode` and locks it (see the module docs). A folder
 /// made here is pushed onto `undo`.
 fn claim(dir: &Path, mode: Mode, undo: &mut Vec<Pending>) -> Result<File, SessionError> {
-    let io = |source| SessionError::Io { path: dir.to_owned(), source };
     let made = match Pending::create_folder(dir) {
         Ok(p) => Some(p),
         Err(e) if e.kind() == io::ErrorKind::AlreadyExists => None,
-        Err(e) => return Err(io(e)),
+        Err(source) => return Err(SessionError::MakeFolder { path: dir.to_owned(), source }),
     };
     let lock = open_folder(dir)?;
     if let Err(e) = lock_folder(dir, &lock, Lock::Exclusive) {
