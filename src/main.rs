@@ -124,7 +124,7 @@ enum Command {
         session: Option<PathBuf>,
         /// Runs of each configuration or preset, the median reported (default: the sweep 5
         /// with --quick, else 7; SESSION 3, else 5; --synthetic and --render 3, else 7).
-        #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=1000))]
+        #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
         repeat: Option<usize>,
         /// Benchmark rendering instead: warp + blend 640x480 frames, compose to 2592x1968.
         #[arg(long)]
@@ -607,6 +607,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             }
         }
         Command::Bench { quick, json, session, repeat, render: true, warp_passes, .. } => {
+            fsio::check_paths(&json.iter().map(|j| PathUse::report("--json", j)).collect::<Vec<_>>())?;
             let scene = render::bench::scene(quick);
             let dir = session.unwrap_or_else(|| bench::default_cache(if quick { "bench-render-quick" } else { "bench-render" }));
             let (s, made) = render::bench::session(&scene, &dir)?;
@@ -669,7 +670,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             }
             let (max_frames, repeat) = (if quick { 8 } else { 64 }, repeat.unwrap_or(if quick { 5 } else { 7 }));
             let configs = bench::sweep::configs(quick);
-            let bar = ProgressBar::new((sets.len() * configs.len() * repeat.max(1)) as u64);
+            let bar = ProgressBar::new((sets.len() * configs.len() * repeat) as u64);
             bar.set_style(ProgressStyle::with_template("[{bar:40}] {pos}/{len} {msg}").expect("template is valid").progress_chars("=> "));
             // OpenCV set by set, just before our own runs on the set: the same spell of the
             // machine times both (its speed wanders within a sweep).
@@ -715,6 +716,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             }
         }
         Command::Bench { quick, json, preset: presets, session, repeat, .. } => {
+            fsio::check_paths(&json.iter().map(|j| PathUse::report("--json", j)).collect::<Vec<_>>())?;
             let presets = bench_presets(presets);
             let scene = bench::scene(quick);
             let counter = bench::insns::Counter::from_env()?;

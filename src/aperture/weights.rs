@@ -47,7 +47,7 @@ pub enum ApertureError {
     #[error("bokeh mask: {0}")]
     Mask(#[source] RasterError),
     /// The mask is black everywhere.
-    #[error("bokeh mask {path}: no open (non-black) pixel")]
+    #[error("bokeh mask {path}: no open (non-black, non-transparent) pixel")]
     ClosedMask {
         /// The mask file.
         path: PathBuf,
@@ -63,7 +63,7 @@ pub enum ApertureError {
         nearest: Option<f64>,
     },
     /// The aperture radius is not a positive number.
-    #[error("--aperture {}: the radius must be a number of pixels above 0{}", number_text(*.0), if .0.is_infinite() { " and finite (the number given is too large for one)" } else { "" })]
+    #[error("--aperture {}: the radius must be a number of pixels above 0{}", number_text(*.0), if *.0 == f64::INFINITY { " and finite (the number given is too large for one)" } else { "" })]
     Radius(f64),
 }
 

@@ -237,7 +237,7 @@ pub fn check_paths(uses: &[PathUse]) -> Result<(), FsError> {
         seen.push((u, id));
     }
     // Last, so that a report on an input or another output is said to be that.
-    for u in uses.iter().filter(|u| u.json && fs::metadata(&u.path).is_ok_and(|m| m.is_file())) {
+    for u in uses.iter().filter(|u| u.json && u.path != Path::new("-") && fs::metadata(&u.path).is_ok_and(|m| m.is_file())) {
         if let Some(start) = not_json(&u.path) {
             return Err(FsError::NotJson { role: u.role.clone(), path: u.path.clone(), start });
         }

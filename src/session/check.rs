@@ -498,7 +498,7 @@ fn examine(dir: &Path, how: Lock) -> Result<(Report, File), SessionError> {
 
     // Frames: the listed ones, then the files in frames/ nobody lists.
     let mut on_disk = frame_files(&dir);
-    let normal = |file: &str| -> PathBuf { Path::new(file).components().collect() };
+    let normal = super::listed_as;
     let all_listed: HashSet<PathBuf> = salvaged.frames.iter().map(|(_, f)| normal(&f.file)).collect();
     let mut listed: HashMap<PathBuf, usize> = HashMap::new();
     let mut candidates: Vec<Candidate> = Vec::new();

@@ -191,7 +191,7 @@ pub enum SessionError {
     #[error(transparent)]
     File(#[from] crate::fsio::FsError),
     /// The output folder could not be made.
-    #[error("--out {path}: cannot make the folder: {}", fsio::said(source))]
+    #[error("{path}: cannot make the session folder: {}", fsio::said(source))]
     MakeFolder {
         /// The folder.
         path: PathBuf,
@@ -329,6 +329,12 @@ pub enum SessionError {
     FrameWidth(usize),
 }
 
+/// The file an index entry names, however its path is written (`frames//0001.png` and
+/// `frames/./0001.png` are `frames/0001.png`): what "listed twice" compares.
+pub(super) fn listed_as(file: &str) -> PathBuf {
+    Path::new(file).components().collect()
+}
+
 /// A session on disk, checked.
 #[derive(Debug, Clone)]
 pub struct Session {
@@ -357,7 +363,7 @@ impl Session {
         for (i, f) in meta.frames.iter().enumerate() {
             let entry = format!("frame {}", i + 1);
             let found = check.image(&entry, &f.file)?;
-            if let Some(first) = listed.insert(Path::new(&f.file).components().collect(), i + 1) {
+            if let Some(first) = listed.insert(listed_as(&f.file), i + 1) {
                 return Err(SessionError::ListedAgain { path: index, entry, file: f.file.clone(), first });
             }
             match frame_size {

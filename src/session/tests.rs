@@ -217,6 +217,10 @@ fn an_import_removes_what_it_made_unless_finished_and_a_stopped_one_is_redone() 
     let e = SessionWriter::create(&dir, Mode::Import, Map::new(), &frame(5), None).unwrap_err();
     assert!(matches!(e, SessionError::Beside { .. }) && e.to_string().contains("holds a session that stopped and other files (notes.txt)"), "{e}");
     fs::remove_file(dir.join("notes.txt")).unwrap();
+    fs::write(dir.join("frames/notes.txt"), b"mine").unwrap();
+    let e = SessionWriter::create(&dir, Mode::Import, Map::new(), &frame(5), None).unwrap_err();
+    assert!(e.to_string().contains("other files (frames/notes.txt)"), "{e}");
+    fs::remove_file(dir.join("frames/notes.txt")).unwrap();
     assert_eq!(snapshot(&dir), before);
     let mut w = SessionWriter::create(&dir, Mode::Import, Map::new(), &frame(5), None).unwrap();
     w.add_frame(&frame(6), FrameEntry::default()).unwrap();
@@ -399,14 +403,14 @@ fn a_frame_listed_twice_is_refused_however_its_path_is_written() {
 }
 
 #[test]
-fn frames_under_a_file_are_missing_and_an_unmakeable_folder_names_out() {
+fn frames_under_a_file_are_missing_and_an_unmakeable_folder_is_said() {
     let dir = tempfile::tempdir().unwrap();
     write(dir.path());
     fs::remove_dir_all(dir.path().join("frames")).unwrap();
     fs::write(dir.path().join("frames"), b"x").unwrap();
     let e = Session::load(dir.path()).unwrap_err();
     assert!(matches!(e, SessionError::Missing { .. }) && e.to_string().ends_with("frame 1: file \"frames/0001.png\" is missing"), "{e}");
-    // A folder under a file cannot be made: said as --out's.
+    // A folder under a file cannot be made: said so, with its path.
     let e = SessionWriter::create(&dir.path().join("frames/s"), Mode::Import, Map::new(), &frame(0), None).unwrap_err();
-    assert!(matches!(e, SessionError::MakeFolder { .. }) && e.to_string().starts_with("--out ") && e.to_string().contains("cannot make the folder"), "{e}");
+    assert!(matches!(e, SessionError::MakeFolder { .. }) && e.to_string().contains("frames/s: cannot make the session folder"), "{e}");
 }

@@ -94,8 +94,9 @@ pub struct SessionWriter {
 impl SessionWriter {
     /// Starts a session in `dir` (made if missing; its parent must exist) with its detail
     /// image. An existing `dir` is used only when it is empty, holds only our temporary
-    /// files, or holds an import that stopped (all cleared first); it is refused when another
-    /// writer holds it (see the module docs). Images are stored as PNG.
+    /// files, a session that stopped before its first frame, or (for an import) an import
+    /// that stopped (each cleared first); it is refused when another writer holds it (see
+    /// the module docs). Images are stored as PNG.
     pub fn create(dir: &Path, mode: Mode, device: Map<String, Value>, detail: &Rgb, detail_source: Option<Source>) -> Result<Self, SessionError> {
         Self::create_stored(dir, mode, device, detail, detail_source, Storage::Png)
     }
@@ -353,12 +354,14 @@ fn adopt(dir: &Path, mode: Mode) -> Result<(), SessionError> {
     // Only its own names, checked before anything is removed; the index goes last, so a
     // clear that is itself killed still leaves a folder recognisably ours. A name of the
     // user's beside the session keeps it all (and the refusal says there is a session).
-    let beside = |e| match e {
-        SessionError::NotOurs { example, .. } => SessionError::Beside { path: dir.to_owned(), example },
-        e => e,
+    let beside = |inner: &'static str| {
+        move |e| match e {
+            SessionError::NotOurs { example, .. } => SessionError::Beside { path: dir.to_owned(), example: format!("{inner}{example}") },
+            e => e,
+        }
     };
-    let top = entries(dir, |name, is_dir| if is_dir { name == "frames" } else { super::check::DETAIL_NAMES.contains(&name) || name == INDEX || (capture && name == TOUCH_LOG) || fsio::is_temp_name(name.as_ref()) }).map_err(beside)?;
-    let inner = if frames.is_dir() { entries(&frames, |name, is_dir| !is_dir && (is_frame_name(name) || fsio::is_temp_name(name.as_ref()))).map_err(beside)? } else { Vec::new() };
+    let top = entries(dir, |name, is_dir| if is_dir { name == "frames" } else { super::check::DETAIL_NAMES.contains(&name) || name == INDEX || (capture && name == TOUCH_LOG) || fsio::is_temp_name(name.as_ref()) }).map_err(beside(""))?;
+    let inner = if frames.is_dir() { entries(&frames, |name, is_dir| !is_dir && (is_frame_name(name) || fsio::is_temp_name(name.as_ref()))).map_err(beside("frames/"))? } else { Vec::new() };
     remove_all(&frames, &inner)?;
     let (last, rest): (Vec<String>, Vec<String>) = top.into_iter().partition(|n| n == INDEX);
     remove_all(dir, &rest)?;

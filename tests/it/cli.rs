@@ -490,7 +490,7 @@ fn render_refuses_bad_input_and_writes_nothing() {
     assert_usage(&render(chess, &["--focus", "970,440,90,160", "--focus-stack", "18446744073709551615"]), &["2 to 64"]);
     assert_usage(&render(chess, &["--focus", "970,440,90,160", "--focus-stack", "3", "--plane", "0,0,50,50"]), &["--plane with --focus-stack", "one or the other"]);
     assert_eq!(render(chess, &["--focus", "970,440,0,160"]).status.code(), Some(2));
-    assert_usage(&aperture(&["bench", chess, "--focus", "970,440,90,160", "--repeat", "0"]), &["--repeat", "0 is not in 1..=1000"]);
+    assert_usage(&aperture(&["bench", chess, "--focus", "970,440,90,160", "--repeat", "0"]), &["--repeat", "0 is not in 1.."]);
     assert!(!out.exists(), "an image was written");
 }
 

@@ -252,7 +252,7 @@ pub enum ScreenError {
         #[source]
         source: std::io::Error,
     },
-    /// The folder of a PNG screen could not be created or read.
+    /// The folder of a PNG screen could not be created, read or written to.
     #[error("--screen png:{}: {}", path.display(), crate::fsio::said(source))]
     PngDir {
         /// The folder.

@@ -70,11 +70,8 @@ impl Screen for PngScreen {
             std::fs::create_dir_all(&self.dir).map_err(|source| ScreenError::PngDir { path: self.dir.clone(), source })?;
         }
         for stale in std::mem::take(&mut self.stale) {
-            // Gone already (another run tidied it) is as good as removed.
-            match std::fs::remove_file(&stale) {
-                Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(ScreenError::PngDir { path: stale, source: e }),
-                _ => {}
-            }
+            // Tidying only: one that cannot be removed (or is gone already) stops nothing.
+            let _ = std::fs::remove_file(&stale);
         }
         let (w, h) = self.size();
         let plane = [Plane { data: self.canvas.as_slice(), stride: w * 4 }];

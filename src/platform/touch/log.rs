@@ -118,9 +118,9 @@ pub enum LogFault {
     },
 }
 
-/// Digits alone (after a sign, when `signed`): a whole number, whatever its size.
+/// Digits alone, after a `+` (or a `-`, when `signed`): a whole number, whatever its size.
 fn whole(text: &str, signed: bool) -> bool {
-    let digits = if signed { text.strip_prefix(['-', '+']).unwrap_or(text) } else { text };
+    let digits = text.strip_prefix('+').or_else(|| text.strip_prefix('-').filter(|_| signed)).unwrap_or(text);
     !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit())
 }
 
@@ -136,7 +136,7 @@ impl fmt::Display for LogFault {
                 write!(f, "time `{text}` is not a whole number of milliseconds")
             }
             LogFault::Kind { text } => write!(f, "kind `{text}` is not down, move or up"),
-            LogFault::Coord { text } if whole(text, true) => write!(f, "coordinate `{text}` is past any screen's (at most {})", i32::MAX),
+            LogFault::Coord { text } if whole(text, true) => write!(f, "coordinate `{text}` is past any screen's ({} to {})", i32::MIN, i32::MAX),
             LogFault::Coord { text } => write!(f, "coordinate `{text}` is not a whole number"),
             LogFault::Backwards { t_ms, prev_ms } => {
                 write!(f, "time {t_ms} is before the previous line's {prev_ms}")
@@ -325,7 +325,7 @@ mod tests {
             (b"-1 down 1 1\n", "line 1: time `-1` is not a whole number of milliseconds"),
             (b"1.5 down 1 1\n", "line 1: time `1.5` is not a whole number of milliseconds"),
             (b"0 down 1 y\n", "line 1: coordinate `y` is not a whole number"),
-            (b"0 down 99999999999 1\n", "line 1: coordinate `99999999999` is past any screen's (at most 2147483647)"),
+            (b"0 down 99999999999 1\n", "line 1: coordinate `99999999999` is past any screen's (-2147483648 to 2147483647)"),
             (b"18446744073709551616 down 1 1\n", "line 1: time `18446744073709551616` is past the largest a log holds (18446744073709551615 ms)"),
             (b"9 down 1 1\n8 up 1 1\n", "line 2: time 8 is before the previous line's 9"),
             (b"0 down 800 0\n", "line 1: point (800, 0) is off the 800x480 screen"),
