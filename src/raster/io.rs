@@ -48,13 +48,13 @@ fn open_image(path: &Path) -> Result<(File, u64), RasterError> {
 
 /// [`reader`] of a file already opened.
 fn reader_of(file: File, path: &Path) -> Result<ImageReader<BufReader<File>>, RasterError> {
-    let mut r = ImageReader::new(BufReader::new(file))
+    let r = ImageReader::new(BufReader::new(file))
         .with_guessed_format()
         .map_err(|e| RasterError::Decode { path: path.to_owned(), source: image::ImageError::IoError(e) })?;
+    // Every type read starts with its own signature: content that shows none is no image,
+    // whatever its name says (its decoder would call a 3-byte file cut short).
     if r.format().is_none() {
-        if let Ok(f) = ImageFormat::from_path(path) {
-            r.set_format(f);
-        }
+        return Err(RasterError::NotAnImage { path: path.to_owned() });
     }
     Ok(r)
 }
@@ -364,6 +364,17 @@ mod tests {
         save(&gray, &png).unwrap();
         assert_eq!(load_gray(&png).unwrap(), gray);
         assert_eq!(load_coverage(&png).unwrap(), gray, "no alpha: the grey");
+    }
+
+    #[test]
+    fn content_of_no_image_type_is_said_to_be_no_image() {
+        let dir = tempfile::tempdir().unwrap();
+        for (name, bytes) in [("junk.png", &b"abc"[..]), ("passwd", b"root:x:0:0:root:/root:/bin/bash\n"), ("a.jpg", b"<html></html>")] {
+            let p = dir.path().join(name);
+            std::fs::write(&p, bytes).unwrap();
+            let said = [header(&p).map(|_| ()), verify(&p).map(|_| ()), load_rgb(&p).map(|_| ())].map(|r| r.unwrap_err().to_string());
+            assert!(said.iter().all(|e| e.ends_with(&format!("{name}: not an image: its content starts as none of the types read ({READABLE})"))), "{said:?}");
+        }
     }
 
     #[test]

@@ -76,6 +76,12 @@ pub enum RasterError {
         /// The end it lacks, in words (`its IEND chunk`).
         end: &'static str,
     },
+    /// A file whose content starts as no image type does.
+    #[error("{path}: not an image: its content starts as none of the types read ({})", io::READABLE)]
+    NotAnImage {
+        /// The file.
+        path: std::path::PathBuf,
+    },
     /// An image file of no bytes (a copy that failed, a name made in advance).
     #[error("{path}: the file is empty (0 bytes), not an image")]
     EmptyFile {
