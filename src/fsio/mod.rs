@@ -257,11 +257,24 @@ fn temp_name(name: &OsStr) -> std::ffi::OsString {
 
 /// True for a name [`write_atomic`] gives its temporary files (what a killed writer leaves).
 pub fn is_temp_name(name: &OsStr) -> bool {
+    temp_target(name).is_some()
+}
+
+/// The name a temporary file of [`write_atomic`] was for (`0003.png` for
+/// `.0003.png.<hex>.tmp`; cut, when that name was long); `None` for any other name.
+pub fn temp_target(name: &OsStr) -> Option<&OsStr> {
     let b = name.as_bytes();
-    b.len() > TEMP_EXTRA && b[0] == b'.' && b.ends_with(b".tmp") && {
+    let ours = b.len() > TEMP_EXTRA && b[0] == b'.' && b.ends_with(b".tmp") && {
         let hex = &b[b.len() - 20..b.len() - 4];
         b[b.len() - 21] == b'.' && hex.iter().all(u8::is_ascii_hexdigit)
-    }
+    };
+    ours.then(|| OsStr::from_bytes(&b[1..b.len() - 21]))
+}
+
+/// Whether `e` says a path is not there: missing, or under a file where a folder should be
+/// (`ENOTDIR`), which is as missing for whoever looks for it.
+pub fn is_missing(e: &io::Error) -> bool {
+    e.kind() == io::ErrorKind::NotFound || e.raw_os_error() == Some(libc::ENOTDIR)
 }
 
 /// Writes `bytes` to `path`: atomically and durably for a regular or new file, straight to
@@ -417,6 +430,7 @@ pub(crate) mod tests {
         let (a, b) = (temp_name(OsStr::new("a.png")), temp_name(OsStr::new("a.png")));
         assert!(a != b && is_temp_name(&a));
         assert!(!is_temp_name(OsStr::new(".a.png.tmp")) && !is_temp_name(OsStr::new("detail.png")));
+        assert_eq!(temp_target(OsStr::new(".0003.png.0123456789abcdef.tmp")), Some(OsStr::new("0003.png")));
         // A name 5 bytes short of the limit is written (its temporary name is cut to fit).
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join(format!("{}.json", "n".repeat(245)));

@@ -124,9 +124,9 @@ fn identify(path: &Path) -> Result<Option<Identity>, FsError> {
     }
 }
 
-/// Where `path` leads once its missing folders are made: its nearest existing ancestor
-/// resolved, and the rest of it.
-fn identify_made(path: &Path) -> Result<Option<Identity>, FsError> {
+/// The nearest of `path` and its ancestors that exists (a link to nothing counts), and the
+/// names below it, nearest last: what making the missing folders would make.
+fn nearest_existing(path: &Path) -> (&Path, Vec<&std::ffi::OsStr>) {
     let mut base = path;
     let mut rest = Vec::new();
     while fs::symlink_metadata(base).is_err() {
@@ -134,6 +134,13 @@ fn identify_made(path: &Path) -> Result<Option<Identity>, FsError> {
         rest.push(name);
         base = parent_of(base);
     }
+    (base, rest)
+}
+
+/// Where `path` leads once its missing folders are made: its nearest existing ancestor
+/// resolved, and the rest of it.
+fn identify_made(path: &Path) -> Result<Option<Identity>, FsError> {
+    let (base, rest) = nearest_existing(path);
     let mut id = identify(base)?;
     if let Some(id) = id.as_mut().filter(|_| !rest.is_empty()) {
         id.canonical.extend(rest.iter().rev());
@@ -194,18 +201,13 @@ fn check_output(u: &PathUse) -> Result<(), FsError> {
 /// are made), must be a folder this process can add to.
 fn check_fill(u: &PathUse) -> Result<(), FsError> {
     let (role, path) = (&u.role, &u.path);
-    let mut base = path.as_path();
-    // Not there, or under a file (ENOTDIR): look further up.
-    let missing = |e: &io::Error| e.kind() == io::ErrorKind::NotFound || e.raw_os_error() == Some(libc::ENOTDIR);
-    loop {
-        match fs::metadata(base) {
-            Ok(m) if m.is_dir() => return writable(base).map_err(|source| FsError::NotWritable { role: role.clone(), path: path.clone(), folder: base.to_owned(), source }),
-            // A file, or a link to nothing, where a folder is to be made.
-            Ok(_) => return Err(FsError::NoFolder { role: role.clone(), path: path.clone(), folder: base.to_owned() }),
-            Err(e) if missing(&e) && fs::symlink_metadata(base).is_err() && parent_of(base) != base => base = parent_of(base),
-            Err(e) if missing(&e) => return Err(FsError::NoFolder { role: role.clone(), path: path.clone(), folder: base.to_owned() }),
-            Err(source) => return Err(FsError::Io { path: base.to_owned(), source }),
-        }
+    let (base, _) = nearest_existing(path);
+    match fs::metadata(base) {
+        Ok(m) if m.is_dir() => writable(base).map_err(|source| FsError::NotWritable { role: role.clone(), path: path.clone(), folder: base.to_owned(), source }),
+        // A file, or a link to nothing, where a folder is to be made.
+        Ok(_) => Err(FsError::NoFolder { role: role.clone(), path: path.clone(), folder: base.to_owned() }),
+        Err(e) if super::is_missing(&e) => Err(FsError::NoFolder { role: role.clone(), path: path.clone(), folder: base.to_owned() }),
+        Err(source) => Err(FsError::Io { path: base.to_owned(), source }),
     }
 }
 

@@ -30,8 +30,7 @@ pub fn readable(path: &Path) -> bool {
     matches!(ImageFormat::from_path(path), Ok(ImageFormat::Png | ImageFormat::Jpeg | ImageFormat::WebP | ImageFormat::Tiff | ImageFormat::Bmp | ImageFormat::Pnm))
 }
 
-/// A reader of a regular file of bounded size, its format sniffed from the contents (the
-/// name's extension where the contents do not say).
+/// A reader of a regular file of bounded size, its format sniffed from the contents.
 fn reader(path: &Path) -> Result<ImageReader<BufReader<File>>, RasterError> {
     reader_of(open_image(path)?.0, path)
 }

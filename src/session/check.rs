@@ -498,22 +498,21 @@ fn examine(dir: &Path, how: Lock) -> Result<(Report, File), SessionError> {
 
     // Frames: the listed ones, then the files in frames/ nobody lists.
     let mut on_disk = frame_files(&dir);
-    let normal = super::listed_as;
-    let all_listed: HashSet<PathBuf> = salvaged.frames.iter().map(|(_, f)| normal(&f.file)).collect();
+    let all_listed: HashSet<PathBuf> = salvaged.frames.iter().map(|(_, f)| super::listed_as(&f.file)).collect();
     let mut listed: HashMap<PathBuf, usize> = HashMap::new();
     let mut candidates: Vec<Candidate> = Vec::new();
     // Per listed candidate, the other files with its frame number (its stand-ins).
     let mut stand_ins: Vec<Vec<String>> = Vec::new();
     for (i, f) in &salvaged.frames {
         let entry = format!("frame {}", i + 1);
-        let key = normal(&f.file);
+        let key = super::listed_as(&f.file);
         if let Some(&first) = listed.get(&key) {
             problems.push(file_problem(Some(&entry), &f.file, Fault::Twice { first }));
             continue;
         }
         listed.insert(key, i + 1);
         let others = frame_key(&f.file).and_then(|k| on_disk.remove(&k)).unwrap_or_default();
-        stand_ins.push(others.into_iter().filter(|o| !all_listed.contains(&normal(o))).collect());
+        stand_ins.push(others.into_iter().filter(|o| !all_listed.contains(&super::listed_as(o))).collect());
         candidates.push(Candidate { header: check.image(&entry, &f.file).map_err(Fault::from), entry: Some(entry), meta: f.clone() });
     }
     let header = |file: &str| check.image("frame", file).map_err(Fault::from);

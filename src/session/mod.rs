@@ -527,8 +527,8 @@ impl Checker<'_> {
         match std::fs::metadata(&full) {
             Ok(m) if m.is_file() => {}
             Ok(m) => return Err(SessionError::NotAFile { path: self.index.clone(), entry: entry.to_owned(), file: file.to_owned(), kind: fsio::kind_name(m.file_type()) }),
-            // Under a file where a folder should be (`frames` replaced by a file): missing too.
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound || e.raw_os_error() == Some(libc::ENOTDIR) => return Err(SessionError::Missing { path: self.index.clone(), entry: entry.to_owned(), file: file.to_owned() }),
+            // Also under a file where a folder should be (`frames` replaced by a file).
+            Err(e) if fsio::is_missing(&e) => return Err(SessionError::Missing { path: self.index.clone(), entry: entry.to_owned(), file: file.to_owned() }),
             Err(source) => return Err(SessionError::Unreadable { path: self.index.clone(), entry: entry.to_owned(), file: file.to_owned(), source }),
         }
         // A symbolic link may still point outside: compare the resolved paths.

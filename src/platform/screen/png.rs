@@ -35,7 +35,7 @@ impl PngScreen {
             let Some(name) = name.to_str() else { continue };
             if let Some(n) = number(name) {
                 last = last.max(n);
-            } else if fsio::is_temp_name(name.as_ref()) && number(&name[1..name.len() - 21]).is_some() {
+            } else if fsio::temp_target(name.as_ref()).and_then(|t| t.to_str()).is_some_and(|t| number(t).is_some()) {
                 stale.push(dir.join(name));
             }
         }
